@@ -21,11 +21,13 @@ COMMAND_MODULES = [
     "simgrasp.cli.assets_cmd",
     "simgrasp.cli.scenes_cmd",
     "simgrasp.cli.label_cmd",
+    "simgrasp.cli.export_cmd",
     "simgrasp.cli.render_cmd",
     "simgrasp.cli.trial_cmd",
     "simgrasp.cli.corrupt_cmd",
     "simgrasp.cli.train_cmd",
     "simgrasp.cli.evaluate_cmd",
+    "simgrasp.cli.view_cmd",
 ]
 
 

@@ -1,10 +1,8 @@
-"""`simgrasp label`, `generate`, `stats` and `export`: grasp labels of a scenes dataset.
+"""`simgrasp label`, `generate` and `stats`: grasp labels of a scenes dataset (`export`: cli/export_cmd.py).
 
 * `label DATASET`: add analytic + physics labels (resumable, parallel; `simgrasp.labels.stage`);
 * `generate --config scenes/pile.toml --count N --seed S --out DATASET`: the scenes stage, then labels;
-* `stats DATASET`: per split and object counts, success rates, analytic-vs-physics agreement per mu;
-* `export DATASET --scene I --grasps OUT.npy [--ply OUT.ply]`: a scene's labeled grasps as a
-  graspnetAPI GraspGroup array, its fused point cloud as PLY.
+* `stats DATASET`: per split and object counts, success rates, analytic-vs-physics agreement per mu.
 
 Nothing heavy (mujoco, open3d, torch) is imported at module level.
 """
@@ -56,16 +54,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--corruption", default=None,
                    help="also report a corruption overlay NAME (implemented by simgrasp.corrupt)")
     s.set_defaults(func=_stats)
-
-    e = sub.add_parser("export", help="a scene's labeled grasps as GraspGroup .npy (and its point cloud as PLY)")
-    e.add_argument("dataset", type=Path)
-    e.add_argument("--scene", type=int, required=True, help="scene id")
-    e.add_argument("--score", choices=("physical", "analytic"), default="physical",
-                   help="physical: verified grasps, score 1.1 - physical mu (0: fails); analytic: every valid "
-                   "candidate, score 1.1 - force-closure mu (0: none)")
-    e.add_argument("--grasps", type=Path, required=True, help="output GraspGroup .npy (N, 17)")
-    e.add_argument("--ply", type=Path, default=None, help="output PLY of the scene's fused point cloud")
-    e.set_defaults(func=_export)
 
 
 def _config(args: argparse.Namespace):
@@ -145,30 +133,3 @@ def _stats(args: argparse.Namespace) -> int:
         atomic_write_json(args.json, q)
     return 0
 
-
-def _export(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from simgrasp.io.grasps import save_graspgroup
-    from simgrasp.io.labels import load_scene_labels
-
-    L = load_scene_labels(args.dataset, args.scene)
-    if args.score == "physical":
-        cells = L.phys_cell  # verified cells are valid cells
-        mu = L.phys_score.astype(np.float64)
-    else:
-        cells = np.flatnonzero(L.valid)
-        mu = L.fc_score.reshape(-1)[cells].astype(np.float64)
-    # graspnetAPI's label score: 1.1 - mu for a grasp that holds at mu, 0 for one that holds at none.
-    score = np.where(np.isfinite(mu), 1.1 - mu, 0.0)
-    grasps = L.to_graspset(cells, score)
-    save_graspgroup(args.grasps, grasps)
-    print(f"{args.grasps}: {len(grasps)} grasps ({int(np.isfinite(mu).sum())} positive), score = {args.score}")
-    if args.ply is not None:
-        from simgrasp.io.dataset import SceneDataset
-        from simgrasp.sensing.ply import write_ply
-
-        pts, ids = SceneDataset(args.dataset).cloud(args.scene)
-        write_ply(args.ply, pts, ids)
-        print(f"{args.ply}: {len(pts)} points (all views fused, world frame)")
-    return 0

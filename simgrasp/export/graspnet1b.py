@@ -1,0 +1,338 @@
+"""`export_graspnet1b`: a labelled simgrasp dataset in GraspNet-1Billion's layout (DESIGN section 13).
+
+What graspnet-baseline's `GraspNetDataset` / `load_grasp_labels` and graspnetAPI's `GraspNet` read::
+
+    OUT/scenes/scene_NNNN/object_id_list.txt          # GraspNet object ids of the scene, one a line
+    OUT/scenes/scene_NNNN/<camera>/rgb/VVVV.png       # (H, W, 3) uint8, MuJoCo render, same camera
+                                  /depth/VVVV.png     # (H, W) uint16, metres * factor_depth (0: no return)
+                                  /label/VVVV.png     # (H, W) object id + 1, 0 table and background
+                                  /meta/VVVV.mat      # cls_indexes, poses (3, 4, n), intrinsic_matrix, factor_depth
+                                  /annotations/VVVV.xml  # object poses in this camera's frame (graspnetAPI)
+                                  /camera_poses.npy   # (V, 4, 4) T_cam0_camV
+                                  /cam0_wrt_table.npy # (4, 4) T_table_cam0 (table frame = simgrasp's world)
+                                  /camK.npy           # (3, 3) intrinsics
+    OUT/scenes/scene_NNNN/simgrasp.json               # source dataset, scene, overlay (written last)
+    OUT/grasp_label/OOO_labels.npz                    # points (Np, 3), offsets (Np, V, A, D, 3), scores (Np, V, A, D)
+    OUT/tolerance/OOO_tolerance.npy                   # (Np, V, A, D), generate_tolerance_label.py's rule
+    OUT/collision_label/scene_NNNN/collision_labels.npz  # arr_i (Np, V, A, D) bool per object i of the scene
+    OUT/scene_label/scene_NNNN/labels.npz             # per-scene labels (scene label mode only, below)
+    OUT/models/OOO/nontextured.ply, textured.obj      # the collision mesh the labels were computed on
+    OUT/splits.json, OUT/simgrasp_export.json         # GraspNet scene ids per split; what was exported
+
+Object ids OOO are the object's index in its library's manifest (stable across exports of one library);
+scene ids NNNN are laid out per split at graspnet-baseline's offsets (train 0, test_seen 100,
+test_similar 130, test_novel 160), continuing past a block when it is full (splits.json says where).
+
+Label modes. GraspNet keeps grasp scores per *object* (scene independent) and only collisions per scene.
+simgrasp's analytic labels are exactly that (force closure on the object alone), so a clean analytic
+export ("object" mode) is GraspNet's own layout and trains unmodified. Physical and hybrid scores and
+corruption overlays differ from scene to scene; they go to `scene_label/scene_NNNN/labels.npz`
+("scene" mode: `scores_i`, `offsets_i`, `tolerance_i`, `observed_i` per object i), the object files then
+hold `points` only, so that graspnet-baseline unmodified fails loudly instead of training on clean labels.
+docs/interop.md gives the lines a user changes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simgrasp.assets.library import Library
+from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.transforms import invert_T
+from simgrasp.export import files
+from simgrasp.export.labels import SCORE_SOURCES, GraspNetArrays, clean_grid, graspnet_object_arrays, overlay_grid
+from simgrasp.export.labels import tolerance_labels
+from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_write_json, npz_bytes
+from simgrasp.io.dataset import SceneDataset
+from simgrasp.io.hashing import sha256_bytes
+from simgrasp.io.labels import LabelDataset, SceneLabels
+from simgrasp.io.meta import artifact_meta, config_to_dict
+
+log = logging.getLogger(__name__)
+
+EXPORT_KIND = "graspnet1b-export"
+EXPORT_SCHEMA_VERSION = 1
+EXPORT_META = "simgrasp_export.json"
+SCENE_RECORD = "simgrasp.json"
+# graspnet-baseline's and graspnetAPI's scene id blocks: split -> [first, end)
+GRASPNET_SPLITS = {"train": (0, 100), "test_seen": (100, 130), "test_similar": (130, 160), "test_novel": (160, 190)}
+AUTO_SPLIT = {"seen": "train", "similar": "test_similar", "novel": "test_novel"}
+CAMERAS = ("realsense", "kinect")  # graspnetAPI accepts only these camera names
+
+
+@dataclass(frozen=True)
+class GraspNet1BConfig:
+    """What `simgrasp export --format graspnet1b` writes."""
+
+    split: str = "auto"  # a GraspNet split, or "auto": seen -> train, similar -> test_similar, novel -> test_novel
+    overlay: str | None = None  # corruption overlay NAME of the dataset (scene label mode)
+    score: str = "analytic"  # clean score source: analytic (GraspNet's semantics), physical, hybrid
+    labels: str = "auto"  # "object" (GraspNet's layout), "scene" (per-scene labels), "auto": object iff clean analytic
+    camera: str = "realsense"  # camera folder name
+    rgb: bool = True  # render RGB images (MuJoCo, headless)
+    factor_depth: float = 1000.0  # depth PNG units per metre (GraspNet: millimetres)
+    first_id: int | None = None  # first GraspNet scene id (default: the split's next free id)
+    scene_ids: tuple[int, ...] | None = None  # simgrasp scene ids to export (default: every labelled scene)
+    mu_thresh: float = 0.55  # tolerance labels: generate_tolerance_label.py's defaults
+    pos_ratio_thresh: float = 0.8
+
+    def __post_init__(self) -> None:
+        if self.split != "auto" and self.split not in GRASPNET_SPLITS:
+            raise InputError(f"--split {self.split!r}: use auto or one of {', '.join(GRASPNET_SPLITS)}")
+        if self.score not in SCORE_SOURCES:
+            raise InputError(f"--score {self.score!r}: use one of {', '.join(SCORE_SOURCES)}")
+        if self.labels not in ("auto", "object", "scene"):
+            raise InputError(f"--labels {self.labels!r}: use auto, object or scene")
+        if self.labels == "object" and (self.overlay is not None or self.score != "analytic"):
+            raise InputError("--labels object holds scene-independent labels only (clean, analytic scores); "
+                             "an overlay or a physical/hybrid score needs --labels scene")
+        if self.camera not in CAMERAS:
+            raise InputError(f"--camera {self.camera!r}: graspnetAPI accepts {' or '.join(CAMERAS)}")
+        if not self.factor_depth > 0:
+            raise InputError(f"--factor-depth {self.factor_depth}: must be > 0 (GraspNet: 1000)")
+
+    @property
+    def label_mode(self) -> str:
+        if self.labels != "auto":
+            return self.labels
+        return "object" if self.overlay is None and self.score == "analytic" else "scene"
+
+
+def library_object_ids(library: Library) -> dict[str, int]:
+    """GraspNet object id of every library object: its index in the manifest (sorted by name)."""
+    return {o.name: k for k, o in enumerate(library.objects)}
+
+
+def _write_once(path: Path, data: bytes, what: str) -> None:
+    """Write `data` unless `path` already holds exactly it; different bytes are a conflict."""
+    if path.is_file():
+        if sha256_bytes(path.read_bytes()) != sha256_bytes(data):
+            raise DatasetError(f"{path} already holds other {what}; export into a new --out (exports of one "
+                               "directory must share library, candidate grid and label mode)")
+        return
+    atomic_write_bytes(path, data)
+
+
+def _read_export_meta(out: Path) -> dict[str, Any] | None:
+    p = out / EXPORT_META
+    if not p.is_file():
+        if out.is_dir() and any(out.iterdir()):
+            raise DatasetError(f"{out} is not empty and holds no {EXPORT_META}; choose a new --out")
+        return None
+    meta = json.loads(p.read_text())
+    if meta.get("kind") != EXPORT_KIND or meta.get("schema_version") != EXPORT_SCHEMA_VERSION:
+        raise DatasetError(f"{p}: kind {meta.get('kind')!r} schema {meta.get('schema_version')}; this simgrasp "
+                           f"writes {EXPORT_KIND!r} schema {EXPORT_SCHEMA_VERSION}: export into a new --out")
+    return meta
+
+
+def _check_compatible(meta: dict[str, Any], layout: dict[str, Any], out: Path) -> None:
+    for k, v in layout.items():
+        if meta["layout"].get(k) != v:
+            raise DatasetError(f"{out} was exported with {k} = {meta['layout'].get(k)!r}, this export has {v!r}; "
+                               "export into a new --out")
+
+
+def _assign_ids(meta: dict[str, Any] | None, source: str, scenes: list[tuple[int, str]],
+                first_id: int | None) -> dict[int, int]:
+    """GraspNet id of each (simgrasp scene id, split): the id it already has (a rerun), else the next free
+    id of its split's block (or from `first_id`)."""
+    used: dict[int, str] = {}
+    had: dict[tuple[int, str], int] = {}
+    for rec in (meta or {}).get("scenes", {}).values():
+        used[int(rec["graspnet_id"])] = rec["split"]
+        if rec["source"] == source:
+            had[(int(rec["scene_id"]), rec["split"])] = int(rec["graspnet_id"])
+    out: dict[int, int] = {}
+    for sid, split in scenes:
+        if (sid, split) in had:
+            out[sid] = had[(sid, split)]
+            continue
+        gid = GRASPNET_SPLITS[split][0] if first_id is None else first_id
+        while gid in used:
+            gid += 1
+        used[gid] = split
+        out[sid] = gid
+    return out
+
+
+def _split_of(config: GraspNet1BConfig, spec_split: str, scene_id: int) -> str:
+    if config.split != "auto":
+        return config.split
+    if spec_split not in AUTO_SPLIT:
+        raise InputError(f"scene {scene_id} has split {spec_split!r}; pass --split with one of "
+                         f"{', '.join(GRASPNET_SPLITS)}")
+    return AUTO_SPLIT[spec_split]
+
+
+def _camera_arrays(views: dict[str, np.ndarray], spec: Any) -> dict[str, np.ndarray]:
+    """Per view: T_camera_object of every object; camera_poses (T_cam0_camV) and cam0_wrt_table."""
+    T_wc = np.asarray(views["T_world_camera"], dtype=np.float64)
+    T_wo = np.stack([o.T_world_object for o in spec.objects])
+    T_cw = np.stack([invert_T(T) for T in T_wc])
+    return {"T_camera_object": np.einsum("vij,ojk->voik", T_cw, T_wo),
+            "camera_poses": np.einsum("ij,vjk->vik", T_cw[0], T_wc), "cam0_wrt_table": T_wc[0]}
+
+
+def _render_rgb(spec: Any, library: Library, camera_cfg: dict[str, Any], T_wc: np.ndarray) -> np.ndarray:
+    """RGB images (V, H, W, 3) uint8 of the scene from its own cameras (MuJoCo, headless)."""
+    from simgrasp.sensing.camera import CameraConfig
+    from simgrasp.sensing.render import SceneRenderer, render_model
+
+    cam = CameraConfig(**camera_cfg)
+    model, data = render_model(spec, library, cam)
+    with SceneRenderer(model, data, cam) as r:
+        return np.stack([r.rgb(T) for T in T_wc])
+
+
+def _object_files(out: Path, gid: int, arrays: GraspNetArrays, mode: str, config: GraspNet1BConfig,
+                  library: Library, name: str) -> None:
+    """grasp_label, tolerance and model files of one object (written once, identical on every export)."""
+    if mode == "object":
+        label = npz_bytes({"points": arrays.points, "offsets": arrays.offsets, "scores": arrays.scores})
+        tol = tolerance_labels(arrays.points, arrays.scores, config.mu_thresh, config.pos_ratio_thresh)
+        _write_once(out / "tolerance" / f"{gid:03d}_tolerance.npy", files.npy_bytes(tol), f"tolerance of {name}")
+    else:  # scene mode: scores live per scene; no `scores` key so an unmodified loader cannot read clean ones
+        label = npz_bytes({"points": arrays.points, "simgrasp_scene_labels": np.array(True)})
+    _write_once(out / "grasp_label" / f"{gid:03d}_labels.npz", label, f"grasp labels of {name}")
+    mdir = out / "models" / f"{gid:03d}"
+    if not (mdir / "nontextured.ply").is_file():
+        import trimesh
+
+        rec = library.get(name)
+        mesh = trimesh.load(library.path(rec.collision_mesh), force="mesh", process=False)
+        atomic_write_bytes(mdir / "nontextured.ply", mesh.export(file_type="ply"))
+        atomic_write_bytes(mdir / "textured.obj", library.path(rec.visual_mesh).read_bytes())
+
+
+def _scene_labels(L: SceneLabels, dataset: Path, sid: int, config: GraspNet1BConfig) -> list[GraspNetArrays]:
+    grid = (overlay_grid(dataset, sid, config.overlay, L) if config.overlay is not None
+            else clean_grid(L, config.score))
+    return [graspnet_object_arrays(L, grid, i) for i in range(L.n_objects)]
+
+
+def _write_scene(out: Path, gid: int, dset: SceneDataset, sid: int, spec: Any, library: Library,
+                 arrays: list[GraspNetArrays], ids: list[int], config: GraspNet1BConfig, record: dict[str, Any]
+                 ) -> None:
+    """Every per-scene file of one scene; the scene folder (with simgrasp.json) is renamed into place last."""
+    name = f"scene_{gid:04d}"
+    atomic_write_bytes(out / "collision_label" / name / "collision_labels.npz",
+                       npz_bytes({f"arr_{i}": a.collision for i, a in enumerate(arrays)}))
+    if config.label_mode == "scene":
+        doc: dict[str, np.ndarray] = {}
+        for i, a in enumerate(arrays):
+            doc |= {f"scores_{i}": a.scores, f"offsets_{i}": a.offsets, f"observed_{i}": a.observed,
+                    f"tolerance_{i}": tolerance_labels(a.points, a.scores, config.mu_thresh, config.pos_ratio_thresh)}
+        atomic_write_bytes(out / "scene_label" / name / "labels.npz", npz_bytes(doc))
+    views = dset.views(sid)
+    depth = views.get("depth_noisy", views["depth"])
+    cam = _camera_arrays(views, spec)
+    camera_cfg = dset.meta["config"]["camera"]
+    rgb = _render_rgb(spec, library, camera_cfg, views["T_world_camera"]) if config.rgb else None
+    gids = np.asarray(ids, dtype=np.int64)
+    names = [o.name for o in spec.objects]
+    record["views"] = int(len(depth))
+    with atomic_directory(out / "scenes" / name) as tmp:
+        (tmp / "object_id_list.txt").write_text("".join(f"{g}\n" for g in ids))
+        cdir = tmp / config.camera
+        for sub in ("rgb", "depth", "label", "meta", "annotations"):
+            (cdir / sub).mkdir(parents=True)
+        for v in range(len(depth)):
+            stem = f"{v:04d}"
+            (cdir / "depth" / f"{stem}.png").write_bytes(files.png_bytes(files.depth_png(depth[v], config.factor_depth)))
+            (cdir / "label" / f"{stem}.png").write_bytes(files.png_bytes(files.label_png(views["segmentation"][v], gids)))
+            if rgb is not None:
+                (cdir / "rgb" / f"{stem}.png").write_bytes(files.png_bytes(rgb[v]))
+            (cdir / "meta" / f"{stem}.mat").write_bytes(
+                files.meta_mat_bytes(gids + 1, cam["T_camera_object"][v], views["K"], config.factor_depth))
+            (cdir / "annotations" / f"{stem}.xml").write_bytes(
+                files.annotation_xml_bytes(ids, names, cam["T_camera_object"][v]))
+        (cdir / "camera_poses.npy").write_bytes(files.npy_bytes(cam["camera_poses"]))
+        (cdir / "cam0_wrt_table.npy").write_bytes(files.npy_bytes(cam["cam0_wrt_table"]))
+        (cdir / "camK.npy").write_bytes(files.npy_bytes(np.asarray(views["K"], dtype=np.float64)))
+        (tmp / SCENE_RECORD).write_text(json.dumps(record, sort_keys=True, indent=2) + "\n")
+        for p in [tmp, *tmp.rglob("*")]:  # mkdtemp makes the folder owner-only; exports are shared read-only
+            p.chmod(0o755 if p.is_dir() else 0o644)
+
+
+def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BConfig = GraspNet1BConfig()
+                      ) -> dict[str, Any]:
+    """Export the labelled scenes of `dataset` into GraspNet-1Billion directory `out` (created, or added to:
+    several datasets, e.g. a train set and test sets, go into one directory). Returns the export record."""
+    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.scenes.spec import SceneSpec
+
+    root, out = Path(dataset), Path(out)
+    dset = SceneDataset(root)
+    ldset = LabelDataset(root)
+    library = Library.load(dset.meta.get("library_root"))
+    if dset.meta.get("library_hash") not in (None, library.hash):
+        raise DatasetError(f"library {library.root} is not the one {root} was made with; it moved or changed")
+    labelled = ldset.scene_ids
+    want = labelled if config.scene_ids is None else [int(s) for s in config.scene_ids]
+    missing = sorted(set(want) - set(labelled))
+    if missing:
+        raise InputError(f"{root}: scenes {missing[:5]} have no complete labels; run `simgrasp label {root}` "
+                         "or leave them out of --scenes")
+    unlabelled = sorted(set(dset.scene_ids) - set(labelled)) if config.scene_ids is None else []
+    if unlabelled:
+        log.warning("%s: %d accepted scenes without labels are not exported: %s", root, len(unlabelled), unlabelled[:5])
+    obj_ids = library_object_ids(library)
+    first = ldset.labels(want[0]) if want else None
+    layout = {"library_hash": library.hash, "camera": config.camera, "label_mode": config.label_mode,
+              "factor_depth": config.factor_depth,
+              "grid": None if first is None else {"views": int(len(first.views)), "angles": int(len(first.angles)),
+                                                  "depths": [float(d) for d in first.depths]}}
+    meta = _read_export_meta(out)
+    if meta is not None:
+        _check_compatible(meta, layout, out)
+    source = scenes_dataset_hash(root)
+    specs = {sid: SceneSpec.from_json(dset.scene_json(sid)) for sid in want}
+    splits = {sid: _split_of(config, specs[sid].split, sid) for sid in want}
+    gids = _assign_ids(meta, source, [(sid, splits[sid]) for sid in want], config.first_id)
+    out.mkdir(parents=True, exist_ok=True)
+    records = dict((meta or {}).get("scenes", {}))
+    for sid in want:
+        spec = specs[sid]
+        names = [o.name for o in spec.objects]
+        if len(set(names)) != len(names):
+            raise InputError(f"{root}: scene {sid} holds one library object twice; GraspNet's layout names objects "
+                             "by id (one instance each): export scenes made with unique_objects = true")
+        L = ldset.labels(sid)
+        if not np.allclose(L.views, first.views) or len(L.angles) != len(first.angles):
+            raise DatasetError(f"{root}: scene {sid} has another candidate grid than scene {want[0]}")
+        arrays = _scene_labels(L, root, sid, config)
+        ids = [obj_ids[n] for n in names]
+        obj_arrays = arrays if config.label_mode == "object" else _scene_labels(
+            L, root, sid, dataclasses.replace(config, overlay=None, score="analytic", labels="object"))
+        for gid, a, name in zip(ids, obj_arrays, names):
+            _object_files(out, gid, a, config.label_mode, config, library, name)
+        rec = {"source": source, "dataset": str(root.resolve()), "scene_id": int(sid), "graspnet_id": gids[sid],
+               "split": splits[sid], "simgrasp_split": spec.split, "overlay": config.overlay, "score": config.score,
+               "objects": {str(g): n for g, n in zip(ids, names)}}
+        _write_scene(out, gids[sid], dset, sid, spec, library, arrays, ids, config, rec)
+        records[f"scene_{gids[sid]:04d}"] = rec
+        log.info("exported scene %d of %s as scene_%04d (%s)", sid, root, gids[sid], splits[sid])
+    by_split: dict[str, list[int]] = {}
+    for rec in records.values():
+        by_split.setdefault(rec["split"], []).append(int(rec["graspnet_id"]))
+    split_doc = {s: sorted(v) for s, v in sorted(by_split.items())}
+    atomic_write_json(out / "splits.json", split_doc)
+    objects = dict((meta or {}).get("objects", {}))
+    for rec in records.values():
+        objects.update(rec["objects"])
+    doc = artifact_meta(EXPORT_KIND, config, None, source, schema_version=EXPORT_SCHEMA_VERSION,
+                        layout=layout, scenes=dict(sorted(records.items())), splits=split_doc,
+                        objects=dict(sorted(objects.items(), key=lambda kv: int(kv[0]))),
+                        exports=[*(meta or {}).get("exports", []),
+                                 {"dataset": str(root.resolve()), "source": source, "config": config_to_dict(config),
+                                  "scenes": len(want)}])
+    atomic_write_json(out / EXPORT_META, doc)
+    return doc
