@@ -6,7 +6,8 @@ Owns a run directory::
     RUN/checkpoint.pt    # after every epoch, atomic (simgrasp.train.checkpoint)
     RUN/metrics.csv      # one row per epoch (rewritten atomically from the checkpoint's history)
     RUN/summary.json     # the last epoch's metrics and where things are
-    RUN/tensorboard/     # scalars per epoch, when tensorboard is installed
+    RUN/tensorboard/     # scalars per step and epoch, config as text, when tensorboard is installed
+                         # (simgrasp.train.tb_log)
 
 Determinism: the weights come from `build_model(seed)`, the sample order of epoch e from a
 torch.Generator seeded with derive_seed(seed, 1, e), point sampling and augmentation from
@@ -38,6 +39,7 @@ from simgrasp.model import build_model
 from simgrasp.train.checkpoint import CHECKPOINT, dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
 from simgrasp.train.config import TrainConfig
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
+from simgrasp.train.tb_log import TensorBoardLog
 
 log = logging.getLogger(__name__)
 
@@ -105,14 +107,6 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     for r in rows:
         w.writerow({k: r.get(k, "") for k in keys})
     atomic_write_text(path, buf.getvalue())
-
-
-def _tensorboard(out: Path):
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard not installed: CSV only
-        return None
-    return SummaryWriter(str(out / "tensorboard"))
 
 
 def _progress(total: int, desc: str, enabled: bool):
@@ -187,7 +181,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
             torch.set_rng_state(state["rng"]["torch"])
             start, step, history = int(state["epoch"]), int(state["step"]), list(state["history"])
             log.info("resuming %s at epoch %d", out, start)
-        writer = _tensorboard(out)
+        tb = TensorBoardLog(out, conf, start_step=step)
         n = len(ds)
         bs = config.batch_size
         t_run = time.perf_counter()
@@ -221,6 +215,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
                 if teacher is not None:
                     teacher.update(model, config.teacher_decay)
                 step += 1
+                tb.step(step, loss.detach(), terms, lr)
                 metrics.add(loss.detach(), {k: v.detach() for k, v in terms.items()}, outputs, targets)
                 if bar is not None:
                     bar.update(1)
@@ -245,14 +240,9 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
                 "history": history,
             })
             _write_csv(out / "metrics.csv", history)
-            if writer is not None:
-                for k, v in row.items():
-                    if isinstance(v, (int, float)) and k != "epoch":
-                        writer.add_scalar(k, v, epoch + 1)
-                writer.flush()
+            tb.epoch(epoch + 1, row)
             log.info("epoch %d: loss %.4f objectness acc %.3f", epoch + 1, row["loss"], row.get("objectness_acc", float("nan")))
-        if writer is not None:
-            writer.close()
+        tb.close()
         summary = {"run": str(out), "epochs": len(history), "steps": step, "dataset_hash": d_hash,
                    "overlay_hash": o_hash, "checkpoint": str(ckpt_path), "seconds": time.perf_counter() - t_run,
                    "last": history[-1] if history else None, "stopped_early": stopped}

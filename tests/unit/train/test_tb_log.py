@@ -1,0 +1,48 @@
+"""TensorBoard logging beside metrics.csv: scalars per step and epoch, the config as text, clean resume."""
+
+import csv
+
+import pytest
+from test_train import FAST
+
+from simgrasp.train import TrainConfig, train
+
+pytest.importorskip("tensorboard")
+
+
+def _events(run):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run / "tensorboard"), size_guidance={"scalars": 0, "tensors": 0})
+    acc.Reload()
+    return acc
+
+
+def test_scalars_per_step_and_epoch_and_config_text(synth_dataset, tmp_path):
+    cfg = TrainConfig(loss="baseline", epochs=2, **FAST)
+    run = tmp_path / "run"
+    train(synth_dataset, cfg.replace(epochs=1), run, progress=False)
+    s = train(synth_dataset, cfg, run, resume=True, progress=False)  # a resumed run appends, no duplicates
+    acc = _events(run)
+    tags = acc.Tags()["scalars"]
+    assert {"step/loss", "step/lr", "step/objectness", "step/view", "epoch/loss", "epoch/lr"} <= set(tags)
+    steps = [e.step for e in acc.Scalars("step/loss")]
+    assert steps == list(range(1, s["steps"] + 1))
+    rows = list(csv.DictReader((run / "metrics.csv").read_text().splitlines()))
+    ep = acc.Scalars("epoch/loss")
+    assert [e.step for e in ep] == [1, 2]
+    assert [e.value for e in ep] == pytest.approx([float(r["loss"]) for r in rows], rel=1e-6)
+    text = acc.Tensors("config/text_summary")[0].tensor_proto.string_val[0].decode()
+    assert '"loss": "baseline"' in text and '"epochs": 1' in text
+
+
+def test_off_switch(tmp_path, monkeypatch):
+    from simgrasp.train.tb_log import TensorBoardLog, tensorboard_available
+
+    assert tensorboard_available()
+    monkeypatch.setenv("SIMGRASP_TENSORBOARD", "0")
+    log = TensorBoardLog(tmp_path, {"x": 1})
+    log.step(1, 0.5, {}, 1e-3)
+    log.epoch(1, {"loss": 0.5})
+    log.close()
+    assert not tensorboard_available() and not log.enabled and not (tmp_path / "tensorboard").exists()
