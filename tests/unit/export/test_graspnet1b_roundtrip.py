@@ -301,3 +301,19 @@ def test_overlay_export_keeps_missing_labels_missing(gn_dataset, tmp_path):
         label = np.load(out / "grasp_label" / f"{ids[0]:03d}_labels.npz")
         assert label["points"].shape[1] == 3 and "scores" not in label.files and "offsets" not in label.files
     assert hidden_seen > 100
+
+
+def test_physical_scores_export_unverified_cells_as_missing(gn_dataset, tmp_path):
+    from simgrasp.export import GraspNet1BConfig, export_graspnet1b
+
+    out = tmp_path / "physical"
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(score="physical", rgb=False))
+    for scene, sid in _scenes(out):
+        L = load_scene_labels(gn_dataset, sid)
+        z = np.load(out / "scene_label" / scene / "labels.npz")
+        scores = np.concatenate([z[f"scores_{i}"] for i in range(L.n_objects)]).reshape(-1)
+        observed = np.concatenate([z[f"observed_{i}"] for i in range(L.n_objects)]).reshape(-1)
+        valid = L.valid.reshape(-1)
+        assert len(L.phys_cell) > 0 and set(np.flatnonzero(valid & observed)) == set(L.phys_cell)
+        np.testing.assert_array_equal(scores[L.phys_cell], np.where(np.isfinite(L.phys_score), L.phys_score, -1))
+        assert np.all(np.isnan(scores[valid & ~observed])) and np.all(scores[~valid] == -1)
