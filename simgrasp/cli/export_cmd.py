@@ -3,7 +3,9 @@
 * `export DATASET --format graspnet1b --out DIR [--overlay NAME] [--split S] [--score S]`: GraspNet-1Billion's
   layout (graspnet-baseline, graspnetAPI); docs/interop.md;
 * `export DATASET --scene I --grasps OUT.npy [--ply OUT.ply]` (`--format graspgroup`, the default): one
-  scene's labelled grasps as a graspnetAPI GraspGroup array, its fused point cloud as PLY.
+  scene's labelled grasps as a graspnetAPI GraspGroup array, its fused point cloud as PLY;
+* `export EXPORT_DIR --format graspnet1b-dump --dump DUMP --out FOLDER [--source DATASET]`: graspnet-baseline's
+  test.py predictions on an export, back as a `--planner grasps:FOLDER` for `simgrasp evaluate`.
 
 Nothing heavy (mujoco, open3d, torch) is imported at module level.
 """
@@ -22,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "datasets (train, test splits) can be exported into one --out. --format graspgroup: one "
                        "scene's labelled grasps as GraspGroup rows (N, 17).")
     e.add_argument("dataset", type=Path)
-    e.add_argument("--format", choices=("graspgroup", "graspnet1b"), default="graspgroup", help="default: graspgroup")
+    e.add_argument("--format", choices=("graspgroup", "graspnet1b", "graspnet1b-dump"), default="graspgroup",
+                   help="default: graspgroup; graspnet1b-dump: DATASET is an export dir, --dump graspnet-baseline's "
+                   "test.py --dump_dir, --out the grasps folder to write")
     g = e.add_argument_group("--format graspnet1b")
     g.add_argument("--out", type=Path, default=None, help="export directory (created, or added to)")
     g.add_argument("--overlay", default=None, help="corruption overlay NAME of the dataset (labels per scene)")
@@ -36,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--factor-depth", type=float, default=1000.0, help="depth PNG units per metre (default 1000: mm)")
     g.add_argument("--first-id", type=int, default=None, help="first GraspNet scene id (default: the split's next free)")
     g.add_argument("--scenes", default=None, help="comma-separated simgrasp scene ids (default: every labelled scene)")
+    g.add_argument("--dump", type=Path, default=None, help="graspnet1b-dump: graspnet-baseline test.py's --dump_dir")
+    g.add_argument("--source", type=Path, default=None,
+                   help="graspnet1b-dump: the simgrasp dataset whose exported scenes to convert")
     s = e.add_argument_group("--format graspgroup")
     s.add_argument("--scene", type=int, default=None, help="scene id")
     s.add_argument("--grasps", type=Path, default=None, help="output GraspGroup .npy (N, 17)")
@@ -60,7 +67,14 @@ def _run(args: argparse.Namespace) -> int:
             print(f"{r['ply']}: {r['points']} points (all views fused, world frame)")
         return 0
     if args.out is None:
-        raise InputError("--format graspnet1b needs --out DIR")
+        raise InputError(f"--format {args.format} needs --out DIR")
+    if args.format == "graspnet1b-dump":
+        if args.dump is None:
+            raise InputError("--format graspnet1b-dump needs --dump DUMP_DIR (graspnet-baseline test.py's --dump_dir)")
+        from simgrasp.export.graspnet_dump import dump_to_folder
+
+        print(json.dumps(dump_to_folder(args.dataset, args.dump, args.out, dataset=args.source, camera=args.camera)))
+        return 0
     try:
         scenes = None if args.scenes is None else tuple(int(x) for x in args.scenes.split(",") if x.strip())
     except ValueError:

@@ -235,7 +235,7 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), progress: Calla
     eval_dir = out / "eval"
     rep.files = write_outputs(eval_dir, docs)
     try:
-        rep.files["executed_grasps"] = str(_render_executed(tests[0], docs, eval_dir / "executed_grasps.png"))
+        rep.files["executed_grasps"] = str(_render_executed(tests[0], docs, planners, eval_dir / "executed_grasps.png"))
     except Exception as exc:  # a picture is not worth failing the demo for; say why
         say(f"render of executed grasps skipped: {exc}")
     from simgrasp.evaluate.report import json_safe, markdown_table
@@ -246,36 +246,57 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), progress: Calla
     return rep
 
 
-def _render_executed(dataset: Path, docs: list[dict[str, Any]], path: Path) -> Path:
-    """A render of the first test scene with the analytic planner's executed grasps (green: success, red: failure)."""
+def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[tuple[str, Any]], path: Path,
+                     view: int = 0) -> Path:
+    """Each planner's executed grasps in the first evaluated scene of `dataset`, side by side (colour = outcome).
+
+    Results store verdicts, not poses: every planner is deterministic per view, so re-planning gives the
+    grasps the evaluation judged; the re-planned scores are checked against the stored ones, and where
+    they differ the grasps are executed again (same trial settings) rather than shown with the wrong
+    verdicts.
+    """
     import numpy as np
 
     from simgrasp.assets.library import Library
-    from simgrasp.core.grasp import GraspSet
-
-    # The analytic planner is deterministic (seeded per view): re-planning gives the poses the results
-    # judged (they store verdicts, not poses).
     from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
-    from simgrasp.evaluate.planners import AnalyticPlanner, Observation
+    from simgrasp.evaluate.config import PhysicsEvalConfig
+    from simgrasp.evaluate.planners import Observation
+    from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.scenes.spec import SceneSpec
-    from simgrasp.sensing.camera import CameraConfig, free_view_pose
-    from simgrasp.sensing.pictures import render_rgb, write_png
 
-    doc = next(d for d in docs if d["planner"].get("kind") == "analytic-antipodal")
     dset = SceneDataset(dataset)
     lib = Library.load(dset.meta.get("library_root"))
-    scene = next(s for s in doc["scenes"] if s["scene_id"] in dset.scene_ids)
-    sid = scene["scene_id"]
-    spec = SceneSpec.from_json(dset.scene_json(sid))
-    pts, _ = dset.cloud(sid, 0)
-    obs = Observation(pts, dset.views(sid)["T_world_camera"][0], scene_id=sid, view=0, dataset=dset.root, spec=spec,
-                      library=lib)
-    va = evaluate_view_ap(AnalyticPlanner().plan(obs), SceneGeometry(spec, lib))
-    ph = scene["views"][0].get("physics", {})
-    k = ph.get("n_executed", min(5, len(va.grasps)))
-    g = va.grasps[np.arange(min(k, len(va.grasps)))]
-    ok = np.array(ph.get("success", [1] * len(g))[: len(g)], dtype=np.float64)
-    g = GraspSet(ok, g.width, g.height, g.depth, g.rotation, g.translation, g.object_id)
-    img = render_rgb(spec, lib, CameraConfig(width=800, height=600), free_view_pose(-60.0, 50.0, 0.6), g)
-    return write_png(path, img)
+    by_label = {str(d["planner"].get("label") or d["planner"].get("name")): d for d in docs}
+    panels = []
+    sid = None
+    for label, planner in planners:
+        doc = by_label.get(label)
+        recs = [s for s in (doc or {}).get("scenes", []) if s["scene_id"] in dset.scene_ids and s["split"] ==
+                SceneSpec.from_json(dset.scene_json(s["scene_id"])).split]
+        if not recs:
+            continue
+        scene = recs[0] if sid is None else next((s for s in recs if s["scene_id"] == sid), recs[0])
+        sid = scene["scene_id"]
+        vrec = next(v for v in scene["views"] if v["view"] == view)
+        spec = SceneSpec.from_json(dset.scene_json(sid))
+        pts, _ = dset.cloud(sid, view)
+        obs = Observation(pts, dset.views(sid)["T_world_camera"][view], scene_id=sid, view=view, dataset=dset.root,
+                          spec=spec, library=lib)
+        va = evaluate_view_ap(planner.plan(obs), SceneGeometry(spec, lib))
+        ph = vrec.get("physics", {})
+        k = min(int(ph.get("n_executed", 0)), len(va.grasps))
+        g = va.grasps[np.arange(k)]
+        ok = np.array(ph.get("success", [])[:k], dtype=bool)
+        if not np.allclose(g.score, vrec["ap"]["score"][:k]) or len(ok) != k:
+            from simgrasp.physics.trials import SUCCESS, run_trials
+
+            pcfg = PhysicsEvalConfig(**{f: v for f, v in doc["config"]["physics"].items()
+                                        if f in PhysicsEvalConfig.__dataclass_fields__})
+            ok = run_trials(spec, lib, g, g.object_id, pcfg.trial_config()).outcome == SUCCESS
+        panels.append(ExecutedPanel(render_outcomes(spec, lib, g, ok), label,
+                                    f"{dset.root.name} scene {sid} ({spec.split}), view {view}", ok))
+    if not panels:
+        raise ValueError(f"no evaluated scene of {dataset} to render")
+    return plot_executed_grasps(panels, path, f"Executed grasps (MuJoCo trials) of each planner's top "
+                                f"{len(panels[0].success)}: {dset.root.name} scene {sid}, view {view}")

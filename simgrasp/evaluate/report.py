@@ -1,21 +1,18 @@
-"""Results files of an evaluation: the JSON document, a markdown table in the paper's layout, PNG plots.
+"""Results files of an evaluation: the JSON document, a markdown table in the paper's layout, and the PNG
+plots of `simgrasp.evaluate.plots`.
 
 The table has one row per planner (or planner/loss): AP, AP_0.8, AP_0.4 per split (seen / similar /
 novel, the splits present), then the physics columns (success@1, top-k success rate, physics AP,
-analytic/physics agreement) and the clutter columns (GSR, DR) where those modes ran. Plots use
-matplotlib's Agg backend, imported only here.
+analytic/physics agreement) and the clutter columns (GSR, DR) where those modes ran.
 """
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from simgrasp.io.atomic import atomic_write_bytes, atomic_write_json, atomic_write_text
+from simgrasp.io.atomic import atomic_write_json, atomic_write_text
 
 SPLIT_ORDER = ("seen", "similar", "novel")
 
@@ -69,66 +66,6 @@ def markdown_table(docs: list[dict[str, Any]]) -> str:
     return "\n".join(lines + notes) + "\n"
 
 
-def _png_bytes(fig: Any) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    return buf.getvalue()
-
-
-def plot_precision(docs: list[dict[str, Any]], path: Path) -> Path:
-    """precision@k curves per mu (one panel per planner), pooled over all evaluated views."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    docs = [d for d in docs if "all" in d["aggregate"]]
-    n = max(1, len(docs))
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.2), squeeze=False, sharey=True)
-    for ax, d in zip(axes[0], docs):
-        p = np.array(d["aggregate"]["all"]["precision_mean"])
-        fr = d["config"]["ap"]["friction"]
-        k = np.arange(1, p.shape[0] + 1)
-        for m, mu in enumerate(fr):
-            ax.plot(k, p[:, m], label=f"μ={mu:g}", color=plt.cm.viridis(m / max(1, len(fr) - 1)))
-        ax.set_title(str(d["planner"].get("label") or d["planner"].get("name")), fontsize=9)
-        ax.set_xlabel("k")
-        ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("precision@k")
-    axes[0][-1].legend(fontsize=7)
-    fig.tight_layout()
-    atomic_write_bytes(path, _png_bytes(fig))
-    plt.close(fig)
-    return path
-
-
-def plot_success_by_family(docs: list[dict[str, Any]], path: Path) -> Path | None:
-    """Physics success rate of executed grasps by object family, one bar group per planner."""
-    rows = [(str(d["planner"].get("label") or d["planner"].get("name")), d["aggregate"].get("all", {})
-             .get("physics", {}).get("success_by_family")) for d in docs]
-    rows = [(n, r) for n, r in rows if r]
-    if not rows:
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fams = sorted({f for _, r in rows for f in r})
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(fams) * len(rows) / 2 + 2), 3.2))
-    w = 0.8 / len(rows)
-    for i, (name, r) in enumerate(rows):
-        ax.bar(np.arange(len(fams)) + i * w, [100 * r.get(f, {}).get("success_rate", 0.0) for f in fams], w, label=name)
-    ax.set_xticks(np.arange(len(fams)) + 0.4 - w / 2)
-    ax.set_xticklabels(fams, rotation=30, ha="right", fontsize=8)
-    ax.set_ylabel("physics success of top-k (%)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    atomic_write_bytes(path, _png_bytes(fig))
-    plt.close(fig)
-    return path
-
-
 def json_safe(obj: Any) -> Any:
     """NaN / inf become null (JSON has no NaN): e.g. a success rate of a planner that returned no grasp."""
     if isinstance(obj, float):
@@ -149,6 +86,8 @@ def write_outputs(out: Path, docs: list[dict[str, Any]], plots: bool = True) -> 
     atomic_write_json(out / "results.json", docs[0] if len(docs) == 1 else {"runs": docs})
     atomic_write_text(out / "table.md", markdown_table(docs))
     if plots and any("all" in d["aggregate"] for d in docs):
+        from simgrasp.evaluate.plots import plot_precision, plot_success_by_family
+
         files["precision_plot"] = str(plot_precision(docs, out / "precision_at_k.png"))
         fam = plot_success_by_family(docs, out / "success_by_family.png")
         if fam:

@@ -5,7 +5,12 @@ MuJoCo (for RGB renders); never torch.
 graspnetAPI read; `labels` maps simgrasp's labels (and corruption overlays) onto GraspNet's label arrays.
 """
 
-from simgrasp.export.graspnet1b import GRASPNET_SPLITS, GraspNet1BConfig, export_graspnet1b, library_object_ids
+from simgrasp.export.graspnet1b import (
+           GRASPNET_SPLITS,
+           GraspNet1BConfig,
+           export_graspnet1b,
+           library_object_ids,
+)
 from simgrasp.export.labels import FAILURE, MISSING, GridLabels, clean_grid, overlay_grid, tolerance_labels
 
 __all__ = ["FAILURE", "GRASPNET_SPLITS", "MISSING", "GraspNet1BConfig", "GridLabels", "clean_grid",

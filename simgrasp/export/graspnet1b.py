@@ -47,8 +47,14 @@ from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.core.transforms import invert_T
 from simgrasp.export import files
-from simgrasp.export.labels import SCORE_SOURCES, GraspNetArrays, clean_grid, graspnet_object_arrays, overlay_grid
-from simgrasp.export.labels import tolerance_labels
+from simgrasp.export.labels import (
+    SCORE_SOURCES,
+    GraspNetArrays,
+    clean_grid,
+    graspnet_object_arrays,
+    overlay_grid,
+    tolerance_labels,
+)
 from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_write_json, npz_bytes
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.hashing import sha256_bytes
@@ -238,7 +244,7 @@ def _write_scene(out: Path, gid: int, dset: SceneDataset, sid: int, spec: Any, l
     rgb = _render_rgb(spec, library, camera_cfg, views["T_world_camera"]) if config.rgb else None
     gids = np.asarray(ids, dtype=np.int64)
     names = [o.name for o in spec.objects]
-    record["views"] = int(len(depth))
+    record["views"] = len(depth)
     with atomic_directory(out / "scenes" / name) as tmp:
         (tmp / "object_id_list.txt").write_text("".join(f"{g}\n" for g in ids))
         cdir = tmp / config.camera
@@ -288,7 +294,7 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     first = ldset.labels(want[0]) if want else None
     layout = {"library_hash": library.hash, "camera": config.camera, "label_mode": config.label_mode,
               "factor_depth": config.factor_depth,
-              "grid": None if first is None else {"views": int(len(first.views)), "angles": int(len(first.angles)),
+              "grid": None if first is None else {"views": len(first.views), "angles": len(first.angles),
                                                   "depths": [float(d) for d in first.depths]}}
     meta = _read_export_meta(out)
     if meta is not None:

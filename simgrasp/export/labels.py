@@ -30,8 +30,14 @@ from pathlib import Path
 import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
-from simgrasp.io.labels import FLAG_COLLIDES, FLAG_COLLIDES_PATH, FLAG_EMPTY, FLAG_NO_CONTACT, FLAG_TOO_WIDE
-from simgrasp.io.labels import SceneLabels
+from simgrasp.io.labels import (
+    FLAG_COLLIDES,
+    FLAG_COLLIDES_PATH,
+    FLAG_EMPTY,
+    FLAG_NO_CONTACT,
+    FLAG_TOO_WIDE,
+    SceneLabels,
+)
 
 FAILURE = -1.0  # GraspNet's score of a grasp that holds at no friction coefficient
 MISSING = np.float32(np.nan)  # simgrasp's marker of an unobserved label (graspnet-baseline has none)

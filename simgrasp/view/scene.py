@@ -178,7 +178,7 @@ def _log_trial(rec: Any, spec: Any, library: Any, grasp: GraspSet, fps: float) -
     mujoco.mj_setState(tm.model, d, states[0], mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
     mujoco.mj_forward(tm.model, d)
     bodies = log_model(rec, tm.model, d, "world/trial")
-    step = max(1, int(round(1.0 / (fps * cfg.timestep))))
+    step = max(1, round(1.0 / (fps * cfg.timestep)))
     frames = list(range(0, len(states), step)) + ([len(states) - 1] if (len(states) - 1) % step else [])
     for i in frames:
         mujoco.mj_setState(tm.model, d, states[i], mujoco.mjtState.mjSTATE_FULLPHYSICS.value)

@@ -125,7 +125,7 @@ def test_layout_paths_keys_and_shapes(gn_export, gn_dataset):
         views = dset.views(sid)
         n_views, H, W = views["depth"].shape
         L = load_scene_labels(gn_dataset, sid)
-        P, V, A, D = L.grid_shape
+        _, V, A, D = L.grid_shape
         ids = [int(x) for x in (gn_export / "scenes" / scene / "object_id_list.txt").read_text().split()]
         cam_poses = np.load(gn_export / "scenes" / scene / CAMERA / "camera_poses.npy")
         align = np.load(gn_export / "scenes" / scene / CAMERA / "cam0_wrt_table.npy")
@@ -202,7 +202,7 @@ def test_grasps_rebuilt_from_the_export_are_simgrasps_labels(gn_export, gn_datas
             for i, obj_idx in enumerate(obj_idxs):
                 points, offsets, scores, _tol = load_object_labels(gn_export, int(obj_idx) - 1)
                 pose = meta["poses"][:, :, i]
-                n, V, A, D = scores.shape
+                V = scores.shape[1]
                 mask = (scores > 0) & ~coll[i]
                 p, vv, a, dd = np.nonzero(mask)
                 R_obj = viewpoint_to_matrix(-graspnet_views(V)[vv].astype(np.float64), offsets[p, vv, a, dd, 0])
@@ -317,3 +317,30 @@ def test_physical_scores_export_unverified_cells_as_missing(gn_dataset, tmp_path
         assert len(L.phys_cell) > 0 and set(np.flatnonzero(valid & observed)) == set(L.phys_cell)
         np.testing.assert_array_equal(scores[L.phys_cell], np.where(np.isfinite(L.phys_score), L.phys_score, -1))
         assert np.all(np.isnan(scores[valid & ~observed])) and np.all(scores[~valid] == -1)
+
+
+def test_graspnet_baseline_dump_comes_back_as_world_frame_grasps(gn_export, gn_dataset, tmp_path):
+    """test.py writes camera-frame GraspGroup rows per image; they come back in simgrasp's world frame."""
+    from simgrasp.cli import main
+    from simgrasp.evaluate.planners import FolderPlanner, Observation
+
+    dset = SceneDataset(gn_dataset)
+    L = load_scene_labels(gn_dataset, 1)
+    cells = np.flatnonzero(L.valid)[:40]
+    world = L.to_graspset(cells, np.linspace(1, 0, len(cells)))
+    T_wc = dset.views(1)["T_world_camera"][2]
+    T_cw = invert_T(T_wc)
+    arr = world.to_graspgroup_array()
+    arr[:, 4:13] = (T_cw[:3, :3] @ world.rotation).reshape(-1, 9)
+    arr[:, 13:16] = world.translation @ T_cw[:3, :3].T + T_cw[:3, 3]
+    arr[:, 16] = -1  # predictions carry no object id
+    dump = tmp_path / "dump" / "scene_0001" / CAMERA
+    dump.mkdir(parents=True)
+    np.save(dump / "0002.npy", arr)
+    folder = tmp_path / "grasps"
+    assert main(["export", str(gn_export), "--format", "graspnet1b-dump", "--dump", str(tmp_path / "dump"),
+                 "--out", str(folder)]) == 0
+    got = FolderPlanner(folder).plan(Observation(np.zeros((1, 3)), T_wc, scene_id=1, view=2))
+    np.testing.assert_allclose(got.rotation, world.rotation, atol=1e-9)
+    np.testing.assert_allclose(got.translation, world.translation, atol=1e-9)
+    np.testing.assert_array_equal(got.score, world.score)

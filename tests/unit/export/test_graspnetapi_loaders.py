@@ -44,12 +44,13 @@ SCRIPT = textwrap.dedent("""
 
 @pytest.fixture(scope="module")
 def graspnet_grid_export(small_library_dir, tmp_path_factory) -> tuple[Path, Path]:
+    from conftest import TINY  # tests/unit/conftest.py
+
     from simgrasp.candidates import CandidateConfig
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
     from simgrasp.labels.config import LabelConfig
     from simgrasp.labels.stage import run_labels
     from simgrasp.sensing.stage import load_stage_config, run_scenes
-    from conftest import TINY  # tests/unit/conftest.py
 
     d = tmp_path_factory.mktemp("gn_full")
     (d / "tiny.toml").write_text(TINY)
