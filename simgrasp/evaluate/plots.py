@@ -93,16 +93,27 @@ def plot_precision(docs: list[dict[str, Any]], path: Path, title: str | None = N
         ax.set_title(f"{planner_label(d)}" + (f"  (AP {ap:.1f})" if ap is not None else ""), fontsize=10)
         ax.grid(alpha=0.3)
         ax.set_ylim(0, 1)
-    for ax in axes.flat[len(docs):]:
+    spare = list(axes.flat[len(docs):])
+    for ax in spare:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("k (top-k grasps of a view)")
+    for c in range(cols):  # x labels on the lowest drawn panel of each column
+        col = [axes[r, c] for r in range(rows) if axes[r, c].get_visible()]
+        if col:
+            col[-1].xaxis.set_tick_params(labelbottom=True)
+            col[-1].set_xlabel("k (top-k grasps of a view)")
     for ax in axes[:, 0]:
         ax.set_ylabel("precision@k")
     fig.suptitle(title or run_title(docs, "precision@k"), fontsize=11)
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False,
-               title="grasp counts as a success when force closure holds at", title_fontsize=9)
-    fig.tight_layout(rect=(0, 0.1 if rows == 1 else 0.06, 1, 0.95))
+    legend = dict(handles=handles, fontsize=9, frameon=False, title="success when force closure holds at",
+                  title_fontsize=9)
+    if spare:  # the legend takes the first empty slot of the grid
+        spare[0].set_visible(True)
+        spare[0].axis("off")
+        spare[0].legend(loc="center", ncol=2, **legend)
+        fig.tight_layout(rect=(0, 0, 1, 0.95))
+    else:
+        fig.legend(loc="lower center", ncol=len(handles), **legend)
+        fig.tight_layout(rect=(0, 0.1 if rows == 1 else 0.06, 1, 0.95))
     return _png(fig, path)
 
 
@@ -121,8 +132,8 @@ def plot_success_by_family(docs: list[dict[str, Any]], path: Path, title: str | 
     for i, (name, r) in enumerate(rows):
         ax.bar(np.arange(len(fams)) + i * w, [100 * r.get(f, {}).get("success_rate", 0.0) for f in fams], w, label=name)
     ax.set_xticks(np.arange(len(fams)) + 0.4 - w / 2)
-    ax.set_xticklabels([f"{f}\n(n={max(r.get(f, {}).get('grasps', 0) for _, r in rows)})" for f in fams],
-                       rotation=0, fontsize=8)
+    ax.set_xticklabels(fams, rotation=30 if len(fams) > 6 else 0, ha="right" if len(fams) > 6 else "center",
+                       fontsize=8)
     ax.set_ylabel("physics success of the top-k (%)")
     ax.set_ylim(0, 100)
     ax.grid(axis="y", alpha=0.3)

@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 import scipy.io as scio
 from PIL import Image
 
@@ -121,6 +122,8 @@ def test_layout_paths_keys_and_shapes(gn_export, gn_dataset):
     dset = SceneDataset(gn_dataset)
     scenes = _scenes(gn_export)
     assert [s for s, _ in scenes] == ["scene_0000", "scene_0001"]  # train block starts at 0
+    lists = [set((gn_export / "scenes" / s / "object_id_list.txt").read_text().split()) for s, _ in scenes]
+    assert lists[0] & lists[1]  # an object in both scenes: its one label file held for both (checked on write)
     for scene, sid in scenes:
         views = dset.views(sid)
         n_views, H, W = views["depth"].shape
@@ -344,3 +347,15 @@ def test_graspnet_baseline_dump_comes_back_as_world_frame_grasps(gn_export, gn_d
     np.testing.assert_allclose(got.rotation, world.rotation, atol=1e-9)
     np.testing.assert_allclose(got.translation, world.translation, atol=1e-9)
     np.testing.assert_array_equal(got.score, world.score)
+
+
+def test_incompatible_exports_into_one_directory_are_refused(gn_export, gn_dataset):
+    from simgrasp.core.errors import DatasetError, InputError
+    from simgrasp.export import GraspNet1BConfig, export_graspnet1b
+
+    with pytest.raises(DatasetError, match="camera"):
+        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(camera="kinect", rgb=False))
+    with pytest.raises(DatasetError, match="label_mode"):
+        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(overlay="missing-0.5", rgb=False))
+    with pytest.raises(InputError, match="--labels scene"):
+        GraspNet1BConfig(overlay="missing-0.5", labels="object")
