@@ -203,8 +203,12 @@ def _object_files(out: Path, gid: int, arrays: GraspNetArrays, mode: str, config
     """grasp_label, tolerance and model files of one object (written once, identical on every export)."""
     if mode == "object":
         label = npz_bytes({"points": arrays.points, "offsets": arrays.offsets, "scores": arrays.scores})
-        tol = tolerance_labels(arrays.points, arrays.scores, config.mu_thresh, config.pos_ratio_thresh)
-        _write_once(out / "tolerance" / f"{gid:03d}_tolerance.npy", files.npy_bytes(tol), f"tolerance of {name}")
+        tol_path = out / "tolerance" / f"{gid:03d}_tolerance.npy"
+        label_path = out / "grasp_label" / f"{gid:03d}_labels.npz"
+        # Tolerance is a function of the label file: written with it, recomputed only when it is new.
+        if not (tol_path.is_file() and label_path.is_file() and label_path.read_bytes() == label):
+            tol = tolerance_labels(arrays.points, arrays.scores, config.mu_thresh, config.pos_ratio_thresh)
+            _write_once(tol_path, files.npy_bytes(tol), f"tolerance of {name}")
     else:  # scene mode: scores live per scene; no `scores` key so an unmodified loader cannot read clean ones
         label = npz_bytes({"points": arrays.points, "simgrasp_scene_labels": np.array(True)})
     _write_once(out / "grasp_label" / f"{gid:03d}_labels.npz", label, f"grasp labels of {name}")

@@ -171,14 +171,18 @@ def tolerance_labels(points: np.ndarray, scores: np.ndarray, mu_thresh: float = 
     pos = seen & (flat > 0) & (flat <= mu_thresh)
     tol = out.reshape(n, -1)
     for p in range(n):
-        # The ball of radius r is a prefix of the points sorted by distance: running counts give every r.
+        # The ball of radius r is a prefix of the points sorted by distance from p: running counts over
+        # that order give every radius; the ratio changes only where the ball gains a point.
         order = np.argsort(dists[p], kind="stable")
         n_pos = np.cumsum(pos[order], axis=0, dtype=np.int32)
         n_seen = np.cumsum(seen[order], axis=0, dtype=np.int32)
-        inside = np.searchsorted(dists[p][order], radii, side="right")
+        inside = np.searchsorted(dists[p][order], radii, side="right")  # ball sizes, >= 1 (p itself)
+        last_k, passed = -1, None
         for r, k in zip(radii, inside):
-            with np.errstate(invalid="ignore", divide="ignore"):
-                passed = n_pos[k - 1] / n_seen[k - 1] >= pos_ratio_thresh
+            if k != last_k:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    passed = n_pos[k - 1] / n_seen[k - 1] >= pos_ratio_thresh
+                last_k = k
             if not passed.any():
                 break
             tol[p, passed] = r
