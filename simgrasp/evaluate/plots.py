@@ -187,7 +187,7 @@ def plot_executed_grasps(panels: list[ExecutedPanel], path: Path, title: str) ->
 
     plt = _plt()
     h0, w0 = panels[0].image.shape[:2]
-    rows, cols, w, _ = _grid(len(panels), 4.6, 1.0)
+    rows, cols, w, _ = _grid(len(panels), 7.5 if len(panels) == 1 else 4.8, 1.0)
     panel_h = (w / cols) * h0 / w0 + 0.45
     fig, axes = plt.subplots(rows, cols, figsize=(w, rows * panel_h + 0.9), squeeze=False)
     for ax, p in zip(axes.flat, panels):
@@ -199,8 +199,9 @@ def plot_executed_grasps(panels: list[ExecutedPanel], path: Path, title: str) ->
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
     fig.suptitle(title, fontsize=11)
-    fig.legend(handles=[Patch(color=SUCCESS_RGBA, label="success (lifted and held through the shake)"),
-                        Patch(color=FAIL_RGBA, label="failure (collision, empty, dropped, slipped, wrong object)")],
-               loc="lower center", ncol=2, fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.93))
+    fig.legend(handles=[Patch(color=SUCCESS_RGBA, label="success: lifted and held through the shake"),
+                        Patch(color=FAIL_RGBA, label="failure: collided, closed on air, dropped, slipped or lifted "
+                              "another object")],
+               loc="lower center", ncol=2 if w >= 12 else 1, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0.09 if w < 12 else 0.07, 1, 0.93))
     return _png(fig, path)

@@ -1,0 +1,68 @@
+"""Regenerate the pictures shipped in docs/ from real runs (the lead reruns this after merges).
+
+* `--demo DEMO_OUT`: docs/demo_precision.png, docs/demo_executed_grasps.png and docs/demo_success_by_family.png
+  are copied from a finished `simgrasp demo --out DEMO_OUT` (DEMO_OUT/eval/*.png, made by
+  `simgrasp.evaluate.plots`);
+* `--pile DATASET --scene I`: docs/pile.png, a settled pile with physics-verified labels drawn in their
+  outcome colours (up to 2 successes and 1 failure per object, the first in cell order), with title and
+  legend.
+
+    .venv/bin/python scripts/docs_pictures.py --demo demo_out --pile data/pile7 --scene 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def pile_picture(dataset: Path, scene: int, out: Path) -> Path:
+    from simgrasp.assets.library import Library
+    from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
+    from simgrasp.io.dataset import SceneDataset
+    from simgrasp.io.labels import SUCCESS, load_scene_labels
+    from simgrasp.scenes.spec import SceneSpec
+
+    dset = SceneDataset(dataset)
+    spec = SceneSpec.from_json(dset.scene_json(scene))
+    lib = Library.load(dset.meta.get("library_root"))
+    L = load_scene_labels(dataset, scene)
+    obj = L.point_object_id[L.cell_indices(L.phys_cell)[0]]
+    ok = L.phys_outcome == SUCCESS
+    pick = []
+    for i in range(L.n_objects):
+        rows = np.flatnonzero(obj == i)
+        pick += list(rows[ok[rows]][:2]) + list(rows[~ok[rows]][:1])
+    pick = np.array(sorted(pick), dtype=np.int64)
+    grasps = L.to_graspset(L.phys_cell[pick], np.zeros(len(pick)))
+    img = render_outcomes(spec, lib, grasps, ok[pick], size=(960, 720), distance=0.55)
+    panel = ExecutedPanel(img, "physics-verified labels", f"{dataset.name} scene {scene}: {L.n_objects} objects, "
+                          "up to 2 held and 1 failed label per object", ok[pick])
+    return plot_executed_grasps([panel], out, f"A settled {L.n_objects}-object pile with labels verified in MuJoCo")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--demo", type=Path, default=None, help="a finished `simgrasp demo --out` directory")
+    ap.add_argument("--pile", type=Path, default=None, help="a labelled dataset for docs/pile.png")
+    ap.add_argument("--scene", type=int, default=0)
+    ap.add_argument("--docs", type=Path, default=DOCS)
+    args = ap.parse_args()
+    if args.demo is not None:
+        ev = args.demo / "eval"
+        for src, dst in (("precision_at_k.png", "demo_precision.png"), ("executed_grasps.png", "demo_executed_grasps.png"),
+                         ("success_by_family.png", "demo_success_by_family.png")):
+            if (ev / src).is_file():
+                shutil.copyfile(ev / src, args.docs / dst)
+                print(args.docs / dst)
+    if args.pile is not None:
+        print(pile_picture(args.pile, args.scene, args.docs / "pile.png"))
+
+
+if __name__ == "__main__":
+    main()
