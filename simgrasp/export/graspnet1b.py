@@ -272,6 +272,35 @@ def _write_scene(out: Path, gid: int, dset: SceneDataset, sid: int, spec: Any, l
             p.chmod(0o755 if p.is_dir() else 0o644)
 
 
+def _scene_done(scene_dir: Path, rec: dict[str, Any]) -> bool:
+    """True when `scene_dir` (written last, after the scene's labels) holds this very record."""
+    p = scene_dir / SCENE_RECORD
+    if not p.is_file():
+        return False
+    have = json.loads(p.read_text())
+    return {k: v for k, v in have.items() if k != "views"} == rec
+
+
+def _export_scene(out: Path, root: Path, dset: SceneDataset, ldset: LabelDataset, sid: int, spec: Any,
+                  library: Library, obj_ids: dict[str, int], config: GraspNet1BConfig, first: SceneLabels,
+                  rec: dict[str, Any]) -> None:
+    """Every file of one scene: object files, collision and scene labels, then the scene folder."""
+    names = [o.name for o in spec.objects]
+    if len(set(names)) != len(names):
+        raise InputError(f"{root}: scene {sid} holds one library object twice; GraspNet's layout names objects "
+                         "by id (one instance each): export scenes made with unique_objects = true")
+    L = ldset.labels(sid)
+    if not np.allclose(L.views, first.views) or len(L.angles) != len(first.angles):
+        raise DatasetError(f"{root}: scene {sid} has another candidate grid than the dataset's first scene")
+    arrays = _scene_labels(L, root, sid, config)
+    ids = [obj_ids[n] for n in names]
+    obj_arrays = arrays if config.label_mode == "object" else _scene_labels(
+        L, root, sid, dataclasses.replace(config, overlay=None, score="analytic", labels="object"))
+    for gid, a, name in zip(ids, obj_arrays, names):
+        _object_files(out, gid, a, config.label_mode, config, library, name)
+    _write_scene(out, int(rec["graspnet_id"]), dset, sid, spec, library, arrays, ids, config, rec)
+
+
 def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BConfig = GraspNet1BConfig()
                       ) -> dict[str, Any]:
     """Export the labelled scenes of `dataset` into GraspNet-1Billion directory `out` (created, or added to:
@@ -285,6 +314,10 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     library = Library.load(dset.meta.get("library_root"))
     if dset.meta.get("library_hash") not in (None, library.hash):
         raise DatasetError(f"library {library.root} is not the one {root} was made with; it moved or changed")
+    if config.overlay is not None:
+        from simgrasp.io.overlays import read_overlay_meta
+
+        read_overlay_meta(root, config.overlay)  # a missing or stale overlay is named before anything is written
     labelled = ldset.scene_ids
     want = labelled if config.scene_ids is None else [int(s) for s in config.scene_ids]
     missing = sorted(set(want) - set(labelled))
@@ -309,27 +342,30 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     gids = _assign_ids(meta, source, [(sid, splits[sid]) for sid in want], config.first_id)
     out.mkdir(parents=True, exist_ok=True)
     records = dict((meta or {}).get("scenes", {}))
+    doc = None
+    if meta is None:  # claim the directory first: a kill before the first scene leaves it resumable
+        meta = _write_export_meta(out, None, {}, layout, config, root, source, 0)
+        meta["exports"] = []
     for sid in want:
-        spec = specs[sid]
-        names = [o.name for o in spec.objects]
-        if len(set(names)) != len(names):
-            raise InputError(f"{root}: scene {sid} holds one library object twice; GraspNet's layout names objects "
-                             "by id (one instance each): export scenes made with unique_objects = true")
-        L = ldset.labels(sid)
-        if not np.allclose(L.views, first.views) or len(L.angles) != len(first.angles):
-            raise DatasetError(f"{root}: scene {sid} has another candidate grid than scene {want[0]}")
-        arrays = _scene_labels(L, root, sid, config)
-        ids = [obj_ids[n] for n in names]
-        obj_arrays = arrays if config.label_mode == "object" else _scene_labels(
-            L, root, sid, dataclasses.replace(config, overlay=None, score="analytic", labels="object"))
-        for gid, a, name in zip(ids, obj_arrays, names):
-            _object_files(out, gid, a, config.label_mode, config, library, name)
+        name = f"scene_{gids[sid]:04d}"
         rec = {"source": source, "dataset": str(root.resolve()), "scene_id": int(sid), "graspnet_id": gids[sid],
-               "split": splits[sid], "simgrasp_split": spec.split, "overlay": config.overlay, "score": config.score,
-               "objects": {str(g): n for g, n in zip(ids, names)}}
-        _write_scene(out, gids[sid], dset, sid, spec, library, arrays, ids, config, rec)
-        records[f"scene_{gids[sid]:04d}"] = rec
-        log.info("exported scene %d of %s as scene_%04d (%s)", sid, root, gids[sid], splits[sid])
+               "split": splits[sid], "simgrasp_split": specs[sid].split, "overlay": config.overlay,
+               "score": config.score, "rgb": config.rgb,
+               "objects": {str(obj_ids[o.name]): o.name for o in specs[sid].objects}}
+        if _scene_done(out / "scenes" / name, rec):  # a rerun after a kill resumes here
+            records[name] = json.loads((out / "scenes" / name / SCENE_RECORD).read_text())
+            continue
+        _export_scene(out, root, dset, ldset, sid, specs[sid], library, obj_ids, config, first, rec)
+        records[name] = rec
+        # The directory's record after every scene: a killed export leaves a consistent, resumable directory.
+        doc = _write_export_meta(out, meta, records, layout, config, root, source, len(want))
+        log.info("exported scene %d of %s as %s (%s)", sid, root, name, splits[sid])
+    return doc if doc is not None else _write_export_meta(out, meta, records, layout, config, root, source, len(want))
+
+
+def _write_export_meta(out: Path, meta: dict[str, Any] | None, records: dict[str, Any], layout: dict[str, Any],
+                       config: GraspNet1BConfig, root: Path, source: str, n_scenes: int) -> dict[str, Any]:
+    """splits.json and simgrasp_export.json of the directory after this export; returns the latter."""
     by_split: dict[str, list[int]] = {}
     for rec in records.values():
         by_split.setdefault(rec["split"], []).append(int(rec["graspnet_id"]))
@@ -338,11 +374,10 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     objects = dict((meta or {}).get("objects", {}))
     for rec in records.values():
         objects.update(rec["objects"])
+    this = {"dataset": str(root.resolve()), "source": source, "config": config_to_dict(config), "scenes": n_scenes}
+    exports = [e for e in (meta or {}).get("exports", []) if e != this] + [this]  # a rerun is listed once
     doc = artifact_meta(EXPORT_KIND, config, None, source, schema_version=EXPORT_SCHEMA_VERSION,
                         layout=layout, scenes=dict(sorted(records.items())), splits=split_doc,
-                        objects=dict(sorted(objects.items(), key=lambda kv: int(kv[0]))),
-                        exports=[*(meta or {}).get("exports", []),
-                                 {"dataset": str(root.resolve()), "source": source, "config": config_to_dict(config),
-                                  "scenes": len(want)}])
+                        objects=dict(sorted(objects.items(), key=lambda kv: int(kv[0]))), exports=exports)
     atomic_write_json(out / EXPORT_META, doc)
     return doc

@@ -359,3 +359,15 @@ def test_incompatible_exports_into_one_directory_are_refused(gn_export, gn_datas
         export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(overlay="missing-0.5", rgb=False))
     with pytest.raises(InputError, match="--labels scene"):
         GraspNet1BConfig(overlay="missing-0.5", labels="object")
+
+
+def test_a_rerun_resumes_and_skips_finished_scenes(gn_dataset, tmp_path):
+    from simgrasp.export import GraspNet1BConfig, export_graspnet1b
+
+    out = tmp_path / "resume"
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False, scene_ids=(0,)))  # as if killed after scene 0
+    done = out / "scenes" / "scene_0000" / "simgrasp.json"
+    stamp = done.stat().st_mtime_ns
+    doc = export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False))
+    assert done.stat().st_mtime_ns == stamp and sorted(doc["scenes"]) == ["scene_0000", "scene_0001"]
+    assert doc["splits"] == {"train": [0, 1]}
