@@ -1,8 +1,9 @@
 """Regenerate the pictures shipped in docs/ from real runs (the lead reruns this after merges).
 
-* `--demo DEMO_OUT`: docs/demo_precision.png, docs/demo_executed_grasps.png and docs/demo_success_by_family.png
-  are copied from a finished `simgrasp demo --out DEMO_OUT` (DEMO_OUT/eval/*.png, made by
-  `simgrasp.evaluate.plots`);
+* `--demo DEMO_OUT`: docs/demo_precision.png and docs/demo_executed_grasps.png (docs/results.md) drawn
+  again from a finished `simgrasp demo --out DEMO_OUT` (its eval/results.json; the planners are rebuilt
+  from their descriptions and re-plan the rendered view, `simgrasp.evaluate.demo._render_executed`), so
+  the pictures follow the plotting code without rerunning the demo;
 * `--pile DATASET --scene I`: docs/pile.png, a settled pile with physics-verified labels drawn in their
   outcome colours (up to 2 successes and 1 failure per object, the first in cell order), with title and
   legend.
@@ -13,7 +14,6 @@
 from __future__ import annotations
 
 import argparse
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +46,35 @@ def pile_picture(dataset: Path, scene: int, out: Path) -> Path:
     return plot_executed_grasps([panel], out, f"A settled {L.n_objects}-object pile with labels verified in MuJoCo")
 
 
+def _planner(desc: dict):
+    from simgrasp.evaluate.planners import AnalyticPlanner, NetworkPlanner, OraclePlanner, RandomPlanner
+
+    label, kind = desc.get("label") or desc["name"], desc.get("kind")
+    if kind == "network":
+        return NetworkPlanner(desc["path"], name=label)
+    if kind == "analytic-antipodal":
+        return AnalyticPlanner(seed=desc.get("seed", 0), name=label)
+    if kind == "random":
+        return RandomPlanner(seed=desc.get("seed", 0), name=label)
+    if kind == "oracle":
+        return OraclePlanner(name=label)
+    raise ValueError(f"planner {label!r} of kind {kind!r} cannot be rebuilt for the picture")
+
+
+def demo_pictures(demo: Path, docs: Path) -> list[Path]:
+    import json
+
+    from simgrasp.evaluate.demo import _render_executed
+    from simgrasp.evaluate.plots import plot_precision
+
+    res = json.loads((demo / "eval" / "results.json").read_text())
+    runs = res.get("runs", [res])
+    planners = [(r["planner"].get("label") or r["planner"]["name"], _planner(r["planner"])) for r in runs]
+    first = Path(runs[0]["dataset"][0] if isinstance(runs[0]["dataset"], list) else runs[0]["dataset"])
+    return [plot_precision(runs, docs / "demo_precision.png"),
+            _render_executed(first, runs, planners, docs / "demo_executed_grasps.png")]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--demo", type=Path, default=None, help="a finished `simgrasp demo --out` directory")
@@ -54,12 +83,7 @@ def main() -> None:
     ap.add_argument("--docs", type=Path, default=DOCS)
     args = ap.parse_args()
     if args.demo is not None:
-        ev = args.demo / "eval"
-        for src, dst in (("precision_at_k.png", "demo_precision.png"), ("executed_grasps.png", "demo_executed_grasps.png"),
-                         ("success_by_family.png", "demo_success_by_family.png")):
-            if (ev / src).is_file():
-                shutil.copyfile(ev / src, args.docs / dst)
-                print(args.docs / dst)
+        print(demo_pictures(args.demo, args.docs))
     if args.pile is not None:
         print(pile_picture(args.pile, args.scene, args.docs / "pile.png"))
 

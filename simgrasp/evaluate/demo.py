@@ -299,4 +299,4 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
     if not panels:
         raise ValueError(f"no evaluated scene of {dataset} to render")
     return plot_executed_grasps(panels, path, f"Executed grasps (MuJoCo trials) of each planner's top "
-                                f"{len(panels[0].success)}: {dset.root.name} scene {sid}, view {view}")
+                                f"{len(panels[0].success)}")

@@ -62,9 +62,11 @@ def run_title(docs: list[dict[str, Any]], what: str) -> str:
         return what
     d = docs[0]
     ds = d.get("dataset")
-    names = [Path(x).name for x in (ds if isinstance(ds, list) else [ds]) if x]
+    names = [f"{Path(x).parent.name}/{Path(x).name}" for x in (ds if isinstance(ds, list) else [ds]) if x]
     agg = d.get("aggregate", {}).get("all", {})
-    splits = [s for s in d.get("aggregate", {}) if s != "all"]
+    order = ("seen", "similar", "novel")
+    splits = sorted((s for s in d.get("aggregate", {}) if s != "all"), key=lambda s: (order.index(s) if s in order
+                                                                                     else len(order), s))
     parts = []
     if names:
         parts.append(" + ".join(names))
@@ -167,7 +169,7 @@ def outcome_overlays(grasps: Any, success: np.ndarray) -> list:
 
 
 def render_outcomes(spec: Any, library: Any, grasps: Any, success: np.ndarray, size: tuple[int, int] = (640, 480),
-                    azimuth_deg: float = -60.0, elevation_deg: float = 50.0, distance: float = 0.62) -> np.ndarray:
+                    azimuth_deg: float = -60.0, elevation_deg: float = 50.0, distance: float = 0.5) -> np.ndarray:
     """(H, W, 3) uint8 render of the scene with `grasps` drawn in their outcome colours."""
     from simgrasp.sensing.camera import CameraConfig, free_view_pose
     from simgrasp.sensing.render import SceneRenderer, render_model
@@ -182,26 +184,32 @@ def render_outcomes(spec: Any, library: Any, grasps: Any, success: np.ndarray, s
 
 
 def plot_executed_grasps(panels: list[ExecutedPanel], path: Path, title: str) -> Path:
-    """Renders of several planners' executed grasps side by side, one legend (colour = outcome)."""
+    """Renders of several planners' executed grasps side by side, one legend (colour = outcome).
+
+    The scene goes into each panel's title only when the panels show different scenes (else the title).
+    """
     from matplotlib.patches import Patch
 
     plt = _plt()
     h0, w0 = panels[0].image.shape[:2]
     rows, cols, w, _ = _grid(len(panels), 7.5 if len(panels) == 1 else 4.8, 1.0)
-    panel_h = (w / cols) * h0 / w0 + 0.45
-    fig, axes = plt.subplots(rows, cols, figsize=(w, rows * panel_h + 0.9), squeeze=False)
+    one_scene = len({p.scene for p in panels}) == 1
+    title_h = 0.6 if one_scene else 0.8
+    fig, axes = plt.subplots(rows, cols, figsize=(w, rows * ((w / cols) * h0 / w0 + title_h) + 1.0), squeeze=False,
+                             layout="constrained")
     for ax, p in zip(axes.flat, panels):
         ax.imshow(p.image)
         k = len(p.success)
-        ax.set_title(f"{p.planner}: {int(np.sum(p.success))}/{k} held\n{p.scene}", fontsize=9)
+        ax.set_title(f"{p.planner}: {int(np.sum(p.success))}/{k} held" + ("" if one_scene else f"\n{p.scene}"),
+                     fontsize=10)
         ax.set_xticks([])
         ax.set_yticks([])
     for ax in axes.flat[len(panels):]:
         ax.set_visible(False)
-    fig.suptitle(title, fontsize=11)
+    fig.suptitle(title + (f"\n{panels[0].scene}" if one_scene and panels[0].scene not in title else ""),
+                 fontsize=11)
     fig.legend(handles=[Patch(color=SUCCESS_RGBA, label="success: lifted and held through the shake"),
                         Patch(color=FAIL_RGBA, label="failure: collided, closed on air, dropped, slipped or lifted "
                               "another object")],
-               loc="lower center", ncol=2 if w >= 12 else 1, fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0.09 if w < 12 else 0.07, 1, 0.93))
+               loc="outside lower center", ncol=2 if w >= 12 else 1, fontsize=9, frameon=False)
     return _png(fig, path)

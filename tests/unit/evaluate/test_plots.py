@@ -26,7 +26,7 @@ def test_precision_and_family_plots_fit_1600_px(tmp_path):
         w, h = Image.open(path).size
         assert w <= MAX_WIDTH_PX and h < w  # a grid, not one long row
     assert Image.open(tmp_path / "p.png").size[1] > 500  # five panels wrap into two rows
-    assert run_title(docs, "precision@k") == "precision@k: test_seen + test_novel; 4 scenes, 8 views; splits seen, novel"
+    assert run_title(docs, "precision@k") == "precision@k: x/test_seen + x/test_novel; 4 scenes, 8 views; splits seen, novel"
 
 
 def test_executed_grasps_are_drawn_in_outcome_colours(gn_dataset, tmp_path):
