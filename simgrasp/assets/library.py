@@ -64,7 +64,7 @@ class ObjectRecord:
         return d
 
     @staticmethod
-    def from_json(d: dict[str, Any]) -> "ObjectRecord":
+    def from_json(d: dict[str, Any]) -> ObjectRecord:
         d = dict(d)
         d.pop("n_hulls", None)
         d["extents_m"] = tuple(d["extents_m"])
@@ -86,7 +86,7 @@ class Library:
             raise DatasetError(f"library {self.root}: duplicate object names in {MANIFEST}")
 
     @staticmethod
-    def load(root: str | Path | None = None) -> "Library":
+    def load(root: str | Path | None = None) -> Library:
         """Load the library at `root` (default: the built-in library, see `default_library_dir`)."""
         root = Path(root) if root is not None else default_library_dir()
         mpath = root / MANIFEST

@@ -5,6 +5,15 @@ watertight mesh into a library object, so every object is made the same way:
 the collision mesh is recentred at its centre of mass; mass and inertia come from its true volume and
 the density (CoACD inflates thin walls, so the hulls are never used for mass); the hulls are the
 exact primitive or the mesh's own convex hull when the shape is convex, CoACD pieces otherwise.
+
+Same bytes on every machine. Floating-point results differ in the last bits between CPUs and BLAS
+builds (a centre of mass, an inertia sum), so nothing is written straight from a float computation:
+vertices are quantised to the OBJ grid (`OBJ_DECIMALS` = 7 decimals, 0.1 micrometre) *before* the mass
+properties, hulls and CoACD input are derived from them, and every derived number in a record is
+rounded to `DERIVED_DIGITS` = 10 significant digits, with inertia products below `INERTIA_SNAP` of the
+largest moment set to exactly 0 (a symmetric body's products are 0 up to rounding noise of either
+sign). Two machines then agree byte for byte unless a value lies within its last bit of a rounding
+boundary (about one value in 10^6, see docs/dataset-format.md).
 """
 
 from __future__ import annotations
@@ -15,16 +24,39 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from simgrasp.assets.decompose import DecompositionConfig, convex_decomposition
+from simgrasp.assets.decompose import DecompositionConfig, convex_decomposition, decompose_with_fallback
 from simgrasp.assets.library import ObjectRecord
 from simgrasp.core.errors import MeshError
 from simgrasp.io.atomic import atomic_write_text
 
 # A shape whose volume is within this fraction of its convex hull's volume is treated as convex.
 CONVEX_VOLUME_TOLERANCE = 0.005
+OBJ_DECIMALS = 7  # vertex coordinates written and used, in metres (0.1 micrometre grid)
+DERIVED_DIGITS = 10  # significant digits of volume, mass, inertia and extents in a record
+INERTIA_SNAP = 1e-9  # inertia entries below this fraction of the largest moment are written as 0
 
 
-def mesh_to_obj_text(mesh: trimesh.Trimesh, digits: int = 7) -> str:
+def round_sig(x: float, digits: int = DERIVED_DIGITS) -> float:
+    """`x` rounded to `digits` significant digits (correctly rounded through its decimal text); -0 -> 0."""
+    return float(f"{float(x):.{digits}g}") + 0.0
+
+
+def quantize(mesh: trimesh.Trimesh, decimals: int = OBJ_DECIMALS) -> trimesh.Trimesh:
+    """A copy of `mesh` whose vertices are exactly the values its OBJ text holds (read back bit for bit)."""
+    v = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1)
+    q = np.array([float(f"{x + 0.0:.{decimals}f}") for x in v.tolist()], dtype=np.float64).reshape(-1, 3)
+    return trimesh.Trimesh(q + 0.0, np.asarray(mesh.faces, dtype=np.int64), process=False)
+
+
+def rounded_inertia(I: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """(ixx, iyy, izz, ixy, ixz, iyz) with noise-level products snapped to 0 and 10 significant digits."""
+    I = np.asarray(I, dtype=np.float64)
+    scale = float(np.abs(np.diag(I)).max())
+    vals = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    return tuple(0.0 if abs(x) < INERTIA_SNAP * scale else round_sig(x) for x in vals)  # type: ignore[return-value]
+
+
+def mesh_to_obj_text(mesh: trimesh.Trimesh, digits: int = OBJ_DECIMALS) -> str:
     """Deterministic Wavefront OBJ text (vertices and faces only)."""
     fmt = f"{{:.{digits}f}}"
     lines = ["# simgrasp mesh (metres, object frame)"]
@@ -66,11 +98,14 @@ def write_object(
     friction: float,
     visual: trimesh.Trimesh | None = None,
     primitive: dict[str, Any] | None = None,
-    decomposition: DecompositionConfig = DecompositionConfig(),
+    decomposition: DecompositionConfig = DecompositionConfig(),  # noqa: B008 - frozen, a shared default is safe
     cache_dir: Path | None = None,
     source: str | None = None,
     extra: dict[str, Any] | None = None,
     stats: dict[str, float] | None = None,
+    pieces: list[trimesh.Trimesh] | None = None,
+    time_limit_s: float | None = None,
+    report_hulls: bool = False,
 ) -> ObjectRecord:
     """Write `root/name/{visual,collision,hull_*}.obj` and return the object's record.
 
@@ -78,27 +113,35 @@ def write_object(
     centre of mass is the origin; a `primitive` must already be centred there (its MuJoCo size is
     kept as given). The caller writes the manifest (`library.write_manifest`) once all objects exist.
     `stats`, if given, collects the decomposition's timing (see `decompose.convex_decomposition`).
+    `pieces`: convex pieces the input already has (a URDF's or multi-part file's collision parts, in
+    the same frame as `collision`), used as the hulls instead of CoACD. `time_limit_s`: CoACD's limit
+    per attempt, with the fallback of `decompose.decompose_with_fallback`. `report_hulls`: record how
+    the hulls were made in `extra["hulls"]` (imports do; the built-in library's records stay lean).
     """
     check_watertight(collision, f"object {name}")
     com = np.asarray(collision.center_mass, dtype=np.float64)
     if primitive is not None and np.linalg.norm(com) > 1e-6:
         raise MeshError(f"object {name}: a primitive object must be centred at its COM (offset {com})")
-    collision = collision.copy()
-    collision.apply_translation(-com)
-    visual = collision if visual is None else visual.copy()
-    if visual is not collision:
+    # Everything below is derived from the quantised meshes, i.e. from exactly what the OBJ files hold.
+    shifted = collision.copy()
+    shifted.apply_translation(-com)
+    collision = quantize(shifted)
+    if visual is None:
+        visual = collision
+    else:
+        visual = visual.copy()
         visual.apply_translation(-com)
+        visual = quantize(visual)
 
-    volume = float(collision.volume)
-    mass = volume * density_kg_m3
+    volume = round_sig(collision.volume)
+    mass = round_sig(volume * density_kg_m3)
     I = np.asarray(collision.moment_inertia, dtype=np.float64) * density_kg_m3  # trimesh: unit density, about COM
 
-    if primitive is not None or is_convex(collision):
-        hulls = [collision.convex_hull]
-    else:
-        hulls = convex_decomposition(collision, decomposition, cache_dir=cache_dir, stats=stats)
-        if not hulls:
-            raise MeshError(f"object {name}: convex decomposition returned no hulls")
+    hulls, how = _hulls(collision, com, primitive, pieces, decomposition, cache_dir, stats, time_limit_s)
+    if not hulls:
+        raise MeshError(f"object {name}: convex decomposition returned no hulls")
+    if report_hulls:
+        extra = {**(extra or {}), "hulls": how}
 
     folder = Path(root) / name
     folder.mkdir(parents=True, exist_ok=True)
@@ -112,7 +155,7 @@ def write_object(
         atomic_write_text(Path(root) / rel, mesh_to_obj_text(h))
         hull_paths.append(rel)
 
-    ext = collision.extents
+    ext = [float(f"{x:.{OBJ_DECIMALS}f}") for x in collision.extents]
     return ObjectRecord(
         name=name,
         family=family,
@@ -122,8 +165,8 @@ def write_object(
         extents_m=(float(ext[0]), float(ext[1]), float(ext[2])),
         volume_m3=volume,
         density_kg_m3=float(density_kg_m3),
-        mass_kg=float(mass),
-        inertia_kg_m2=(float(I[0, 0]), float(I[1, 1]), float(I[2, 2]), float(I[0, 1]), float(I[0, 2]), float(I[1, 2])),
+        mass_kg=mass,
+        inertia_kg_m2=rounded_inertia(I),
         friction=float(friction),
         visual_mesh=f"{name}/visual.obj",
         collision_mesh=f"{name}/collision.obj",
@@ -132,6 +175,26 @@ def write_object(
         source=source,
         extra=dict(extra or {}),
     )
+
+
+def _hulls(collision: trimesh.Trimesh, com: np.ndarray, primitive: dict[str, Any] | None,
+           pieces: list[trimesh.Trimesh] | None, decomposition: DecompositionConfig, cache_dir: Path | None,
+           stats: dict[str, float] | None, time_limit_s: float | None) -> tuple[list[trimesh.Trimesh], dict[str, Any]]:
+    """The convex pieces MuJoCo collides, and how they were made (for the manifest)."""
+    if primitive is not None or is_convex(collision):
+        return [collision.convex_hull], {"used": "primitive" if primitive is not None else "convex"}
+    if pieces:
+        shifted = []
+        for p in pieces:
+            q = p.copy()
+            q.apply_translation(-com)
+            shifted.append(quantize(q).convex_hull)
+        shifted.sort(key=lambda m: tuple(np.round(m.vertices.mean(axis=0), 9)))
+        return shifted, {"used": "given-convex-pieces", "pieces": len(shifted)}
+    if time_limit_s is None:
+        return convex_decomposition(collision, decomposition, cache_dir=cache_dir, stats=stats), {"used": "coacd"}
+    return decompose_with_fallback(collision, decomposition, cache_dir=cache_dir, stats=stats,
+                                   time_limit_s=time_limit_s)
 
 
 def load_mesh(library_root: Path, relpath: str) -> trimesh.Trimesh:

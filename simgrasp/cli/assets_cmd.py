@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from simgrasp.cli.parallel_opts import add_parallel_options, workers_of
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("assets", help="build, import and list object libraries")
@@ -25,6 +27,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.add_argument("--scale", default="auto", help="'auto' (detect mm/cm/m) or a factor to metres, e.g. 0.001")
     i.add_argument("--density", type=float, default=500.0, help="kg/m^3 used for mass")
     i.add_argument("--max-hulls", type=int, default=16, help="CoACD hull budget per object")
+    i.add_argument("--coacd-threshold", type=float, default=None,
+                   help="CoACD concavity tolerance (default 0.08; higher: coarser, faster)")
+    i.add_argument("--time-limit", type=float, default=60.0,
+                   help="seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in "
+                   "the manifest (0: no limit, results then independent of the machine's speed; default 60)")
+    i.add_argument("--repair", choices=("auto", "strict"), default="auto",
+                   help="auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh "
+                   "(default); strict: such surfaces are rejected")
+    i.add_argument("--convex-hull-fallback", action="store_true",
+                   help="a surface no repair can close becomes its convex hull instead of being rejected")
+    i.add_argument("--no-reuse-pieces", action="store_true",
+                   help="decompose with CoACD even when the file's collision parts are already convex pieces")
+    i.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_options(i, "objects")
     i.set_defaults(func=_import)
 
     ls = asub.add_parser("list", help="print the objects of a library")
@@ -53,10 +69,15 @@ def _import(args: argparse.Namespace) -> int:
             scale = float(args.scale)
         except ValueError:
             raise InputError(f"--scale {args.scale!r}: use 'auto' or a positive number (metres per file unit)")
-    cfg = ImportConfig(split=args.split, scale=scale, density_kg_m3=args.density, max_hulls=args.max_hulls)
-    report = import_meshes(args.paths, args.out, cfg)
+    extra = {} if args.coacd_threshold is None else {"coacd_threshold": args.coacd_threshold}
+    cfg = ImportConfig(split=args.split, scale=scale, density_kg_m3=args.density, max_hulls=args.max_hulls,
+                       time_limit_s=args.time_limit if args.time_limit > 0 else None, repair=args.repair,
+                       convex_hull_fallback=args.convex_hull_fallback, reuse_convex_pieces=not args.no_reuse_pieces,
+                       progress=not args.no_progress, **extra)
+    report = import_meshes(args.paths, args.out, cfg, workers=workers_of(args), backend=args.backend,
+                           address=args.address)
     for item in report.items:
-        status = "imported" if item.ok else "rejected"
+        status = "unchanged" if item.unchanged else ("imported" if item.ok else "rejected")
         print(f"{status:9s} {item.path}  {item.message}")
     print(f"{report.n_imported} imported, {report.n_rejected} rejected -> {args.out}")
     return 0 if report.n_rejected == 0 else 1

@@ -13,6 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
+from simgrasp.cli.parallel_opts import add_parallel_options, workers_of
+
 
 def _label_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--physics-budget", default="300",
@@ -22,10 +24,10 @@ def _label_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", choices=("fast", "reference", "fastest"), default="fast",
                    help="trial protocol preset (TrialConfig.fast() keeps reference outcomes; default)")
     p.add_argument("--label-seed", type=int, default=None, help="base seed of the physics sample (default: --seed or 0)")
-    p.add_argument("--workers", type=int, default=1, help="processes (output does not depend on it)")
     p.add_argument("--threads", type=int, default=None, help="trial threads per worker (default: cores / workers)")
     p.add_argument("--overwrite", action="store_true", help="replace labels made with another label config")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_options(p, "labels")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -82,8 +84,9 @@ def _print_run(meta: dict) -> int:
 def _label(args: argparse.Namespace) -> int:
     from simgrasp.labels.stage import run_labels
 
-    meta = run_labels(args.dataset, _config(args), workers=args.workers, threads=args.threads, library=args.library,
-                      overwrite=args.overwrite, progress=not args.no_progress)
+    meta = run_labels(args.dataset, _config(args), workers=workers_of(args), threads=args.threads,
+                      library=args.library, overwrite=args.overwrite, progress=not args.no_progress,
+                      backend=args.backend, address=args.address)
     return _print_run(meta)
 
 
@@ -93,10 +96,12 @@ def _generate(args: argparse.Namespace) -> int:
 
     cfg = load_stage_config(args.config, count=args.count, seed=args.seed, views=args.views,
                             library=str(args.library.resolve()) if args.library else None)
-    smeta = run_scenes(cfg, args.out, workers=args.workers, progress=not args.no_progress)
+    smeta = run_scenes(cfg, args.out, workers=workers_of(args), progress=not args.no_progress, backend=args.backend,
+                       address=args.address)
     print(json.dumps({k: smeta[k] for k in ("status", "scenes_accepted", "scenes_failed")} | {"stage": "scenes"}))
-    meta = run_labels(args.out, _config(args), workers=args.workers, threads=args.threads, overwrite=args.overwrite,
-                      progress=not args.no_progress)
+    meta = run_labels(args.out, _config(args), workers=workers_of(args), threads=args.threads,
+                      overwrite=args.overwrite, progress=not args.no_progress, backend=args.backend,
+                      address=args.address)
     rc = _print_run(meta)
     return rc if smeta["status"] == "complete" else 1
 

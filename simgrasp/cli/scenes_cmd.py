@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from simgrasp.cli.parallel_opts import add_parallel_options, workers_of
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,10 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--count", type=int, required=True, help="number of scenes")
     p.add_argument("--seed", type=int, default=0, help="base seed; scene i uses derive_seed(seed, i)")
     p.add_argument("--out", type=Path, required=True, help="dataset directory (created, or resumed)")
-    p.add_argument("--workers", type=int, default=1, help="processes (output does not depend on it)")
     p.add_argument("--views", type=int, default=None, help="camera views per scene (default: the config's)")
     p.add_argument("--library", type=Path, default=None, help="object library directory (default: built-in)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_parallel_options(p, "scenes")
     p.set_defaults(func=_run)
 
 
@@ -31,7 +33,8 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = load_stage_config(args.config, count=args.count, seed=args.seed, views=args.views,
                             library=str(args.library.resolve()) if args.library else None)
-    meta = run_scenes(cfg, args.out, workers=args.workers, progress=not args.no_progress)
+    meta = run_scenes(cfg, args.out, workers=workers_of(args), progress=not args.no_progress, backend=args.backend,
+                      address=args.address)
     keys = ("status", "scenes_accepted", "scenes_failed", "attempts_rejected", "rejected_reasons")
     print(json.dumps({k: meta[k] for k in keys} | {"out": str(args.out)}, indent=2))
     return 0 if meta["status"] == "complete" else 1

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from simgrasp.assets.library import Library
-from simgrasp.core.errors import ConfigError, DatasetError
-from simgrasp.core.parallel import imap_bounded, process_pool
+from simgrasp.core.errors import DatasetError
+from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.rng import derive_seed
 from simgrasp.io import dataset as ds
 from simgrasp.io import labels as fmt
@@ -130,21 +130,24 @@ def run_labels(
     library: str | Path | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    backend: str = "process",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Label (or resume labeling) every accepted scene of `dataset`; returns labels_meta.json's content.
 
     `threads`: trial threads per worker (default: the CPU count split over the workers). `overwrite`:
-    allow replacing labels made with another config (otherwise that is an error).
+    allow replacing labels made with another config (otherwise that is an error). `backend` /
+    `address`: see `simgrasp.core.parallel.parallel_map` (with Ray every worker must see `dataset`; each
+    task reserves `threads` CPUs).
     """
     from tqdm import tqdm
 
     config = LabelConfig() if config is None else config
     root = Path(dataset)
-    if workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    check_backend(backend, workers, address)
     dset = ds.SceneDataset(root)
     lib = _library_for(dset, library)
-    threads = max(1, (os.cpu_count() or 1) // workers) if threads is None else max(1, int(threads))
+    threads = max(1, (os.cpu_count() or 1) // (workers or 1)) if threads is None else max(1, int(threads))
     chash = config.config_hash()
     meta_path = root / fmt.LABELS_META
     if meta_path.is_file() and not overwrite:
@@ -184,13 +187,10 @@ def run_labels(
         bar.update(1)
 
     try:
-        if workers == 1 or len(todo) <= 1:
-            for i in todo:
-                done(label_one(root, i, config, lib, threads))
-        else:
-            with process_pool(workers, _init_worker, (str(root), config, str(lib.root), threads)) as pool:
-                for r in imap_bounded(pool, _work, todo, 2 * workers):
-                    done(r)
+        for r in parallel_map(_work, todo, workers=workers if len(todo) > 1 or backend == "ray" else 1,
+                              backend=backend, address=address, initializer=_init_worker,
+                              initargs=(str(root), config, str(lib.root), threads), cpus_per_item=threads):
+            done(r)
     finally:
         bar.close()
     complete = all(fmt.scene_labels_complete(ds.shard_dir(root, i), chash) for i in ids)

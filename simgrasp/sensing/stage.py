@@ -24,7 +24,7 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import ConfigError, DatasetError
-from simgrasp.core.parallel import imap_bounded, process_pool
+from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.io import dataset as ds
 from simgrasp.io.atomic import canonical_json, npz_bytes
@@ -229,13 +229,17 @@ def summarize(out: Path) -> dict[str, Any]:
     }
 
 
-def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int = 1, progress: bool = True) -> dict[str, Any]:
-    """Write (or resume) the scenes dataset of `config` into `out`; returns meta.json's content."""
+def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int | None = 1, progress: bool = True,
+               backend: str = "process", address: str | None = None) -> dict[str, Any]:
+    """Write (or resume) the scenes dataset of `config` into `out`; returns meta.json's content.
+
+    `backend` / `address` / `workers`: see `simgrasp.core.parallel.parallel_map` (the output does not
+    depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster).
+    """
     from tqdm import tqdm
 
     out = Path(out)
-    if workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    check_backend(backend, workers, address)
     library = Library.load(config.library)
     cfg_dict = config_to_dict(config)
     out.mkdir(parents=True, exist_ok=True)
@@ -263,16 +267,12 @@ def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int = 1, pro
                file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.1)
     results = []
     try:
-        if workers == 1 or len(todo) <= 1:
-            for i in todo:
-                results.append(process_scene(config, library, out, i))
-                bar.update(1)
-        else:
-            # Output is per scene and seeded per scene, so any order / worker count writes the same bytes.
-            with process_pool(workers, _init_worker, (config, str(out))) as pool:
-                for r in imap_bounded(pool, _work, todo, 2 * workers):
-                    results.append(r)
-                    bar.update(1)
+        # Output is per scene and seeded per scene, so any order / worker count / backend writes the same bytes.
+        for r in parallel_map(_work, todo, workers=workers if len(todo) > 1 or backend == "ray" else 1,
+                              backend=backend, address=address, initializer=_init_worker,
+                              initargs=(config, str(out))):
+            results.append(r)
+            bar.update(1)
     finally:
         bar.close()
     totals = summarize(out)

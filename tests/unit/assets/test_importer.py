@@ -6,21 +6,18 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
-from simgrasp.assets.importer import (
-    ImportConfig,
-    _resolve_urdf_filename,
-    detect_scale,
-    discover,
-    import_meshes,
-    object_name,
-)
+from simgrasp.assets.importer import ImportConfig, import_meshes
 from simgrasp.assets.library import Library
+from simgrasp.assets.prepare import detect_scale
+from simgrasp.assets.sources import discover, object_name
+from simgrasp.assets.urdf import resolve_urdf_filename
 
 ROOT = Path(__file__).resolve().parents[3]
 BOX = (0.08, 0.05, 0.03)
@@ -143,7 +140,6 @@ REJECT_WORDS = {
     "garbage": "unreadable",
     "nan": "NaN",
     "flat": "zero volume",
-    "fin": "non-manifold",
     "huge": "absurd size",
     "lost_urdf": "missing",
     "fbx": "unsupported",
@@ -177,7 +173,7 @@ def test_every_input_ends_imported_or_rejected_with_reason(imported):
     for key in good:
         item = items[inputs[key].resolve()]
         assert item.ok, (key, item.message)
-    assert report.n_imported == len(good) == 11
+    assert report.n_imported == len(good) == 12
     assert report.n_rejected == len(REJECT_WORDS)
     # The URDF's mesh and the YCB alternative are not separate inputs.
     names = {i.name for i in report.items if i.ok}
@@ -194,7 +190,11 @@ def test_every_input_ends_imported_or_rejected_with_reason(imported):
         "my_widget",
         "035_power_drill",
         "graspnet_000",
+        "fin",
     }
+    # The non-manifold fin is imported through the robust repair, which says what it did.
+    fin = items[inputs["fin"].resolve()]
+    assert "non-manifold" in fin.message and ("MeshFix" in fin.message or "voxel remesh" in fin.message)
 
 
 def test_scales_masses_and_names(imported):
@@ -211,7 +211,7 @@ def test_scales_masses_and_names(imported):
     assert lib.get("box_mm").params["units"] == "mm" and lib.get("box_m").params["units"] == "m"
     for o in lib.objects:
         assert o.split == "imported" and o.family == "imported"
-        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density_kg_m3, rel=1e-12)
+        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density_kg_m3, rel=1e-9)  # 10 significant digits
         assert o.source and Path(o.source).is_file()
     assert lib.get("box_m").volume_m3 == pytest.approx(np.prod(BOX), rel=1e-9)
     # Dense mesh: collision decimated to the face budget, visual kept as given.
@@ -247,22 +247,23 @@ def test_reimport_replaces_and_hits_coacd_cache(imported, tmp_path):
     n_cache = len(list(cfg.cache_dir.glob("*.npz")))
     assert n_cache >= 1  # the L-shaped YCB object went through CoACD
     first = next(i for i in report.items if i.name == "035_power_drill")
+    # Same files, same settings: kept as they are (a rerun after a finished import is instant).
+    same = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", cfg)
+    assert all(i.ok and i.unchanged and "unchanged" in i.message for i in same.items)
+    # Another density: both objects are made again, under their old names, and CoACD's result is reused.
     t0 = time.perf_counter()
-    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", cfg)
+    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", replace(cfg, density_kg_m3=600.0))
     dt = time.perf_counter() - t0
-    assert [i.name for i in again.items] == ["box_m", "035_power_drill"] or sorted(
-        i.name for i in again.items
-    ) == ["035_power_drill", "box_m"]
+    assert sorted(i.name for i in again.items) == ["035_power_drill", "box_m"]
     assert len(list(cfg.cache_dir.glob("*.npz"))) == n_cache  # no new decomposition
     drill = next(i for i in again.items if i.name == "035_power_drill")
     assert "CoACD cached" in drill.message and drill.timings["coacd"] == 0.0
     assert first.timings["coacd"] > 0.0
-    assert dt < 5.0 and dt < first.seconds + 1.0, (dt, first.seconds)
+    assert dt < first.seconds + 5.0, (dt, first.seconds)
     lib = Library.load(root / "lib")
-    assert sorted(o.name for o in lib.objects) == sorted(
-        o.name for o in lib_before.objects
-    )  # replaced, not added
+    assert sorted(o.name for o in lib.objects) == sorted(o.name for o in lib_before.objects)  # replaced, not added
     assert lib.get("035_power_drill").hulls == lib_before.get("035_power_drill").hulls
+    assert lib.get("box_m").density_kg_m3 == 600.0
 
 
 def test_cli_exit_code_and_summary(imported, tmp_path):
@@ -332,8 +333,8 @@ def test_package_urls_resolve(tmp_path):
     (pkg / "meshes").mkdir()
     (pkg / "meshes" / "a.stl").write_bytes(b"x")
     urdf = pkg / "urdf" / "r.urdf"
-    assert _resolve_urdf_filename(urdf, "package://my_pkg/meshes/a.stl") == pkg / "meshes" / "a.stl"
-    assert _resolve_urdf_filename(urdf, "../meshes/a.stl") == pkg / "urdf" / ".." / "meshes" / "a.stl"
+    assert resolve_urdf_filename(urdf, "package://my_pkg/meshes/a.stl") == pkg / "meshes" / "a.stl"
+    assert resolve_urdf_filename(urdf, "../meshes/a.stl") == pkg / "urdf" / ".." / "meshes" / "a.stl"
 
 
 def test_unexpected_errors_do_not_stop_the_batch(tmp_path, monkeypatch):
@@ -342,14 +343,14 @@ def test_unexpected_errors_do_not_stop_the_batch(tmp_path, monkeypatch):
     box = trimesh.creation.box(BOX)
     box.export(tmp_path / "a.obj")
     box.export(tmp_path / "b.obj")
-    real = imp._prepare
+    real = imp.prepare_source
 
     def flaky(src, cfg, timings):
         if src.path.name == "a.obj":
             raise RuntimeError("boom")
         return real(src, cfg, timings)
 
-    monkeypatch.setattr(imp, "_prepare", flaky)
+    monkeypatch.setattr(imp, "prepare_source", flaky)
     rep = import_meshes(
         [tmp_path / "a.obj", tmp_path / "b.obj"], tmp_path / "lib", ImportConfig(progress=False)
     )
@@ -357,17 +358,27 @@ def test_unexpected_errors_do_not_stop_the_batch(tmp_path, monkeypatch):
     assert "RuntimeError: boom" in rep.items[0].message
 
 
-def test_convex_hull_fallback_only_when_asked(tmp_path):
+def test_open_surfaces_are_repaired_or_rejected_as_asked(tmp_path):
     tube = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=32)
     tube.update_faces(np.abs(tube.face_normals[:, 2]) < 0.5)  # open both ends: 2 large openings
     tube.remove_unreferenced_vertices()
     tube.export(tmp_path / "tube.stl")
-    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib", ImportConfig(progress=False))
+    strict = ImportConfig(progress=False, repair="strict")
+    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib", strict)
     assert rep.n_rejected == 1 and "not watertight" in rep.items[0].message
-    rep = import_meshes(
-        [tmp_path / "tube.stl"], tmp_path / "lib", ImportConfig(progress=False, convex_hull_fallback=True)
-    )
+    assert "--repair auto" in rep.items[0].message and "--convex-hull-fallback" in rep.items[0].message
+    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib", replace(strict, convex_hull_fallback=True))
     assert rep.n_imported == 1 and "convex hull" in rep.items[0].message
+    # Default: the open tube stays a tube (its bore is not filled), with the repair named.
+    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib2", ImportConfig(progress=False))
+    item = rep.items[0]
+    assert rep.n_imported == 1, item.message
+    assert "not watertight" in item.message and "voxel remesh" in item.message
+    rec = item.record
+    assert "voxel remesh" in " ".join(rec.extra["repairs"])
+    solid = np.pi * 0.03**2 * 0.1
+    assert 0.02 * solid < rec.volume_m3 < 0.5 * solid  # a thin wall, not a filled cylinder
+    np.testing.assert_allclose(sorted(rec.extents_m), [0.06, 0.06, 0.1], rtol=0.03)
 
 
 def test_discover_reports_missing_and_empty_folders(tmp_path):

@@ -192,3 +192,34 @@ def test_open_containers_stay_open_in_the_hulls(lib):
         # The axis sits at x = y = 0 up to the mug handle's few-mm COM shift; 70 % up is inside the cavity.
         p = np.array([[0.0, 0.0, lo + 0.7 * (hi - lo)]])
         assert not any(load_mesh(lib.root, h).contains(p)[0] for h in o.hulls), o.name
+
+
+def test_last_bit_noise_does_not_change_the_shipped_bytes(lib, tmp_path, monkeypatch):
+    """Another CPU or BLAS build computes the same shapes up to their last bits; the written object must
+    not change (vertices quantised before mass properties and hulls, derived values rounded)."""
+    import simgrasp.assets.build as build_mod
+
+    real = build_mod.make_shape
+    rng = np.random.default_rng(7)
+
+    def noisy(family, params, seed):
+        shape = real(family, params, seed)
+        for m in {id(shape.collision): shape.collision, id(shape.visual): shape.visual}.values():
+            if m is None:
+                continue
+            v = np.asarray(m.vertices, dtype=np.float64)
+            towards = rng.choice([-np.inf, np.inf], size=v.shape)
+            keep = rng.random(v.shape) < 1 / 3
+            m.vertices = np.where(keep, v, np.nextafter(v, towards))  # one ulp up or down, or unchanged
+        return shape
+
+    monkeypatch.setattr(build_mod, "make_shape", noisy)
+    cfg = BuildConfig()
+    jobs = {j.name: j for j in plan_objects(cfg)}
+    for name in ("seen_box_00", "seen_superquadric_00", "seen_bottle_00"):
+        record, _ = build_object(jobs[name], tmp_path, cfg.decomposition, cache_dir=tmp_path / "cache")
+        assert record.to_json() == lib.get(name).to_json(), name
+        for rel in (record.visual_mesh, record.collision_mesh, *record.hulls):
+            assert (tmp_path / rel).read_bytes() == lib.path(rel).read_bytes(), rel
+    # Products of inertia of symmetric shapes are exactly 0, not rounding noise of either sign.
+    assert lib.get("seen_box_00").inertia_kg_m2[3:] == (0.0, 0.0, 0.0)
