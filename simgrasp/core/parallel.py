@@ -147,9 +147,15 @@ def ensure_ray(workers: int | None = None, address: str | None = None) -> Any:
     """
     if "ray" in sys.modules and sys.modules["ray"].is_initialized():
         return sys.modules["ray"]
-    if address is None and "ray" not in sys.modules:
-        # Read by Ray at import: node IP = 127.0.0.1, so every Ray server listens on loopback only.
-        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    if address is None:
+        # Ray's switch for a one-machine instance: node IP = 127.0.0.1, so every Ray server (GCS, raylet,
+        # workers) listens on loopback only. Workers read it from the environment they inherit; this
+        # process reads it when `ray` is imported, or from the constant if `ray` was imported before.
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+        if "ray" in sys.modules:
+            from ray._private import ray_constants
+
+            ray_constants.ENABLE_RAY_CLUSTER = False
     ray = import_ray()
     if address is not None:
         try:
