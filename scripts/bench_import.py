@@ -9,6 +9,15 @@ Each mesh is imported alone into a fresh library with an empty CoACD cache (cold
 then once more with the warm cache (cached re-import). Prints a markdown table of medians.
 
     .venv/bin/python scripts/bench_import.py [--reps 3] [--json out.json]
+
+Corpus mode: one cold import of a real-mesh corpus (scripts/make_import_corpus.py) with `--workers`,
+reporting wall time, the CPU seconds of every item (worker + CoACD child processes), imported /
+rejected counts, how the hulls were made and what was repaired. `--before` imports with the settings
+of the first importer (CoACD's defaults 0.05 / 2000 / 150 / 3, no time limit, no reuse of convex
+pieces, strict repair), bounded by `--max-minutes`:
+
+    .venv/bin/python scripts/bench_import.py --corpus /tmp/import_corpus --workers 2 --json after.json
+    .venv/bin/python scripts/bench_import.py --corpus /tmp/import_corpus --workers 2 --before --max-minutes 25
 """
 
 from __future__ import annotations
@@ -90,11 +99,66 @@ def bench(reps: int) -> list[dict]:
     return rows
 
 
+BEFORE = {"coacd_threshold": 0.05, "coacd_resolution": 2000, "coacd_mcts_iterations": 150, "coacd_mcts_depth": 3,
+              "time_limit_s": None, "reuse_convex_pieces": False, "repair": "strict"}
+
+
+def bench_corpus(corpus: Path, workers: int, before: bool, max_minutes: float) -> dict:
+    """One cold import of `corpus` in a subprocess-free run; the summary (see the module docstring)."""
+    import collections
+    import os
+    import signal
+    from dataclasses import replace
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = ImportConfig(cache_dir=Path(tmp) / "cache", progress=False)
+        cfg = replace(cfg, **BEFORE) if before else cfg
+        load0 = os.getloadavg()[0]
+        signal.signal(signal.SIGALRM, lambda *_: (_ for _ in ()).throw(TimeoutError()))
+        signal.alarm(int(60 * max_minutes))
+        t0 = time.perf_counter()
+        try:
+            rep = import_meshes([corpus], Path(tmp) / "lib", cfg, workers=workers)
+            finished = True
+        except TimeoutError:
+            rep, finished = None, False
+        finally:
+            signal.alarm(0)
+        wall = time.perf_counter() - t0
+        n_done = len(list((Path(tmp) / "lib").glob("*/object.json")))
+    out = {"corpus": str(corpus), "workers": workers, "settings": "before" if before else "after",
+           "finished": finished, "wall_s": round(wall, 1), "load_average_start": round(load0, 1),
+           "load_average_end": round(os.getloadavg()[0], 1), "objects_done": n_done}
+    if rep is None:
+        return out
+    ok = [i for i in rep.items if i.ok]
+    cpu = sum(i.timings.get("cpu", 0.0) for i in ok)
+    out.update(n_inputs=len(rep.items), imported=rep.n_imported, rejected=rep.n_rejected,
+               rejected_reasons=[f"{Path(i.path).name}: {i.message}" for i in rep.items if not i.ok],
+               cpu_s_total=round(cpu, 1), cpu_bound_wall_2_cores_s=round(cpu / 2, 1),
+               hulls_made_by=dict(collections.Counter(i.record.extra.get("hulls", {}).get("used", "?") for i in ok)),
+               repaired=sum(1 for i in ok if any(w in " ".join(i.record.extra.get("repairs", []))
+                                                   for w in ("MeshFix", "voxel remesh", "convex hull"))),
+               slowest=[(Path(i.path).name, round(i.timings.get("cpu", 0.0), 1)) for i in
+                        sorted(ok, key=lambda i: -i.timings.get("cpu", 0.0))[:8]])
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--corpus", type=Path, default=None, help="import this corpus folder instead (corpus mode)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--before", action="store_true", help="corpus mode with the first importer's settings")
+    ap.add_argument("--max-minutes", type=float, default=30.0, help="corpus mode: stop after this long")
     args = ap.parse_args()
+    if args.corpus is not None:
+        summary = bench_corpus(args.corpus, args.workers, args.before, args.max_minutes)
+        print(json.dumps(summary, indent=1))
+        if args.json:
+            args.json.write_text(json.dumps(summary, indent=1))
+        return 0
     rows = bench(args.reps)
     print(f"machine: {platform.machine()}, {platform.python_version()}, reps={args.reps} (medians)")
     print(

@@ -95,7 +95,8 @@ def _child(conn: Any, vertices: np.ndarray, faces: np.ndarray, config: Decomposi
     """Child-process entry point: CoACD's parts down the pipe (or the error's text)."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:
-        conn.send(("ok", _coacd_parts(vertices, faces, config)))
+        parts = _coacd_parts(vertices, faces, config)
+        conn.send(("ok", (parts, time.process_time())))
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which falls back
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
@@ -106,7 +107,9 @@ class DecompositionTimeout(Exception):
     """CoACD did not finish within the time limit (or died): the caller falls back."""
 
 
-def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: float) -> list[tuple[np.ndarray, np.ndarray]]:
+def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: float,
+                   stats: dict[str, float] | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """CoACD in a child process; its CPU seconds go to `stats["coacd_child_cpu_s"]` (the limit if killed)."""
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)
@@ -114,6 +117,8 @@ def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: 
     send.close()
     try:
         if not recv.poll(limit_s):
+            if stats is not None:
+                stats["coacd_child_cpu_s"] = stats.get("coacd_child_cpu_s", 0.0) + limit_s
             raise DecompositionTimeout(f"CoACD still running after {limit_s:g} s")
         status, payload = recv.recv()
     except EOFError:
@@ -125,7 +130,10 @@ def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: 
         recv.close()
     if status != "ok":
         raise DecompositionTimeout(f"CoACD failed ({payload})")
-    return payload
+    parts, cpu = payload
+    if stats is not None:
+        stats["coacd_child_cpu_s"] = stats.get("coacd_child_cpu_s", 0.0) + cpu
+    return parts
 
 
 def _hulls_of(parts: list[tuple[np.ndarray, np.ndarray]]) -> list[trimesh.Trimesh]:
@@ -179,7 +187,7 @@ def convex_decomposition(
         if time_limit_s is None:
             parts = _coacd_parts(np.asarray(mesh.vertices), np.asarray(mesh.faces), config)
         else:
-            parts = _coacd_limited(mesh, config, time_limit_s)
+            parts = _coacd_limited(mesh, config, time_limit_s, stats)
     except DecompositionTimeout as exc:
         if marker is not None and "still running" in str(exc):
             atomic_write_text(marker, f"{exc}\n")

@@ -39,7 +39,7 @@ class ImportConfig:
     # "auto": open and non-manifold surfaces go through MeshFix, else a watertight voxel remesh;
     # "strict": such surfaces are rejected (unless convex_hull_fallback).
     repair: str = "auto"
-    remesh_resolution: int = 128  # voxels along the largest extent of the voxel remesh
+    remesh_resolution: int = 64  # voxels along the largest extent of the voxel remesh (1.6 % of the size)
     convex_hull_fallback: bool = False  # last resort: an unrepairable surface becomes its convex hull
     cache_dir: Path | None = None  # CoACD cache (None: $SIMGRASP_CACHE/coacd or ~/.cache/simgrasp/coacd)
     progress: bool = True  # tqdm progress bar on stderr

@@ -71,7 +71,8 @@ class ImportItem:
     name: str | None = None  # the library object created, if any
     record: ObjectRecord | None = None
     seconds: float = 0.0
-    # Seconds per stage: load, repair, write (includes coacd), coacd (0 when cached or convex).
+    # Seconds per stage: load, repair, write (includes coacd), coacd (0 when cached or convex); cpu: CPU
+    # seconds of the item (worker and CoACD child processes).
     timings: dict[str, float] = field(default_factory=dict)
     unchanged: bool = False  # skipped: imported before from the same file with the same settings
 
@@ -219,7 +220,7 @@ def _init_worker(cfg: ImportConfig) -> None:
 def _make_object(task: _Task) -> tuple[ImportItem, dict[str, bytes]]:
     """Make one object in a private folder; returns its item and files (relative path -> bytes)."""
     cfg: ImportConfig = _WORKER["cfg"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     timings: dict[str, float] = {}
     src = task.src
     try:
@@ -241,6 +242,8 @@ def _make_object(task: _Task) -> tuple[ImportItem, dict[str, bytes]]:
             files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
         timings["write"] = time.perf_counter() - t1
         timings["coacd"] = float(stats.get("coacd_s", 0.0))
+        # CPU of this worker and of its CoACD child processes: what the item costs on a free core.
+        timings["cpu"] = time.process_time() - c0 + float(stats.get("coacd_child_cpu_s", 0.0))
     except Exception as exc:
         text = " ".join(str(exc).split())
         if not isinstance(exc, (MeshError, InputError)):

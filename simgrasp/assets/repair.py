@@ -8,11 +8,11 @@ The ladder (`repair_surface`), each rung reported in the object's `repairs` list
 2. `repair="auto"` only, for what simple repair cannot close (non-manifold edges, large openings,
    a non-orientable surface): MeshFix (pymeshfix), kept only if it preserves the shape (bounding box
    within 2 %, surface area within 10 %), since MeshFix drops whatever it cannot mend;
-3. then a watertight voxel remesh: the surface is voxelised at `remesh_resolution` voxels along its
+3. then a watertight voxel remesh: the surface is voxelised at `remesh_resolution` (64) voxels along its
    largest extent, enclosed space is filled, and marching cubes gives the new surface. An open cup
    stays open (its cavity is connected to the outside, so it is not filled) with walls about one
    voxel thick; a closed-but-leaky mesh becomes solid. Mass comes from this volume: the surface lies
-   within one voxel (about 0.8 % of the object's size) of the original, so for thin walls the
+   within one voxel (about 1.6 % of the object's size) of the original, so for thin walls the
    volume is an estimate, said in the repair note;
 4. `convex_hull_fallback`: the convex hull, when everything above failed.
 
@@ -21,7 +21,11 @@ Zero-volume (flat) and NaN inputs are rejected whatever the mode: there is no so
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import sys
+from collections.abc import Iterator
 
 import numpy as np
 import trimesh
@@ -151,11 +155,30 @@ def repair(mesh: trimesh.Trimesh, what: str, cfg: ImportConfig) -> tuple[trimesh
     return m, notes
 
 
+@contextlib.contextmanager
+def _quiet_stdio() -> Iterator[None]:
+    """Silence what C++ code writes to file descriptors 1 and 2 (Python's own streams are flushed first)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
 def meshfix(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
     """MeshFix's watertight version of `mesh` if it keeps the shape, else None (rung 2)."""
     import pymeshfix
 
-    v, f = pymeshfix.clean_from_arrays(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces))
+    with _quiet_stdio():  # MeshFix prints "could not fix everything" on stdout for every hard mesh
+        v, f = pymeshfix.clean_from_arrays(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces))
     if len(f) == 0:
         return None
     out = trimesh.Trimesh(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64), process=False)
@@ -250,11 +273,16 @@ def simplify(mesh: trimesh.Trimesh, what: str, cfg: ImportConfig) -> tuple[trime
         return mesh, f"not simplified ({len(mesh.faces)} faces; install fast-simplification)"
     except Exception as exc:  # noqa: BLE001 - decimation is an optimisation; the full mesh is correct
         return mesh, f"not simplified ({type(exc).__name__}: {exc})"
+    how = ""
     try:
         s, _ = repair(s, what, cfg)
     except MeshError as exc:
-        return mesh, f"kept {len(mesh.faces)} faces (decimation broke the mesh: {exc})"
+        # Quadric decimation can pinch a few edges together; MeshFix mends that without moving the shape.
+        fixed = meshfix(s) if cfg.repair == "auto" else None
+        if fixed is None:
+            return mesh, f"kept {len(mesh.faces)} faces (decimation broke the mesh: {exc})"
+        s, how = fixed, ", mended by MeshFix"
     change = abs(s.volume - mesh.volume) / mesh.volume
     if change > cfg.max_simplify_volume_change:
         return mesh, f"kept {len(mesh.faces)} faces (decimation changed volume by {100 * change:.1f}%)"
-    return s, f"collision simplified {len(mesh.faces)} -> {len(s.faces)} faces"
+    return s, f"collision simplified {len(mesh.faces)} -> {len(s.faces)} faces{how}"
