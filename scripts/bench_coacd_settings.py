@@ -2,7 +2,8 @@
 
 For every input of a real-mesh corpus (scripts/make_import_corpus.py) that goes through CoACD (not
 convex, not made of convex pieces), the repaired collision mesh is decomposed with each setting,
-cold cache, each run in a child process bounded by `--limit` seconds. Fidelity:
+cold cache, each run in a child process bounded by `--limit` CPU seconds; times are CPU seconds of
+that process (comparable under load). Fidelity:
 
 * volume ratio = volume of the union of the hulls / volume of the mesh (1 is exact; CoACD's hulls
   enclose the mesh, so excess volume is space a gripper or another object cannot enter);
@@ -104,18 +105,21 @@ def main() -> None:
         ref_outcomes = None
         for sname, over in SETTINGS.items():
             dcfg = replace(base, **over).decomposition
+            stats: dict[str, float] = {}
             with tempfile.TemporaryDirectory() as cache:
                 t0 = time.perf_counter()
                 try:
-                    hulls = convex_decomposition(mesh, dcfg, cache_dir=Path(cache), time_limit_s=args.limit)
+                    hulls = convex_decomposition(mesh, dcfg, cache_dir=Path(cache), time_limit_s=args.limit,
+                                                 stats=stats)
                 except DecompositionTimeout as exc:
-                    rows.append({"mesh": name, "setting": sname, "s": round(time.perf_counter() - t0, 1),
-                                 "outcome": str(exc)})
+                    rows.append({"mesh": name, "setting": sname, "s": round(stats.get("coacd_child_cpu_s", 0), 1),
+                                 "wall_s": round(time.perf_counter() - t0, 1), "outcome": str(exc)})
                     print(json.dumps(rows[-1]))
                     continue
-                dt = time.perf_counter() - t0
+                wall = time.perf_counter() - t0
+            dt = stats.get("coacd_child_cpu_s", wall)  # CPU seconds of CoACD's process: load-independent
             union = trimesh.boolean.union(hulls, engine="manifold") if len(hulls) > 1 else hulls[0]
-            row = {"mesh": name, "setting": sname, "s": round(dt, 2), "hulls": len(hulls),
+            row = {"mesh": name, "setting": sname, "s": round(dt, 2), "wall_s": round(wall, 1), "hulls": len(hulls),
                    "volume_ratio": round(float(union.volume / mesh.volume), 3)}
             if args.grasps:
                 out = _trial_outcomes(mesh, hulls, args.grasps, seed=0)

@@ -5,7 +5,7 @@ is the hash of the input mesh's vertices and faces plus the decomposition settin
 decomposition (or import) of the same mesh is instant. CoACD is deterministic for a fixed seed.
 
 `decompose_with_fallback` is the importer's path: CoACD with the chosen settings, run in a child
-process so that a time limit can stop it (and a crash of CoACD's C++ on a bad mesh is one file's
+process so that a time limit (CPU seconds of that process) can stop it (and a crash of CoACD's C++ on a bad mesh is one file's
 fallback, not a dead worker); past the limit, coarser settings under the same limit; past that, the
 mesh's single convex hull. Which rung produced the hulls is returned for the manifest. A time-out is
 remembered in the cache (per mesh, settings and limit), so a rerun goes straight to the next rung.
@@ -107,22 +107,41 @@ class DecompositionTimeout(Exception):
     """CoACD did not finish within the time limit (or died): the caller falls back."""
 
 
+def _cpu_seconds(pid: int) -> float | None:
+    """CPU seconds (user + system) a live process has used, from /proc (None where there is none)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: float,
                    stats: dict[str, float] | None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """CoACD in a child process; its CPU seconds go to `stats["coacd_child_cpu_s"]` (the limit if killed)."""
+    """CoACD in a child process, stopped once it has used `limit_s` CPU seconds (wall seconds where the
+    CPU time cannot be read; at most 10 x `limit_s` wall seconds in any case, against a starved machine).
+    A CPU-time limit gives the same rung on a loaded machine as on a quiet one. The child's CPU seconds
+    go to `stats["coacd_child_cpu_s"]`."""
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)
+    t0 = time.monotonic()
     proc.start()
     send.close()
+    used = 0.0
     try:
-        if not recv.poll(limit_s):
-            if stats is not None:
-                stats["coacd_child_cpu_s"] = stats.get("coacd_child_cpu_s", 0.0) + limit_s
-            raise DecompositionTimeout(f"CoACD still running after {limit_s:g} s")
+        while not recv.poll(0.2):
+            cpu = _cpu_seconds(proc.pid) if proc.pid is not None else None
+            used = cpu if cpu is not None else time.monotonic() - t0
+            if used >= limit_s or time.monotonic() - t0 >= 10 * limit_s:
+                raise DecompositionTimeout(f"CoACD still running after {limit_s:g} s")
         status, payload = recv.recv()
     except EOFError:
         raise DecompositionTimeout(f"CoACD died (exit code {proc.exitcode})") from None
+    except DecompositionTimeout:
+        if stats is not None:
+            stats["coacd_child_cpu_s"] = stats.get("coacd_child_cpu_s", 0.0) + used
+        raise
     finally:
         if proc.is_alive():
             proc.kill()

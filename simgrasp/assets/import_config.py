@@ -25,9 +25,9 @@ class ImportConfig:
     coacd_mcts_iterations: int = 60  # cutting-plane search iterations (CoACD's default: 150)
     coacd_mcts_depth: int = 2  # search depth (CoACD's default: 3)
     max_hull_vertices: int = 64
-    # Seconds per CoACD attempt; past it, coarser settings, then the single convex hull (the manifest
-    # says which). None: no limit, results independent of the machine's speed.
-    time_limit_s: float | None = 60.0
+    # CPU seconds per CoACD attempt; past it, coarser settings, then the single convex hull (the
+    # manifest says which). None: no limit, results independent of the machine's speed.
+    time_limit_s: float | None = 30.0
     reuse_convex_pieces: bool = True  # a URDF's / multi-part file's convex parts are the hulls (no CoACD)
     min_extent_m: float = 0.005  # largest extent below this after scaling: absurd size (too small)
     max_extent_m: float = 1.0  # largest extent above this after scaling: absurd size (too large)

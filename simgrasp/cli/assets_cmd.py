@@ -29,9 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.add_argument("--max-hulls", type=int, default=16, help="CoACD hull budget per object")
     i.add_argument("--coacd-threshold", type=float, default=None,
                    help="CoACD concavity tolerance (default 0.08; higher: coarser, faster)")
-    i.add_argument("--time-limit", type=float, default=60.0,
-                   help="seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in "
-                   "the manifest (0: no limit, results then independent of the machine's speed; default 60)")
+    i.add_argument("--time-limit", type=float, default=30.0,
+                   help="CPU seconds per CoACD attempt; past it coarser settings, then the single convex hull, said "
+                   "in the manifest (0: no limit, results then independent of the machine's speed; default 30)")
     i.add_argument("--repair", choices=("auto", "strict"), default="auto",
                    help="auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh "
                    "(default); strict: such surfaces are rejected")

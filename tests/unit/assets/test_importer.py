@@ -412,3 +412,42 @@ def test_urdf_primitives_and_joints(tmp_path):
     rec = rep.items[0].record
     assert rec.name == "dumbbell"
     np.testing.assert_allclose(rec.extents_m, (0.02, 0.02, 0.07), atol=2e-4)  # box bottom to sphere top
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != "manifest.json"}
+
+
+def test_killed_import_loses_nothing_and_a_rerun_resumes(tmp_path):
+    import signal
+
+    src = tmp_path / "in"
+    src.mkdir()
+    for k in range(5):
+        trimesh.creation.box((0.03 + 0.01 * k, 0.04, 0.02)).export(src / f"box{k}.obj")
+    _l_shape().export(src / "zz_bracket.stl")  # last in order, and slow (CoACD)
+    env = dict(os.environ, SIMGRASP_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.Popen([sys.executable, "-m", "simgrasp", "assets", "import", str(src), "--out",
+                             str(tmp_path / "lib"), "--no-progress"], cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while len(list((tmp_path / "lib").glob("*/object.json"))) < 2 and time.time() < deadline:
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    installed = {p.parent.name for p in (tmp_path / "lib").glob("*/object.json")}
+    assert len(installed) >= 2, "the import did not get far enough to be killed mid-run"
+    cfg = ImportConfig(progress=False, cache_dir=tmp_path / "cache")
+    rep = import_meshes([src], tmp_path / "lib", cfg)
+    assert rep.n_imported == 6 and rep.n_rejected == 0
+    unchanged = {i.name for i in rep.items if i.unchanged}
+    assert unchanged == installed - {"zz_bracket"} or unchanged == installed  # adopted, not redone
+    lib = Library.load(tmp_path / "lib")
+    assert sorted(o.name for o in lib.objects) == [f"box{k}" for k in range(5)] + ["zz_bracket"]
+    assert lib.verify() == []
+    # The same bytes as an import that was never interrupted.
+    import_meshes([src], tmp_path / "clean", cfg)
+    assert _tree(tmp_path / "lib") == _tree(tmp_path / "clean")
