@@ -143,18 +143,7 @@ def write_object(
     if report_hulls:
         extra = {**(extra or {}), "hulls": how}
 
-    folder = Path(root) / name
-    folder.mkdir(parents=True, exist_ok=True)
-    for stale in folder.glob("hull_*.obj"):
-        stale.unlink()
-    atomic_write_text(folder / "visual.obj", mesh_to_obj_text(visual))
-    atomic_write_text(folder / "collision.obj", mesh_to_obj_text(collision))
-    hull_paths = []
-    for k, h in enumerate(hulls):
-        rel = f"{name}/hull_{k:03d}.obj"
-        atomic_write_text(Path(root) / rel, mesh_to_obj_text(h))
-        hull_paths.append(rel)
-
+    hull_paths = _write_meshes(Path(root), name, visual, collision, hulls)
     ext = [float(f"{x:.{OBJ_DECIMALS}f}") for x in collision.extents]
     return ObjectRecord(
         name=name,
@@ -175,6 +164,23 @@ def write_object(
         source=source,
         extra=dict(extra or {}),
     )
+
+
+def _write_meshes(root: Path, name: str, visual: trimesh.Trimesh, collision: trimesh.Trimesh,
+                  hulls: list[trimesh.Trimesh]) -> list[str]:
+    """Write the object's OBJ files; returns the hulls' paths relative to `root`."""
+    folder = root / name
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob("hull_*.obj"):
+        stale.unlink()
+    atomic_write_text(folder / "visual.obj", mesh_to_obj_text(visual))
+    atomic_write_text(folder / "collision.obj", mesh_to_obj_text(collision))
+    hull_paths = []
+    for k, h in enumerate(hulls):
+        rel = f"{name}/hull_{k:03d}.obj"
+        atomic_write_text(root / rel, mesh_to_obj_text(h))
+        hull_paths.append(rel)
+    return hull_paths
 
 
 def _hulls(collision: trimesh.Trimesh, com: np.ndarray, primitive: dict[str, Any] | None,
