@@ -40,6 +40,8 @@ BACKENDS = ("process", "ray")
 # Local Ray instance: the object store only carries configs and small results (the stages write their
 # own files), so a small one keeps a 2-core, shared machine's memory free.
 RAY_LOCAL_OBJECT_STORE_BYTES = 256 * 1024**2
+# Ray gives its raylet a fixed 30 s to register; a machine under heavy load can miss that once.
+LOCAL_START_ATTEMPTS = 3
 
 
 def process_pool(workers: int, initializer: Callable[..., Any] | None = None,
@@ -167,8 +169,16 @@ def ensure_ray(workers: int | None = None, address: str | None = None) -> Any:
     saved = os.environ.get("PYTHONPATH")
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
     try:
-        ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
-                 configure_logging=False, object_store_memory=RAY_LOCAL_OBJECT_STORE_BYTES)
+        for attempt in range(LOCAL_START_ATTEMPTS):
+            try:
+                ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
+                         configure_logging=False, object_store_memory=RAY_LOCAL_OBJECT_STORE_BYTES)
+                break
+            except Exception as exc:  # noqa: BLE001 - Ray raises a bare Exception when its raylet starts late
+                ray.shutdown()
+                if "timed out during startup" not in str(exc) or attempt + 1 == LOCAL_START_ATTEMPTS:
+                    raise ConfigError(f"--backend ray: a local Ray instance did not start ({exc}; load average "
+                                      f"{os.getloadavg()[0]:.0f}); rerun, or use --backend process") from None
     finally:
         if saved is None:
             os.environ.pop("PYTHONPATH", None)
