@@ -369,8 +369,10 @@ def test_open_surfaces_are_repaired_or_rejected_as_asked(tmp_path):
     assert "--repair auto" in rep.items[0].message and "--convex-hull-fallback" in rep.items[0].message
     rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib", replace(strict, convex_hull_fallback=True))
     assert rep.n_imported == 1 and "convex hull" in rep.items[0].message
-    # Default: the open tube stays a tube (its bore is not filled), with the repair named.
-    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib2", ImportConfig(progress=False))
+    # Default repair: the open tube stays a tube (its bore is not filled), with the repair named. (A small
+    # CoACD budget: the hulls are not what this test is about.)
+    cfg = ImportConfig(progress=False, max_hulls=4, time_limit_s=5.0)
+    rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib2", cfg)
     item = rep.items[0]
     assert rep.n_imported == 1, item.message
     assert "not watertight" in item.message and "voxel remesh" in item.message

@@ -100,7 +100,7 @@ def test_import_writes_the_same_library_as_the_process_pool(local_ray, tmp_path)
     (src / "broken.obj").write_bytes(b"")
     libs = {}
     for backend in ("process", "ray"):
-        cfg = ImportConfig(progress=False, cache_dir=tmp_path / f"cache-{backend}")  # CoACD runs in both
+        cfg = ImportConfig(progress=False, cache_dir=tmp_path / f"cache-{backend}", max_hulls=4)  # CoACD runs in both
         rep = import_meshes([src], tmp_path / backend, cfg, workers=2, backend=backend)
         assert rep.n_imported == 2 and rep.n_rejected == 1
         libs[backend] = _tree(tmp_path / backend, skip=("manifest.json",))
