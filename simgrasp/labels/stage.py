@@ -135,7 +135,8 @@ def run_labels(
 ) -> dict[str, Any]:
     """Label (or resume labeling) every accepted scene of `dataset`; returns labels_meta.json's content.
 
-    `threads`: trial threads per worker (default: the CPU count split over the workers). `overwrite`:
+    `threads`: trial threads per worker (default: the CPU count split over the workers; 1 per task on
+    Ray). `overwrite`:
     allow replacing labels made with another config (otherwise that is an error). `backend` /
     `address`: see `simgrasp.core.parallel.parallel_map` (with Ray every worker must see `dataset`; each
     task reserves `threads` CPUs).
@@ -147,7 +148,9 @@ def run_labels(
     check_backend(backend, workers, address)
     dset = ds.SceneDataset(root)
     lib = _library_for(dset, library)
-    threads = max(1, (os.cpu_count() or 1) // (workers or 1)) if threads is None else max(1, int(threads))
+    if threads is None:  # a Ray task asks for `threads` CPUs, so on Ray one thread per task fills the cluster
+        threads = 1 if backend == "ray" else max(1, (os.cpu_count() or 1) // (workers or 1))
+    threads = max(1, int(threads))
     chash = config.config_hash()
     meta_path = root / fmt.LABELS_META
     if meta_path.is_file() and not overwrite:
