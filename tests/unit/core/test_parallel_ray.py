@@ -1,6 +1,7 @@
 """`--backend ray` on a local Ray instance (2 CPUs, loopback only, started once for this module):
-the scenes stage and the import write the same bytes as the process pool, a worker killed in the
-middle of writing is retried and leaves no partial output, and the instance listens on loopback only."""
+the scenes and labels stages and the import write the same bytes as the process pool (slow: run with
+`-m slow`), a worker killed in the middle of writing is retried and leaves no partial output, and the
+instance listens on loopback only (default suite)."""
 
 from __future__ import annotations
 
@@ -87,6 +88,7 @@ def test_scenes_and_labels_write_the_same_bytes_as_the_process_pool(local_ray, t
     assert [k for k in a if a[k] != b[k]] == []
 
 
+@pytest.mark.slow
 def test_import_writes_the_same_library_as_the_process_pool(local_ray, tmp_path):
     from shapely.geometry import Polygon
 
