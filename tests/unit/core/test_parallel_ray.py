@@ -16,7 +16,7 @@ import pytest
 import trimesh
 
 pytest.importorskip("ray")
-import ray  # noqa: E402 - after the skip
+import ray  # after the skip
 
 pytestmark = pytest.mark.xdist_group("ray")  # one local instance per test session, not one per xdist worker
 
