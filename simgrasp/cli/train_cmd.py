@@ -2,8 +2,9 @@
 overlay) with the baseline or a robust loss; resumable.
 
 Only argument parsing lives here; the loop is `simgrasp.train.train`. torch is imported inside the
-handler, after OMP_WAIT_POLICY=PASSIVE is set: on shared cores OpenMP's spinning workers ran the
-network 5-10x slower (docs/benchmarks.md, "Network").
+handler; OMP_WAIT_POLICY=PASSIVE and the thread count come from the package's one policy
+(`simgrasp.train.compute`): on shared cores OpenMP's spinning workers ran the network 5-10x slower
+(docs/benchmarks.md, "Network").
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a parameter of the loss, repeatable (robust: gamma, xi, lambda1, lambda2, target=paper|hard|teacher)")
     p.add_argument("--noisy-delta", type=float, default=None,
                    help="robust loss: apply L_n with this delta to the angle/score/width heads (noisy labels)")
-    p.add_argument("--config", choices=("cpu", "graspnet"), default="cpu", help="network configuration (default cpu)")
+    p.add_argument("--config", choices=("cpu", "cpu-small", "graspnet"), default="cpu",
+                   help="network configuration (default cpu; cpu-small: 2048 points, docs/benchmarks.md)")
     p.add_argument("--out", type=Path, required=True, help="run directory (created; with --resume continued)")
     p.add_argument("--epochs", type=int, default=None,
                    help="epochs (default 18, graspnet-baseline's; lr decay steps scale with it)")
@@ -50,21 +52,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--score", choices=("physical", "analytic"), default="physical", help="score labels (default physical)")
     p.add_argument("--assign-radius", type=float, default=0.01, help="label assignment radius, m (default 0.01)")
     p.add_argument("--no-augment", action="store_true", help="no flip / rotation augmentation")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (default 1: shared cores)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch threads (default: $SIMGRASP_THREADS, else 1; simgrasp.train.compute)")
+    p.add_argument("--loader-workers", type=int, default=None,
+                   help="processes building the next batches beside the training step (default 1; 0: none)")
+    p.add_argument("--point-subsets", type=int, default=0,
+                   help="K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached "
+                        "(default 0: a fresh subset every epoch)")
     p.add_argument("--resume", action="store_true", help="continue RUN from its last completed epoch")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
 
 
 def _train(args: argparse.Namespace) -> int:
-    # Before torch is imported (it reads the variable once, at start-up).
+    # Before torch is imported (it reads the variable once, at start-up); the package root sets it too.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from simgrasp.train import TrainConfig, train
+    from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
 
     cfg = TrainConfig(net=args.config, loss=args.loss, loss_params=tuple(sorted(args.loss_param)),
                       noisy_delta=args.noisy_delta, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                       corruption=args.corruption, score=args.score, augment=not args.no_augment,
-                      assign_radius=args.assign_radius, threads=args.threads)
+                      assign_radius=args.assign_radius, threads=choose_threads(args.threads),
+                      loader_workers=DEFAULT_LOADER_WORKERS if args.loader_workers is None else args.loader_workers,
+                      point_subsets=args.point_subsets)
     if args.epochs is not None:
         cfg = cfg.scaled_to(args.epochs)
     summary = train(args.dataset, cfg, args.out, resume=args.resume, progress=not args.no_progress)

@@ -42,6 +42,10 @@ class DataConfig:
     good_score: float = 0.5  # score (1.1 - mu) counted as a good grasp for view graspness (mu <= 0.6)
     seed: int = 0  # sampling and augmentation streams derive from (seed, epoch, sample index)
     fixed_sampling: bool = False  # the same points (and augmentation) every epoch: overfit checks
+    # 0: a fresh random point subset of the cloud every epoch; K >= 1: sample i uses one of K fixed subsets
+    # (epoch mod K) while augmentation stays fresh, so a per-subset cache (the network's neighbour plan,
+    # simgrasp.data.loader) is reused; see docs/benchmarks.md, "Training throughput"
+    point_subsets: int = 0
 
     def __post_init__(self) -> None:
         if self.num_points < 1:
@@ -59,6 +63,8 @@ class DataConfig:
             raise ConfigError(f"DataConfig.far_seeds={self.far_seeds!r}; choose one of {FAR_SEEDS}")
         if self.score not in SCORE_SOURCES:
             raise ConfigError(f"DataConfig.score={self.score!r}; choose one of {SCORE_SOURCES}")
+        if self.point_subsets < 0:
+            raise ConfigError(f"DataConfig.point_subsets={self.point_subsets}; use 0 (fresh subsets) or K >= 1")
 
     def replace(self, **changes) -> DataConfig:
         return replace(self, **changes)

@@ -137,6 +137,12 @@ class GraspDataset(Dataset):
     def rng(self, index: int) -> np.random.Generator:
         return make_rng(self.config.seed, 0 if self.config.fixed_sampling else self.epoch, index)
 
+    def subset_key(self) -> int | None:
+        """Which of the `DataConfig.point_subsets` fixed point subsets this epoch's samples use (None: a
+        fresh subset from the sample's own stream). A subset k of sample i is the same in every epoch."""
+        k = self.config.point_subsets
+        return None if k == 0 else self.epoch % k
+
     def __getitem__(self, index: int) -> dict[str, Any]:
         sid, view = self.samples[index]
         cfg = self.config
@@ -154,10 +160,13 @@ class GraspDataset(Dataset):
         if len(pts_w) == 0:
             raise DatasetError(f"scene {sid} view {view}: the cloud is empty; re-render the scene")
         n = cfg.num_points
+        subset = self.subset_key()
+        pick_rng = rng if subset is None else make_rng(cfg.seed, 1, subset, index)  # own stream per subset
         if len(pts_w) >= n:
-            pick = rng.choice(len(pts_w), n, replace=False)
+            pick = pick_rng.choice(len(pts_w), n, replace=False)
         else:  # pad by repeating random points (graspnet-baseline)
-            pick = np.concatenate([np.arange(len(pts_w)), rng.choice(len(pts_w), n - len(pts_w), replace=True)])
+            pick = np.concatenate([np.arange(len(pts_w)),
+                                   pick_rng.choice(len(pts_w), n - len(pts_w), replace=True)])
         pts_w, oid = pts_w[pick], oid[pick]
         flip, angle = False, 0.0
         if cfg.augment:
@@ -189,7 +198,7 @@ class GraspDataset(Dataset):
             "point_gp": torch.from_numpy(point_local),
             "gp_xyz": torch.from_numpy(gp_all[used].astype(np.float32)),
             "gp_index": torch.from_numpy(used.astype(np.int64)),
-            "scene_id": sid, "view": view, "flip": flip, "angle": angle,
+            "scene_id": sid, "view": view, "flip": flip, "angle": angle, "subset": -1 if subset is None else subset,
             "T_world_camera": torch.from_numpy(sl["T_world_camera"][view].copy()),
             "augmentation": torch.from_numpy(aug),
         }

@@ -117,12 +117,15 @@ def _train(train_ds: Path, overlay: str, loss: str, cfg: DemoConfig, run_dir: Pa
            say: Callable[[str], None] = lambda m: None) -> Path:
     """Train the cpu network with `loss` on `train_ds` with overlay `overlay`; returns the run directory."""
     from simgrasp.train import TrainConfig, train  # torch: imported only when the demo trains
+    from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
 
     if (run_dir / "summary.json").is_file():  # a rerun of the demo reuses finished runs
         return run_dir
     # scaled_to: the lr schedule for this short run (cfg.lr_schedule; "graspnet" puts graspnet-baseline's
     # decays at the same fractions of the run, whose own epochs 8/12/16 a demo never reaches).
-    tc = TrainConfig(net="cpu", loss=loss, corruption=overlay, seed=cfg.seed, threads=2,
+    # The package's thread policy (one torch thread + a loader worker; simgrasp.train.compute), as `simgrasp train`.
+    tc = TrainConfig(net="cpu", loss=loss, corruption=overlay, seed=cfg.seed, threads=choose_threads(),
+                     loader_workers=DEFAULT_LOADER_WORKERS,
                      score=cfg.score, bn_recalibrate_samples=8).scaled_to(cfg.train_epochs, decay=cfg.lr_schedule)
     logger = logging.getLogger("simgrasp.train.loop")
     handler, level, propagate = _EpochLines(say, f"train {loss}: "), logger.level, logger.propagate

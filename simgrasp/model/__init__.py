@@ -2,15 +2,17 @@
 
 PointNet++ backbone with torch-only sampling and grouping (`pointnet2`), grasp geometry
 (`geometry`), ApproachNet / CloudCrop / OperationNet / ToleranceNet (`heads`), binned regression
-(`bins`), the assembled `GraspNet` (`net`), GraspGroup decoding (`decode`) and the `graspnet` and
-`cpu` configurations (`config`). Never imports mujoco.
+(`bins`), the assembled `GraspNet` (`net`), neighbour plans computed ahead of the forward pass (`plan`),
+GraspGroup decoding (`decode`) and the `graspnet`, `cpu` and `cpu-small` configurations (`config`).
+Never imports mujoco.
 """
 
 from simgrasp.model.bins import bin_centres, decode_bins, value_to_bin
-from simgrasp.model.config import CONFIGS, CPU, GRASPNET, BinSpec, NetConfig, get_config
+from simgrasp.model.config import CONFIGS, CPU, CPU_SMALL, GRASPNET, BinSpec, NetConfig, get_config
 from simgrasp.model.decode import decode_grasps, decode_grasps_batch
 from simgrasp.model.geometry import cylinder_query, generate_views, viewpoint_to_matrix
 from simgrasp.model.net import OUTPUT_KEYS, GraspNet, build_model
+from simgrasp.model.plan import collate_plans, neighbour_plan
 from simgrasp.model.pointnet2 import (
     PointNet2Backbone,
     ball_query,
@@ -20,8 +22,8 @@ from simgrasp.model.pointnet2 import (
 )
 
 __all__ = [
-    "CONFIGS", "CPU", "GRASPNET", "OUTPUT_KEYS", "BinSpec", "GraspNet", "NetConfig", "PointNet2Backbone",
-    "ball_query", "bin_centres", "build_model", "cylinder_query", "decode_bins", "decode_grasps",
-    "decode_grasps_batch", "farthest_point_sample", "generate_views", "get_config", "three_interpolate",
+    "CONFIGS", "CPU", "CPU_SMALL", "GRASPNET", "OUTPUT_KEYS", "BinSpec", "GraspNet", "NetConfig", "PointNet2Backbone",
+    "ball_query", "bin_centres", "build_model", "collate_plans", "cylinder_query", "decode_bins", "decode_grasps",
+    "decode_grasps_batch", "farthest_point_sample", "generate_views", "get_config", "neighbour_plan", "three_interpolate",
     "three_nn", "value_to_bin", "viewpoint_to_matrix",
 ]

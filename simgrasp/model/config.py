@@ -1,6 +1,6 @@
 """Network configurations: frozen dataclasses for GraspNet-1Billion's baseline and a CPU-sized one.
 
-Owns `NetConfig`, `BinSpec` and the two named configurations (`GRASPNET`, `CPU`, `get_config`).
+Owns `NetConfig`, `BinSpec` and the named configurations (`GRASPNET`, `CPU`, `CPU_SMALL`, `get_config`).
 
 `graspnet` is the paper's network (Fang et al., CVPR 2020; DESIGN §9): 20 000 input points;
 PointNet++ set abstraction to 2048/1024/512/256 points with radii 0.04/0.1/0.2/0.3 m and 64/32/16/16
@@ -12,6 +12,8 @@ V = 300 approach views, A = 12 in-plane angles, D = 4 depths (0.01-0.04 m); cyli
 SA to 1024/256/128/64 points (same radii) with 32/16/16/16 neighbours; 256 seeds with 128 features
 (6 % of the cloud, like graspnet's 1024 of 20 000); MLPs at half width or less; V = 60 views with
 6 view-score bins; A = 12, D = 4 as in the paper; 16-point crops.
+
+`cpu-small` is `cpu` on 2048 points with SA to 512/128/64/32 points (128 seeds), everything else equal.
 
 Binned heads (issue 7): view scores, grasp scores, widths and tolerances are predicted as logits over
 bins so that every classification loss applies; the value is decoded as the expectation over the bin
@@ -133,11 +135,16 @@ CPU = NetConfig(
     tolerance_bins=BinSpec(0.0, 0.05, 6),
 )
 
-CONFIGS: dict[str, NetConfig] = {"graspnet": GRASPNET, "cpu": CPU}
+# The cpu network on half the points: SA to 512/128/64/32 points (same radii and neighbours), 128 seeds
+# (6 % of the cloud, as in cpu and graspnet), every width as in cpu. Forward + backward about 3x faster than
+# cpu (docs/benchmarks.md, "Training throughput"); whether that wins per CPU-second is measured there.
+CPU_SMALL = CPU.with_(name="cpu-small", num_points=2048, sa_npoints=(512, 128, 64, 32))
+
+CONFIGS: dict[str, NetConfig] = {"graspnet": GRASPNET, "cpu": CPU, "cpu-small": CPU_SMALL}
 
 
 def get_config(name: str) -> NetConfig:
-    """The named configuration ("graspnet" or "cpu")."""
+    """The named configuration ("graspnet", "cpu" or "cpu-small")."""
     try:
         return CONFIGS[name]
     except KeyError:

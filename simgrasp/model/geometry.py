@@ -1,7 +1,8 @@
 """Grasp-frame geometry of the network: approach-view templates, view → rotation, cylinder crops.
 
 Owns `generate_views` (GraspNet's Fibonacci-sphere templates), `viewpoint_to_matrix` (GraspNet
-convention, DESIGN §3: columns x = approach, y = closing, z = height; in-plane angle about x) and
+convention, DESIGN §3: columns x = approach, y = closing, z = height; in-plane angle about x),
+`cylinder_candidates` (the points near each grasp centre, independent of the approach) and
 `cylinder_query` (the points inside a cylinder along the approach axis, in the grasp frame).
 graspnet-baseline approaches along −view (the template points away from the object), and so does
 this module: approach = −views[view index].
@@ -51,10 +52,33 @@ def viewpoint_to_matrix(approach: torch.Tensor, angle: torch.Tensor | float = 0.
     return r2 @ r1
 
 
+def crop_reach2(radius: float, hmin: float, hmaxs: tuple[float, ...] | list[float]) -> float:
+    """Squared radius of the ball around a grasp centre that holds every crop cylinder
+    (hmin < x < hmax, y² + z² < radius²), with a small margin for round-off."""
+    return (radius * radius + max(abs(hmin), max(abs(h) for h in hmaxs)) ** 2) * (1.0 + 1e-4)
+
+
+@torch.no_grad()
+def cylinder_candidates(points: torch.Tensor, centres: torch.Tensor, reach2: float,
+                        chunk: int = DEFAULT_CHUNK) -> tuple[torch.Tensor, torch.Tensor]:
+    """The points of points (B, N, 3) within squared distance `reach2` of each centre (B, S, 3), all
+    of them in index order: (cand (B, S, K) padded with the first one, count (B, S)), K the largest
+    count. The list depends on distances only, so it survives a rigid motion of the cloud (the
+    training augmentation) and can be computed once per sample (`simgrasp.model.plan`)."""
+    s, n = centres.shape[1], points.shape[1]
+    step = max(1, chunk // max(n, 1))
+    masks = [square_distance(centres[:, j:j + step], points) < reach2 for j in range(0, s, step)]
+    kmax = max(1, max(int(m.sum(-1).max()) for m in masks))
+    parts = [first_k_in_mask(m, kmax) for m in masks]
+    return torch.cat([p[0] for p in parts], 1), torch.cat([p[1] for p in parts], 1)
+
+
 @torch.no_grad()
 def cylinder_query(points: torch.Tensor, centres: torch.Tensor, rot: torch.Tensor, radius: float,
                    hmin: float, hmaxs: tuple[float, ...] | list[float], nsample: int,
-                   chunk: int = DEFAULT_CHUNK) -> tuple[torch.Tensor, torch.Tensor]:
+                   chunk: int = DEFAULT_CHUNK,
+                   candidates: tuple[torch.Tensor, torch.Tensor] | None = None
+                   ) -> tuple[torch.Tensor, torch.Tensor]:
     """Points of points (B, N, 3) inside, for each centre (B, S, 3) and frame rot (B, S, 3, 3), the
     cylinder hmin < x < hmax, y² + z² < radius² of the grasp frame, for every hmax in `hmaxs`.
 
@@ -62,24 +86,25 @@ def cylinder_query(points: torch.Tensor, centres: torch.Tensor, rot: torch.Tenso
     grasp-frame coordinates Rᵀ(p − c), padded with the first one; empty cylinders give zeros.
 
     Two exact stages keep the work on all centre × point pairs to one distance matrix: every
-    cylinder lies in the ball of radius √(r² + max(|hmin|, hmax)²) around its centre, so the
-    points of that ball (all of them, in index order) are gathered first and only they are
-    rotated and tested against the cylinders.
+    cylinder lies in the ball of `crop_reach2` around its centre, so the points of that ball (all of
+    them, in index order: `cylinder_candidates`, or `candidates` computed before) are gathered first
+    and only they are rotated and tested against the cylinders.
     """
+    if candidates is None:
+        candidates = cylinder_candidates(points, centres, crop_reach2(radius, hmin, hmaxs), chunk)
+    cand_all, cand_n_all = candidates
     b, s, _ = centres.shape
-    n = points.shape[1]
     d = len(hmaxs)
     hmax_t = torch.as_tensor(list(hmaxs), dtype=points.dtype, device=points.device)
-    reach2 = radius * radius + max(abs(hmin), max(abs(h) for h in hmaxs)) ** 2
-    step = max(1, chunk // max(n, 1))
+    step = max(1, chunk // max(cand_all.shape[-1], 1))
     out_local, out_count = [], []
     for j in range(0, s, step):
         c = centres[:, j:j + step]
         r = rot[:, j:j + step]
         sc = c.shape[1]
-        in_ball = square_distance(c, points) < reach2 * (1.0 + 1e-4)  # margin for round-off
-        kmax = max(1, int(in_ball.sum(-1).max()))
-        cand, cand_n = first_k_in_mask(in_ball, kmax)  # (b, sc, kmax): all ball points, in order
+        cand_n = cand_n_all[:, j:j + step]
+        kmax = max(1, int(cand_n.max()))
+        cand = cand_all[:, j:j + step, :kmax]
         valid = torch.arange(kmax, device=points.device) < cand_n[..., None]
         rel = gather_points(points, cand) - c[:, :, None, :]  # (b, sc, kmax, 3)
         local = rel @ r  # Rᵀ(p − c) in row-vector form

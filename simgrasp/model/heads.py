@@ -45,10 +45,12 @@ class CloudCrop(nn.Module):
         self.cfg = cfg
         self.mlp = SharedMLP([3, *cfg.crop_mlp])
 
-    def forward(self, points: torch.Tensor, seed_xyz: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    def forward(self, points: torch.Tensor, seed_xyz: torch.Tensor, rot: torch.Tensor,
+                candidates: tuple[torch.Tensor, torch.Tensor] | None = None) -> torch.Tensor:
+        """candidates: the seeds' crop candidate lists computed before (`simgrasp.model.plan`)."""
         c = self.cfg
         local, _ = cylinder_query(points, seed_xyz, rot, c.cylinder_radius, c.cylinder_hmin, c.depths,
-                                  c.crop_nsample, chunk=c.crop_chunk)
+                                  c.crop_nsample, chunk=c.crop_chunk, candidates=candidates)
         return self.mlp(local / c.cylinder_radius).amax(dim=3)
 
 

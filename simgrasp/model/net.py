@@ -51,18 +51,23 @@ class GraspNet(nn.Module):
         self.register_buffer("views", generate_views(cfg.num_view), persistent=False)
 
     def forward(self, points: torch.Tensor, view_index: torch.Tensor | None = None,
-                view_fn: Callable[[dict[str, torch.Tensor]], torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
+                view_fn: Callable[[dict[str, torch.Tensor]], torch.Tensor] | None = None,
+                plan: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
         """points (B, N, 3) in metres; view_index (B, S) long overrides the predicted approach (training
         can crop along the labeled view, as graspnet-baseline matches labels to a view). view_fn: called
         after ApproachNet with the outputs so far (seed_xyz, seed_inds, view_score, ...; the seeds are
         only known then) and returns the (B, S) view index to crop along (the training loop's label
-        views, `simgrasp.data.label_view_index`); ignored when view_index is given."""
+        views, `simgrasp.data.label_view_index`); ignored when view_index is given. plan: the
+        clouds' sampling and neighbour indices computed before (`simgrasp.model.plan`, batched with
+        `collate_plans`); the outputs are the same as without it."""
         if points.dim() != 3 or points.shape[-1] != 3:
             raise InputError(f"points must have shape (B, N, 3), got {tuple(points.shape)}")
         if points.shape[1] < self.cfg.sa_npoints[0]:
             raise InputError(f"the cloud has {points.shape[1]} points, config {self.cfg.name!r} needs at "
                              f"least {self.cfg.sa_npoints[0]} (it expects {self.cfg.num_points})")
-        out = dict(self.backbone(points))
+        if plan is not None:
+            self._check_plan(points, plan)
+        out = dict(self.backbone(points, plan))
         objectness, view_logits = self.approach(out["seed_features"])
         view_score = decode_bins(view_logits, self.cfg.view_bins)
         if view_index is None and view_fn is not None:
@@ -74,7 +79,8 @@ class GraspNet(nn.Module):
                              f"{tuple(view_score.shape[:2])} (batch, seeds)")
         approach = -self.views.to(points.dtype)[view_index.long()]
         rot = viewpoint_to_matrix(approach)
-        crop = self.crop(points, out["seed_xyz"], rot)
+        crop = self.crop(points, out["seed_xyz"], rot,
+                         None if plan is None else (plan["crop_cand"], plan["crop_count"]))
         score, angle, width = self.operation(crop)
         out.update(
             objectness_logits=objectness,
@@ -89,6 +95,19 @@ class GraspNet(nn.Module):
             tolerance_logits=self.tolerance(crop),
         )
         return out
+
+    def _check_plan(self, points: torch.Tensor, plan: dict[str, torch.Tensor]) -> None:
+        b, n = points.shape[:2]
+        want = {"fps0": (b, self.cfg.sa_npoints[0]), "crop_count": (b, self.cfg.num_seeds)}
+        for k, shape in want.items():
+            if k not in plan or tuple(plan[k].shape) != shape:
+                got = tuple(plan[k].shape) if k in plan else None
+                raise InputError(f"plan[{k!r}] has shape {got}, expected {shape} for config "
+                                 f"{self.cfg.name!r}; "
+                                 "build the plan with simgrasp.model.plan.neighbour_plan on these points")
+        if int(plan["fps0"].max()) >= n:
+            raise InputError(f"the plan indexes point {int(plan['fps0'].max())} of a {n}-point cloud; it was "
+                             "built for another cloud")
 
 
 def build_model(cfg: NetConfig | str, seed: int | None = None, device: torch.device | str | None = None) -> GraspNet:

@@ -1,9 +1,11 @@
 """PointNet++ in pure PyTorch (no CUDA extensions): sampling, grouping, interpolation and the
 GraspNet-1Billion backbone.
 
-Owns farthest point sampling, ball query, grouping by index, three-nearest-neighbour interpolation,
-channel-last shared MLPs, set-abstraction (SA) and feature-propagation (FP) layers, and
-`PointNet2Backbone` (4 SA layers, 2 FP layers, seeds = SA2 points).
+Owns farthest point sampling (`fpsample` on the CPU), ball query, grouping by index,
+three-nearest-neighbour interpolation, channel-last shared MLPs, set-abstraction (SA) and
+feature-propagation (FP) layers, and `PointNet2Backbone` (4 SA layers, 2 FP layers, seeds = SA2
+points). Every layer takes its indices precomputed (a neighbour plan, `simgrasp.model.plan`) or
+computes them itself, through the same functions.
 
 The operators follow the semantics of the pointnet2 CUDA kernels that graspnet-baseline uses:
 FPS starts from point 0; a ball query keeps the first `nsample` points within the radius in index
@@ -17,6 +19,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -36,15 +39,31 @@ def square_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     """Indices (B, npoint) of a farthest point sampling of xyz (B, N, 3), starting at point 0.
 
-    A loop over npoint with the distance update vectorised over the batch and the points.
-    Deterministic: no randomness (the CUDA kernel also starts at index 0). The Python loop's
-    per-step overhead dominates on the CPU, so each step is one row gather and one batched
-    mat-vec: with homogeneous rows P = [p, |p|², 1] and C = [−2c, 1, |c|²], |p − c|² = P·C.
+    Deterministic (the CUDA kernel also starts at index 0). CPU tensors go through `fpsample`'s
+    vanilla FPS, which is the exact greedy sequence (the brute-force loop's picks, in the input's
+    precision) about 6x faster than the batched torch loop that other devices keep
+    (`_farthest_point_sample_torch`; docs/benchmarks.md, "Training throughput").
     """
     b, n, _ = xyz.shape
     if npoint > n:
         raise InputError(f"farthest_point_sample: npoint={npoint} exceeds the {n} points of the cloud; "
                          "give more points or a smaller config")
+    if xyz.device.type != "cpu":
+        return _farthest_point_sample_torch(xyz, npoint)
+    import fpsample
+
+    pts = xyz.detach().numpy()
+    out = np.stack([fpsample.fps_sampling(np.ascontiguousarray(pts[i]), npoint, start_idx=0)
+                    for i in range(b)]).astype(np.int64)
+    return torch.from_numpy(out.reshape(b, npoint))
+
+
+@torch.no_grad()
+def _farthest_point_sample_torch(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
+    """The same sampling as a torch loop over npoint, vectorised over the batch and the points (for
+    devices other than the CPU). Each step is one row gather and one batched mat-vec: with homogeneous
+    rows P = [p, |p|², 1] and C = [−2c, 1, |c|²], |p − c|² = P·C."""
+    b, n, _ = xyz.shape
     sq = (xyz * xyz).sum(-1, keepdim=True)
     one = torch.ones_like(sq)
     rows = torch.cat([xyz, sq, one], -1)  # (B, N, 5)
@@ -108,11 +127,24 @@ def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, nsample:
 
 
 @torch.no_grad()
-def three_nn(unknown: torch.Tensor, known: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The 3 nearest known points (B, m, 3) of each unknown point (B, n, 3): (distance, idx), (B, n, 3)."""
+def three_nn_index(unknown: torch.Tensor, known: torch.Tensor) -> torch.Tensor:
+    """Indices (B, n, 3) of the 3 nearest known points (B, m, 3) of each unknown point (B, n, 3)."""
     k = min(3, known.shape[1])
-    d2, idx = square_distance(unknown, known).topk(k, dim=-1, largest=False)
-    return d2.sqrt(), idx
+    return square_distance(unknown, known).topk(k, dim=-1, largest=False)[1]
+
+
+@torch.no_grad()
+def three_nn(unknown: torch.Tensor, known: torch.Tensor, idx: torch.Tensor | None = None
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The 3 nearest known points (B, m, 3) of each unknown point (B, n, 3): (distance, idx), (B, n, 3).
+
+    The distances are measured point to point, not read off the distance matrix: |p|² + |q|² − 2p·q
+    cancels for (near-)coincident points (an SA3 point that SA4 sampled is at distance 0 from itself,
+    which came out as 0 or 2e-4 m depending on the rotation), and a given `idx` (`three_nn_index`
+    computed before, `simgrasp.model.plan`) must yield the very same weights after the augmentation."""
+    if idx is None:
+        idx = three_nn_index(unknown, known)
+    return (gather_points(known, idx) - unknown[:, :, None, :]).norm(dim=-1), idx
 
 
 def three_interpolate(known_features: torch.Tensor, idx: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
@@ -160,14 +192,19 @@ class SetAbstraction(nn.Module):
         self.npoint, self.radius, self.nsample = npoint, radius, nsample
         self.mlp = SharedMLP([in_dim + 3, *mlp])
 
-    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None):
-        fps_idx = farthest_point_sample(xyz, self.npoint)
+    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None, fps_idx: torch.Tensor | None = None,
+                ball_idx: torch.Tensor | None = None):
+        """fps_idx (B, npoint) and ball_idx (B, npoint, nsample): this layer's sampling and grouping
+        computed before (`simgrasp.model.plan`); None computes them here."""
+        if fps_idx is None:
+            fps_idx = farthest_point_sample(xyz, self.npoint)
         new_xyz = gather_points(xyz, fps_idx)
-        idx, _ = ball_query(xyz, new_xyz, self.radius, self.nsample)
+        if ball_idx is None:
+            ball_idx, _ = ball_query(xyz, new_xyz, self.radius, self.nsample)
         # Relative coordinates normalised by the radius (graspnet-baseline's normalize_xyz=True).
-        grouped = (gather_points(xyz, idx) - new_xyz[:, :, None, :]) / self.radius
+        grouped = (gather_points(xyz, ball_idx) - new_xyz[:, :, None, :]) / self.radius
         if features is not None:
-            grouped = torch.cat([grouped, gather_points(features, idx)], dim=-1)
+            grouped = torch.cat([grouped, gather_points(features, ball_idx)], dim=-1)
         return new_xyz, self.mlp(grouped).amax(dim=2), fps_idx
 
 
@@ -179,8 +216,10 @@ class FeaturePropagation(nn.Module):
         super().__init__()
         self.mlp = SharedMLP(widths)
 
-    def forward(self, unknown_xyz, known_xyz, unknown_features, known_features) -> torch.Tensor:
-        dist, idx = three_nn(unknown_xyz, known_xyz)
+    def forward(self, unknown_xyz, known_xyz, unknown_features, known_features,
+                idx: torch.Tensor | None = None) -> torch.Tensor:
+        """idx: `three_nn_index(unknown_xyz, known_xyz)` computed before (`simgrasp.model.plan`)."""
+        dist, idx = three_nn(unknown_xyz, known_xyz, idx)
         interp = three_interpolate(known_features, idx, dist)
         return self.mlp(torch.cat([interp, unknown_features], dim=-1))
 
@@ -200,15 +239,19 @@ class PointNet2Backbone(nn.Module):
         self.fp1 = FeaturePropagation([fp1_in, *cfg.fp_mlps[0]])
         self.fp2 = FeaturePropagation([cfg.fp_mlps[0][-1] + dims[2], *cfg.fp_mlps[1]])
 
-    def forward(self, xyz: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward(self, xyz: torch.Tensor, plan: dict[str, torch.Tensor] | None = None
+                ) -> dict[str, torch.Tensor]:
+        """plan: the cloud's sampling and neighbour indices (`simgrasp.model.plan.neighbour_plan`,
+        e.g. computed by a data-loader worker); None computes each where it is needed."""
+        plan = plan or {}
         xs, fs, inds = [xyz], [None], []
-        for sa in self.sa:
-            new_xyz, feats, fps_idx = sa(xs[-1], fs[-1])
+        for i, sa in enumerate(self.sa):
+            new_xyz, feats, fps_idx = sa(xs[-1], fs[-1], plan.get(f"fps{i}"), plan.get(f"ball{i}"))
             xs.append(new_xyz)
             fs.append(feats)
             inds.append(fps_idx)
-        f3 = self.fp1(xs[3], xs[4], fs[3], fs[4])
-        f2 = self.fp2(xs[2], xs[3], fs[2], f3)
+        f3 = self.fp1(xs[3], xs[4], fs[3], fs[4], plan.get("nn3"))
+        f2 = self.fp2(xs[2], xs[3], fs[2], f3, plan.get("nn2"))
         # SA2's FPS indices refer to SA1's points; map them back to input-point indices.
         seed_inds = torch.gather(inds[0], 1, inds[1])
         return {"seed_xyz": xs[2], "seed_features": f2, "seed_inds": seed_inds}

@@ -69,7 +69,9 @@ class TrainConfig:
     assign_radius: float = 0.01
     far_seeds: str = "missing"
     teacher_decay: float = 0.999  # EMA teacher (robust loss with target="teacher")
-    threads: int = 1
+    threads: int = 1  # torch threads of the training process (simgrasp.train.compute.choose_threads picks it)
+    loader_workers: int = 0  # processes building the next batches and their plans; any count, same weights
+    point_subsets: int = 0  # DataConfig.point_subsets: 0 a fresh point subset each epoch, K cycles K fixed ones
     scene_ids: tuple[int, ...] | None = None  # train on a subset of scenes (None: every labeled scene)
     views: tuple[int, ...] | None = None  # camera views per scene (None: all)
     extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)  # free-form notes
@@ -87,6 +89,9 @@ class TrainConfig:
                               f"unset it or use loss='robust' (got loss={self.loss!r})")
         if self.noisy_delta is not None and not 0.0 < self.noisy_delta < 1.0:
             raise ConfigError(f"TrainConfig.noisy_delta={self.noisy_delta} must lie in (0, 1) (robust for δ > 1/C)")
+        if self.loader_workers < 0 or self.point_subsets < 0:
+            raise ConfigError(f"TrainConfig.loader_workers={self.loader_workers} and point_subsets={self.point_subsets} "
+                              "must be >= 0")
         for name in ("epochs", "batch_size", "threads", "bn_decay_step"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"TrainConfig.{name}={getattr(self, name)} must be a positive integer")

@@ -14,7 +14,12 @@ torch.Generator seeded with derive_seed(seed, 1, e), point sampling and augmenta
 numpy Generators derived from (seed, epoch, sample); torch.use_deterministic_algorithms is on while
 training (and restored after). The same config and seed on the same CPU give identical weights, and
 `resume=True` continues from the last completed epoch to the same weights as an uninterrupted run.
-The global thread count is set to `config.threads` for the run and restored after.
+The global thread count is set to `config.threads` for the run and restored after (the policy:
+`simgrasp.train.compute`). Batches and their neighbour plans are built by `config.loader_workers`
+processes (`simgrasp.data.loader`; 0: in this process) without changing a single weight.
+Progress: one bar over the run's steps (steps/s, samples/s, ETA); metrics.csv adds per epoch its
+wall and CPU seconds (wall_s, cpu_s: the training process only), the run's training wall time so far
+(elapsed_s, for learning curves against training minutes), steps/s and samples/s.
 """
 
 from __future__ import annotations
@@ -32,11 +37,13 @@ import torch
 from simgrasp.core.errors import DatasetError
 from simgrasp.core.rng import derive_seed
 from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets
+from simgrasp.data.loader import EpochBatches, PlannedBatches, batch_loader, close_loader
 from simgrasp.io.atomic import atomic_write_json, atomic_write_text
 from simgrasp.io.meta import config_to_dict
 from simgrasp.losses import EMATeacher
 from simgrasp.model import build_model
 from simgrasp.train.checkpoint import CHECKPOINT, dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
+from simgrasp.train.compute import choose_threads
 from simgrasp.train.config import TrainConfig
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
 from simgrasp.train.tb_log import TensorBoardLog
@@ -48,7 +55,7 @@ def data_config(config: TrainConfig) -> DataConfig:
     """The DataConfig a TrainConfig implies (augmentation on, the run's seed and label settings)."""
     return DataConfig(num_points=config.net_config.num_points, augment=config.augment,
                       assign_radius=config.assign_radius, far_seeds=config.far_seeds, score=config.score,
-                      seed=config.seed)
+                      seed=config.seed, point_subsets=config.point_subsets)
 
 
 def resolved(config: TrainConfig, data: DataConfig) -> dict[str, Any]:
@@ -109,12 +116,32 @@ def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
-def _progress(total: int, desc: str, enabled: bool):
+def _progress(total: int, initial: int, enabled: bool):
+    """One bar for the whole run, in optimizer steps: tqdm shows steps/s and the run's ETA."""
     try:
         from tqdm import tqdm
     except ImportError:
         return None
-    return tqdm(total=total, desc=desc, disable=not enabled, leave=False, dynamic_ncols=True)
+    return tqdm(total=total, initial=initial, desc="train", unit="step", disable=not enabled, leave=False,
+                dynamic_ncols=True, smoothing=0.1)
+
+
+class _Throughput:
+    """Wall and CPU time of the run's epochs: the metrics CSV columns and the progress line."""
+
+    def __init__(self, history: list[dict[str, Any]]) -> None:
+        # Training wall time already spent by the resumed run (its epochs' wall_s), for learning curves.
+        self.elapsed = sum(float(r.get("wall_s", r.get("seconds", 0.0)) or 0.0) for r in history)
+
+    def start(self) -> None:
+        self.t0, self.c0 = time.perf_counter(), time.process_time()
+
+    def row(self, steps: int, samples: int) -> dict[str, float]:
+        wall = time.perf_counter() - self.t0
+        self.elapsed += wall
+        return {"wall_s": wall, "cpu_s": time.process_time() - self.c0, "elapsed_s": self.elapsed,
+                "steps_per_s": steps / wall if wall > 0 else float("nan"),
+                "samples_per_s": samples / wall if wall > 0 else float("nan")}
 
 
 def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path, resume: bool = False,
@@ -150,6 +177,9 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         old = dict(state["config"])
         new = dict(conf)
         # Extending a run (--epochs) may move the scaled lr decay steps; everything else must match.
+        # Loader workers change where batches are built, never what they hold (or the weights).
+        old.pop("loader_workers", None)
+        new.pop("loader_workers", None)
         for k in ("epochs", "lr_decay_steps"):
             if old.pop(k, None) != new.pop(k, None):
                 log.warning("resuming %s with a different %s than it was started with", out, k)
@@ -166,8 +196,9 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
 
     threads0 = torch.get_num_threads()
     det0 = (torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled())
-    torch.set_num_threads(config.threads)
+    torch.set_num_threads(choose_threads(config.threads))
     torch.use_deterministic_algorithms(True, warn_only=True)
+    loader = None
     try:
         model = build_model(net, seed=config.seed)
         opt = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -184,6 +215,11 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         tb = TensorBoardLog(out, conf, start_step=step)
         n = len(ds)
         bs = config.batch_size
+        # Samples and their neighbour plans are built by `loader_workers` processes beside the step.
+        sampler = EpochBatches(bs)
+        loader = batch_loader(PlannedBatches(ds, net), sampler, config.loader_workers)
+        bar = _progress(config.epochs * math.ceil(n / bs), start * math.ceil(n / bs), progress)
+        clock = _Throughput(history)
         t_run = time.perf_counter()
         stopped = False
         for epoch in range(start, config.epochs):
@@ -193,43 +229,18 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
             set_bn_momentum(model, config.bn_momentum_at(epoch))
             ds.set_epoch(epoch)
             order = torch.randperm(n, generator=torch.Generator().manual_seed(derive_seed(config.seed, 1, epoch)))
+            sampler.set_epoch(epoch, order.tolist())
             model.train()
-            metrics = EpochMetrics()
-            bar = _progress(math.ceil(n / bs), f"epoch {epoch + 1}/{config.epochs}", progress)
+            clock.start()
             t0 = time.perf_counter()
-            for i in range(0, n, bs):
-                batch = collate([ds[int(j)] for j in order[i:i + bs]])
-                # Which seeds crop along their labeled view: a stream per (seed, epoch, batch), so that
-                # resume and reruns pick the same ones.
-                gen = torch.Generator().manual_seed(derive_seed(config.seed, 2, epoch, i))
-                outputs = model(batch["points"], view_fn=lambda o, b=batch, g=gen: label_view_index(
-                    b, o, config.label_view_fraction, g))
-                targets = seed_targets(batch, outputs, config.far_seeds)
-                t_out = None
-                if teacher is not None:
-                    t_out = teacher(batch["points"], view_index=outputs["view_index"])
-                loss, terms = graspnet_loss(outputs, targets, config, t_out)
-                opt.zero_grad(set_to_none=True)
-                loss.backward()
-                opt.step()
-                if teacher is not None:
-                    teacher.update(model, config.teacher_decay)
-                step += 1
-                tb.step(step, loss.detach(), terms, lr)
-                metrics.add(loss.detach(), {k: v.detach() for k, v in terms.items()}, outputs, targets)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(loss=f"{float(loss.detach()):.3f}")
-                if max_steps is not None and step >= max_steps:
-                    stopped = True
-                    break
-            if bar is not None:
-                bar.close()
+            metrics, step, stopped = _epoch_steps(model, opt, teacher, loader, config, epoch, step, bar,
+                                                  max_steps, tb)
             if stopped:
                 break
             recalibrate_bn(model, ds, config, epoch)
             row = {"epoch": epoch + 1, "step": step, "lr": lr, "samples": n,
                    "seconds": time.perf_counter() - t0, **metrics.summary()}
+            row.update(clock.row(math.ceil(n / bs), n))  # steps + BN recalibration (not the checkpoint write)
             history.append(row)
             save_checkpoint(ckpt_path, {
                 "epoch": epoch + 1, "step": step, "model": model.state_dict(), "optimizer": opt.state_dict(),
@@ -241,7 +252,11 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
             })
             _write_csv(out / "metrics.csv", history)
             tb.epoch(epoch + 1, row)
-            log.info("epoch %d: loss %.4f objectness acc %.3f", epoch + 1, row["loss"], row.get("objectness_acc", float("nan")))
+            log.info("epoch %d: loss %.4f objectness acc %.3f, %.2f steps/s, %.0f s; run ETA %.0f s", epoch + 1,
+                     row["loss"], row.get("objectness_acc", float("nan")), row["steps_per_s"], row["wall_s"],
+                     row["wall_s"] * (config.epochs - epoch - 1))
+        if bar is not None:
+            bar.close()
         tb.close()
         summary = {"run": str(out), "epochs": len(history), "steps": step, "dataset_hash": d_hash,
                    "overlay_hash": o_hash, "checkpoint": str(ckpt_path), "seconds": time.perf_counter() - t_run,
@@ -251,8 +266,44 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         summary["model"] = model
         return summary
     finally:
+        close_loader(loader)
         torch.set_num_threads(threads0)
         torch.use_deterministic_algorithms(det0[0], warn_only=det0[1])
+
+
+def _epoch_steps(model: torch.nn.Module, opt: torch.optim.Optimizer, teacher: EMATeacher | None, loader,
+                 config: TrainConfig, epoch: int, step: int, bar, max_steps: int | None,
+                 tb: TensorBoardLog) -> tuple[EpochMetrics, int, bool]:
+    """One epoch's optimizer steps over `loader`'s batches; returns (metrics, step, stopped by max_steps)."""
+    metrics = EpochMetrics()
+    bs = config.batch_size
+    for k, batch in enumerate(loader):
+        # Which seeds crop along their labeled view: a stream per (seed, epoch, batch), so that
+        # resume and reruns pick the same ones.
+        gen = torch.Generator().manual_seed(derive_seed(config.seed, 2, epoch, k * bs))
+        outputs = model(batch["points"], plan=batch.get("plan"), view_fn=lambda o, b=batch, g=gen:
+                        label_view_index(b, o, config.label_view_fraction, g))
+        targets = seed_targets(batch, outputs, config.far_seeds)
+        t_out = None
+        if teacher is not None:
+            t_out = teacher(batch["points"], view_index=outputs["view_index"], plan=batch.get("plan"))
+        loss, terms = graspnet_loss(outputs, targets, config, t_out)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if teacher is not None:
+            teacher.update(model, config.teacher_decay)
+        step += 1
+        metrics.add(loss.detach(), {k: v.detach() for k, v in terms.items()}, outputs, targets)
+        tb.step(step, loss.detach(), terms, opt.param_groups[0]["lr"])
+        if bar is not None:
+            bar.update(1)
+            rate = bar.format_dict.get("rate") or 0.0
+            bar.set_postfix(epoch=f"{epoch + 1}/{config.epochs}", loss=f"{float(loss.detach()):.3f}",
+                            samples_s=f"{rate * bs:.2f}")
+        if max_steps is not None and step >= max_steps:
+            return metrics, step, True
+    return metrics, step, False
 
 
 def _jsonable(obj: Any) -> Any:

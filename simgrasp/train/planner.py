@@ -31,6 +31,7 @@ from simgrasp.core.grasp import GraspSet
 from simgrasp.data import DataConfig, workspace_mask
 from simgrasp.model import NetConfig, build_model, decode_grasps
 from simgrasp.train.checkpoint import load_checkpoint
+from simgrasp.train.compute import torch_threads
 
 
 def _net_from_dict(d: dict) -> NetConfig:
@@ -50,8 +51,8 @@ class GraspPlanner:
 
     topk: keep the best `topk` grasps (None: every object seed's). seed: sampling of the cloud.
     min_grasps: `decode_grasps`' fallback when fewer seeds are classified as objects (0: none).
-    threads: torch threads during a call (None: leave as is). use_teacher: plan with the EMA teacher's
-    weights when the run has one.
+    threads: torch threads during a call (None: the package policy, `simgrasp.train.compute`).
+    use_teacher: plan with the EMA teacher's weights when the run has one.
     """
 
     def __init__(self, checkpoint: str | Path, topk: int | None = None, seed: int = 0,
@@ -109,14 +110,8 @@ class GraspPlanner:
             raise InputError(f"T_world_camera must be a 4x4 transform, got {T.shape}")
         pts = self.crop(pts, T)
         x = torch.from_numpy(pts[self.sample(pts)].astype(np.float32))[None].to(self.device)
-        threads0 = torch.get_num_threads()
-        if self.threads is not None:
-            torch.set_num_threads(self.threads)
-        try:
-            with torch.no_grad():
-                rows = decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps)
-        finally:
-            torch.set_num_threads(threads0)
+        with torch_threads(self.threads), torch.no_grad():  # the package's thread policy (simgrasp.train.compute)
+            rows = decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps)
         gs = GraspSet.from_graspgroup_array(rows)
         R = np.einsum("ij,njk->nik", T[:3, :3], gs.rotation)
         t = gs.translation @ T[:3, :3].T + T[:3, 3]
