@@ -17,6 +17,12 @@ from simgrasp.core.errors import ConfigError
 
 GRASPNET_FRICTION = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)  # graspnetAPI's evaluation list, ascending
 GRASPNET_DEPTHS = (0.01, 0.02, 0.03, 0.04)
+# What the analytic labels mean. Part of every candidate cache key and of the resolved label config, so
+# a change of meaning relabels scenes and never serves a stale cache entry. History:
+# 1: contacts on the tessellated collision mesh, each finger's ray allowed past the grasp centre;
+# 2: each finger searches its own half of the grasp line (graspnetAPI's rule), exact primitive geometry.
+ANALYTIC_VERSION = 2
+CONTACT_RULES = ("fingers", "crossing")  # simgrasp.candidates.contacts
 
 
 @dataclass(frozen=True)
@@ -35,6 +41,9 @@ class CandidateConfig:
     sample_spacing: float = 0.004  # fine surface samples (fingers, closing region), m
     coarse_spacing: float = 0.008  # coarse surface samples (palm and its approach sweep), m
     seed: int = 0  # seeds each object's grasp points together with its mesh hash (rng=None path)
+    contact_rule: str = "fingers"  # "fingers": each finger on its own half of the line (graspnetAPI); "crossing"
+    exact_primitives: bool = True  # contacts and normals on the object's MuJoCo primitive when it has one
+    analytic_version: int = ANALYTIC_VERSION  # the labels' meaning (not a setting: always the current one)
     ray_engine: str = "auto"  # "auto" (embree when importable), "embree" or "triangle" (rtree, slow)
     cache: bool = True  # per-object on-disk cache of the object-frame stage
     cache_dir: str | None = None  # default $SIMGRASP_CACHE/candidates or ~/.cache/simgrasp/candidates
@@ -59,6 +68,11 @@ class CandidateConfig:
             raise bad("depths", "must be ascending depths in (0, 0.2) m, e.g. (0.01, 0.02, 0.03, 0.04)")
         if not self.friction or any(m <= 0 for m in self.friction) or list(self.friction) != sorted(set(self.friction)):
             raise bad("friction", "must be distinct ascending positive coefficients, e.g. (0.2, 0.4, ..., 1.2)")
+        if self.contact_rule not in CONTACT_RULES:
+            raise bad("contact_rule", f"must be one of {CONTACT_RULES}")
+        if self.analytic_version != ANALYTIC_VERSION:
+            raise bad("analytic_version", f"this simgrasp labels with analytic version {ANALYTIC_VERSION}; "
+                      "relabel with `simgrasp label DATASET --overwrite`")
         if self.ray_engine not in ("auto", "embree", "triangle"):
             raise bad("ray_engine", 'must be "auto", "embree" or "triangle"')
 

@@ -1,18 +1,30 @@
-"""Contacts on the grasp line: width, too-wide and force closure from exact mesh geometry.
+"""Contacts on the grasp line: width, too-wide and force closure from exact geometry.
 
 For a grasp (origin t, axes x, y) at depth d, the grasp line is the line through t + d*x parallel to y
-(graspnetAPI's force-closure line, DESIGN section 3). Each finger starts at the maximum opening W/2 on
-its side and closes inward, so its contact is the *outermost* surface crossing on that side: one
-first-hit ray per finger, from +-W/2 towards the other finger, limited to the opening.
+(graspnetAPI's force-closure line, DESIGN section 3). Each finger starts at the opening W/2 on its side
+and closes inward, so its contact is the *outermost* surface crossing on that side: one first-hit ray
+per finger, from +-W/2 towards the other finger. The surface is the object's exact primitive when it
+has one, else its collision mesh (`simgrasp.candidates.surfaces`).
+
+Contact rules (`CONTACT_RULES`):
+
+* "fingers" (default; graspnetAPI's rule and what coupled, symmetric fingers do): each finger's ray
+  stops at the grasp centre, so each finger only finds a contact on its own half of the line. An object
+  wholly on one side of the centre gives one finger no contact: no contact, no force closure (the
+  coupled fingers would have to push the object across the centre before both touch it).
+* "crossing" (simgrasp before analytic version 2): each ray may run on past the centre up to the whole
+  opening, so a one-sided object counts as held at the two surfaces the rays meet.
+
+Then:
 
 * too wide: a ray starts inside the object (its first hit leaves the surface) - the object spans more
-  than the maximum opening along the grasp line;
-* no contact: the rays meet no surface within the opening (the fingers close on air at the tips);
+  than the opening along the grasp line;
+* no contact: a ray meets no surface where its rule lets it look (the fingers close on air);
 * width: the fingers close symmetrically about the grasp centre, so the opening that clears both
   contacts is 2*max(s+, -s-) + margin (= contact distance + margin for a centred grasp), clipped to W;
-* force closure at mu: at both contacts the angle between the inward surface normal (the hit
-  triangle's exact normal) and the contact-to-contact line is <= atan(mu). The analytic score is the
-  smallest mu of the list that passes (GraspNet's semantics); NaN where none does or there is no contact.
+* force closure at mu: at both contacts the angle between the inward surface normal and the
+  contact-to-contact line is <= atan(mu). The analytic score is the smallest mu of the list that passes
+  (GraspNet's semantics); NaN where none does or there is no contact.
 """
 
 from __future__ import annotations
@@ -22,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from simgrasp.candidates.config import CONTACT_RULES
 from simgrasp.core.errors import ConfigError
 
 
@@ -75,27 +88,31 @@ class LineContacts:
     fc_score: np.ndarray  # (N,) smallest mu with force closure; NaN: none
 
 
-def grasp_line_contacts(mesh: trimesh.Trimesh, intersector, centers: np.ndarray, closing: np.ndarray,
-                        max_width: float | np.ndarray, margin: float, friction: tuple[float, ...]) -> LineContacts:
-    """Contacts for grasp lines through `centers` (N, 3) along unit `closing` (N, 3), mesh frame.
+def grasp_line_contacts(surface, centers: np.ndarray, closing: np.ndarray, max_width: float | np.ndarray,
+                        margin: float, friction: tuple[float, ...], rule: str = "fingers") -> LineContacts:
+    """Contacts for grasp lines through `centers` (N, 3) along unit `closing` (N, 3), object frame.
 
-    The fingers start at +-max_width/2 (a scalar, or one opening per grasp as in graspnetAPI's
-    evaluation, where they start at the predicted width).
+    `surface` is a `simgrasp.candidates.surfaces.RaySurface` (exact primitive or mesh). The fingers start
+    at +-max_width/2 (a scalar, or one opening per grasp as in graspnetAPI's evaluation, where they start
+    at the predicted width); `rule` is "fingers" or "crossing" (module docstring).
     """
+    if rule not in CONTACT_RULES:
+        raise ConfigError(f"contact rule {rule!r}: use one of {CONTACT_RULES}")
     centers = np.asarray(centers, dtype=np.float64)
     y = np.asarray(closing, dtype=np.float64)
     max_width = np.broadcast_to(np.asarray(max_width, dtype=np.float64), (len(centers),))
     half = 0.5 * max_width
     o_plus, o_minus = centers + half[:, None] * y, centers - half[:, None] * y
-    d_p, f_p = first_hits(intersector, mesh, o_plus, -y)
-    d_m, f_m = first_hits(intersector, mesh, o_minus, y)
-    normals = np.asarray(mesh.face_normals, dtype=np.float64)
-    hit_p = (f_p >= 0) & (d_p <= max_width)
-    hit_m = (f_m >= 0) & (d_m <= max_width)
+    d_p, n_p = surface.first_hits(o_plus, -y)
+    d_m, n_m = surface.first_hits(o_minus, y)
+    reach = half if rule == "fingers" else max_width  # how far each finger's ray may look
+    found_p, found_m = np.isfinite(d_p), np.isfinite(d_m)
+    hit_p = found_p & (d_p <= reach)
+    hit_m = found_m & (d_m <= reach)
     # n_plus . y > 0 at an entry from the + side; a first hit leaving the surface means the ray began inside.
-    cos_p = np.where(f_p >= 0, np.einsum("ij,ij->i", normals[np.maximum(f_p, 0)], y), 0.0)
-    cos_m = np.where(f_m >= 0, -np.einsum("ij,ij->i", normals[np.maximum(f_m, 0)], y), 0.0)
-    too_wide = ((f_p >= 0) & (cos_p < 0)) | ((f_m >= 0) & (cos_m < 0))
+    cos_p = np.where(found_p, np.einsum("ij,ij->i", n_p, y), 0.0)
+    cos_m = np.where(found_m, -np.einsum("ij,ij->i", n_m, y), 0.0)
+    too_wide = (found_p & (cos_p < 0)) | (found_m & (cos_m < 0))
     contact = hit_p & hit_m & ~too_wide
     s_p = half - d_p  # contact coordinates along y, relative to the grasp centre
     s_m = d_m - half

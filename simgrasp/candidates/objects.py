@@ -2,11 +2,12 @@
 
 `object_candidates` builds one library object's grid in its own (COM) frame: grasp points, views,
 rotations, surface samples, and for every (point, view, angle, depth) the grasp-line contacts (width,
-too wide, force-closure score) and the gripper's collision with the object itself (fingers, palm,
-approach sweep) and emptiness (target-surface samples in the closing region). None of it depends on the
-scene, so it is computed once per (collision mesh, config, gripper) and stored under
-`~/.cache/simgrasp/candidates/<key>.npz` (atomic writes; the key hashes the mesh file, the config's
-object-stage fields, the gripper geometry, the ray engine and the random stream).
+too wide, force-closure score; on the exact primitive when the object is one, `simgrasp.candidates.surfaces`)
+and the gripper's collision with the object itself (fingers, palm, approach sweep) and emptiness
+(target-surface samples in the closing region). None of it depends on the scene, so it is computed once
+per (collision mesh, primitive, config, gripper) and stored under `~/.cache/simgrasp/candidates/<key>.npz`
+(atomic writes; the key hashes the mesh file, the primitive, the config's object-stage fields (the
+analytic version among them), the gripper geometry, the ray engine and the random stream).
 """
 
 from __future__ import annotations
@@ -25,20 +26,21 @@ from simgrasp.assets.library import Library, ObjectRecord
 from simgrasp.assets.objects import load_mesh
 from simgrasp.candidates.boxes import box_hits, finger_centres
 from simgrasp.candidates.config import CandidateConfig
-from simgrasp.candidates.contacts import grasp_line_contacts, ray_engine_name, ray_intersector
+from simgrasp.candidates.contacts import grasp_line_contacts, ray_engine_name
 from simgrasp.candidates.grid import (
     collision_samples,
     dense_surface_sample,
     farthest_point_order,
     view_rotations,
 )
+from simgrasp.candidates.surfaces import object_surface
 from simgrasp.core.errors import DatasetError, MeshError
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.io.atomic import atomic_save_npz_compressed
 from simgrasp.io.hashing import sha256_file, sha256_json
 from simgrasp.io.meta import config_to_dict
 
-CACHE_VERSION = 2
+CACHE_VERSION = 3  # the cache file's layout; what the labels mean is CandidateConfig.analytic_version
 DEFAULT_CONFIG = CandidateConfig()
 DEFAULT_GEOMETRY = GripperGeometry()
 
@@ -121,6 +123,7 @@ def object_candidates(
     key = sha256_json({
         "version": CACHE_VERSION,
         "mesh": mesh_hash,
+        "primitive": record.primitive if config.exact_primitives else None,
         "config": config_to_dict(config.object_stage_key()),
         "gripper": config_to_dict(geometry),
         "engine": engine,
@@ -136,7 +139,7 @@ def object_candidates(
             pass  # a corrupt or foreign cache file is recomputed and replaced, never trusted
     mesh = load_mesh(library.root, record.collision_mesh)
     oc = compute_object_candidates(mesh, record.name, mesh_hash, config, rng or object_rng(mesh_hash, config),
-                                   geometry, engine)
+                                   geometry, engine, primitive=record.primitive)
     if config.cache:
         arrays = {f.name: getattr(oc, f.name) for f in dataclasses.fields(oc)
                   if isinstance(getattr(oc, f.name), np.ndarray)}
@@ -156,8 +159,13 @@ def compute_object_candidates(
     rng: np.random.Generator,
     geometry: GripperGeometry = DEFAULT_GEOMETRY,
     engine: str = "auto",
+    primitive: dict[str, Any] | None = None,
 ) -> ObjectCandidates:
-    """Build the grid and its object-frame labels for `mesh` (object frame), without the cache."""
+    """Build the grid and its object-frame labels for `mesh` (object frame), without the cache.
+
+    `primitive` (the library record's MuJoCo primitive) is the surface of the contact search when
+    `config.exact_primitives`; sampling, collision and emptiness use the mesh.
+    """
     what = f"object {name}"
     if len(mesh.faces) == 0:
         raise MeshError(f"{what}: collision mesh is empty; rebuild the library object")
@@ -179,8 +187,9 @@ def compute_object_candidates(
     y = R[..., 1]
     centers = points[:, None, None, None, :] + depths[None, None, None, :, None] * x[None, :, :, None, :]
     closing = np.broadcast_to(y[None, :, :, None, :], centers.shape)
-    lc = grasp_line_contacts(mesh, ray_intersector(mesh, engine), centers.reshape(-1, 3), closing.reshape(-1, 3),
-                             geometry.max_width, config.width_margin, config.friction)
+    surface = object_surface(mesh, primitive, config.exact_primitives, engine)
+    lc = grasp_line_contacts(surface, centers.reshape(-1, 3), closing.reshape(-1, 3), geometry.max_width,
+                             config.width_margin, config.friction, config.contact_rule)
     shape = (P, V, A, D)
     # Stored as float32; the box tests use the stored values so cached and fresh labels agree exactly.
     width32 = lc.width.reshape(shape).astype(np.float32)

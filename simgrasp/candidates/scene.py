@@ -23,7 +23,8 @@ from simgrasp.assets.library import Library
 from simgrasp.assets.objects import load_mesh
 from simgrasp.candidates.boxes import box_hits, finger_centres, table_hits
 from simgrasp.candidates.config import CandidateConfig
-from simgrasp.candidates.contacts import grasp_line_contacts, ray_engine_name, ray_intersector
+from simgrasp.candidates.contacts import grasp_line_contacts
+from simgrasp.candidates.surfaces import object_surface
 from simgrasp.candidates.objects import DEFAULT_CONFIG, DEFAULT_GEOMETRY, ObjectCandidates, object_candidates
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
@@ -344,9 +345,9 @@ def label_grasps_analytic(
         d = grasps.depth[rows]
         mesh = scene.mesh(i)
         open_w = np.minimum(grasps.width[rows], geometry.max_width) if use_grasp_width else geometry.max_width
-        lc = grasp_line_contacts(mesh, ray_intersector(mesh, ray_engine_name(config.ray_engine)),
-                                 t_obj + d[:, None] * R_obj[:, :, 0], R_obj[:, :, 1], open_w,
-                                 config.width_margin, config.friction)
+        surface = object_surface(mesh, scene.records[i].primitive, config.exact_primitives, config.ray_engine)
+        lc = grasp_line_contacts(surface, t_obj + d[:, None] * R_obj[:, :, 0], R_obj[:, :, 1], open_w,
+                                 config.width_margin, config.friction, config.contact_rule)
         w = np.minimum(grasps.width[rows], geometry.max_width) if use_grasp_width else \
             lc.width.astype(np.float32).astype(np.float64)
         hits = box_hits(R_obj, t_obj, w[:, None], d[:, None], geometry, config.approach_distance,

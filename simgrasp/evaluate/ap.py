@@ -10,17 +10,20 @@ Per scene view, given a planner's grasps (GraspGroup rows, world frame):
 4. the best `top_per_object` (10) of each object are kept, then only those scoring at least the
    50th best score of that pool (ties can keep a few more, as graspnetAPI does);
 5. quality: -1 if the gripper (fingers and palm at the grasp pose, with the grasp's own width and
-   depth) collides with the scene (objects and table, exact python-fcl boxes vs meshes) or fewer than
-   10 scene points (object surfaces voxel-sampled at 8 mm) lie in its closing region; else the
-   smallest mu of {0.2, ..., 1.2} with force closure on the exact mesh (fingers closing from the
-   grasp's width on the grasp line, `simgrasp.candidates.contacts`), -1 where none;
+   depth) collides with the scene (objects and table, exact python-fcl boxes vs meshes), reaches into
+   the table (exact boxes against the plane z = 0, checked in every configuration: a grasp inside the
+   table is never a success) or fewer than 10 scene points (object surfaces voxel-sampled at 8 mm)
+   lie in its closing region; else the smallest mu of {0.2, ..., 1.2} with force closure (fingers
+   closing from the grasp's width on the grasp line, each finger on its own half of the line as in
+   graspnetAPI, on the exact primitive or mesh: `simgrasp.candidates.contacts`), -1 where none;
 6. grasps sorted by score; precision@k(mu) = #{top-k with 0 < quality <= mu} / k for k = 1..50, divided
    by k even when fewer grasps exist (missing grasps count as failures);
 7. AP = mean over views, k and mu; AP_mu = mean over views and k at one mu.
 
-Differences from graspnetAPI, on purpose (DESIGN section 3): exact mesh normals and contacts instead
-of its distance-field stencil, and simgrasp's gripper boxes (fixed 6 cm fingers, a real palm) instead of
-its hard-coded 2 cm finger base.
+Differences from graspnetAPI, on purpose (DESIGN section 3): exact normals and contacts (the object's
+primitive, else its mesh) instead of its distance-field stencil, and simgrasp's gripper boxes (fixed
+6 cm fingers, a real palm) instead of its hard-coded 2 cm finger base. `APConfig.contact_rule =
+"crossing"` gives simgrasp's earlier rule (a finger's ray may cross the grasp centre) by name.
 """
 
 from __future__ import annotations
@@ -135,28 +138,27 @@ def _voxel_mean(points: np.ndarray, voxel: float) -> np.ndarray:
 
 
 class SceneGeometry:
-    """The posed scene as the AP needs it: per object its exact mesh (object frame), a ray intersector,
-    world surface samples (assignment, emptiness) and one FCL collision manager (objects + table).
+    """The posed scene as the AP needs it: per object its exact mesh (object frame), its ray surface
+    (exact primitive or mesh), world surface samples (assignment, emptiness), and the collision tests.
 
     Built once per scene and reused for every view and planner.
     """
 
     def __init__(self, spec: SceneSpec, library: Library, config: APConfig = APConfig()):
         from simgrasp.assets.objects import load_mesh
-        from simgrasp.candidates.contacts import ray_engine_name, ray_intersector
         from simgrasp.candidates.grid import dense_surface_sample
+        from simgrasp.candidates.surfaces import object_surface
         from simgrasp.core.rng import make_rng
 
         self.spec, self.library, self.config = spec, library, config
-        self.meshes, self.intersectors, self.T_world_object = [], [], []
+        self.meshes, self.surfaces, self.T_world_object = [], [], []
         assign_pts, assign_ids, empty_pts = [], [], []
-        engine = ray_engine_name("auto")
         for i, o in enumerate(spec.objects):
             rec = library.get(o.name)
             mesh = load_mesh(library.root, rec.collision_mesh)
             T = o.T_world_object
             self.meshes.append(mesh)
-            self.intersectors.append(ray_intersector(mesh, engine))
+            self.surfaces.append(object_surface(mesh, rec.primitive, config.exact_primitives))
             self.T_world_object.append(T)
             rng = make_rng(config.seed, int(spec.scene_id), i)
             pts, _ = dense_surface_sample(mesh, config.assign_spacing, rng, f"object {o.name}", oversample=2.0)
@@ -178,14 +180,26 @@ class SceneGeometry:
         _, idx = self._tree.query(np.asarray(translations, dtype=np.float64))
         return self._tree_ids[idx]
 
+    def in_table(self, grasps: GraspSet) -> np.ndarray:
+        """(N,) a gripper box at the grasp pose reaches below the table top z = 0 (exact, boxes vs plane)."""
+        from simgrasp.candidates.boxes import table_hits
+
+        if len(grasps) == 0:
+            return np.zeros(0, dtype=bool)
+        w = self.config.geometry.clip_width(grasps.width)[:, None]
+        c, _ = table_hits(grasps.rotation, grasps.translation, w, grasps.depth[:, None], self.config.geometry, 0.0)
+        return c[:, 0]
+
     def collides(self, grasps: GraspSet) -> np.ndarray:
-        """(N,) the gripper at the grasp pose meets an object or the table (exact FCL)."""
+        """(N,) the gripper at the grasp pose meets an object or the table (exact FCL; with
+        `collision="none"` only the table, which no configuration skips)."""
+        table = self.in_table(grasps)
         if self.config.collision == "none" or len(grasps) == 0:
-            return np.zeros(len(grasps), dtype=bool)
+            return table
         from simgrasp.candidates.fcl_check import fcl_gripper_collision
 
         c, _ = fcl_gripper_collision(grasps, self.spec, self.library, self.config.geometry, table=True)
-        return c
+        return c | table
 
     def force_closure(self, grasps: GraspSet, object_ids: np.ndarray) -> np.ndarray:
         """(N,) smallest mu of the friction list with force closure on each grasp's object (NaN: none)."""
@@ -201,10 +215,9 @@ class SceneGeometry:
             R_obj = np.einsum("ji,kjl->kil", R_wo, grasps.rotation[rows])  # R_object_grasp
             t_obj = (grasps.translation[rows] - t_wo) @ R_wo
             d = grasps.depth[rows]
-            lc = grasp_line_contacts(self.meshes[int(i)], self.intersectors[int(i)],
-                                     t_obj + d[:, None] * R_obj[:, :, 0], R_obj[:, :, 1],
+            lc = grasp_line_contacts(self.surfaces[int(i)], t_obj + d[:, None] * R_obj[:, :, 0], R_obj[:, :, 1],
                                      g.clip_width(grasps.width[rows]), self.config.width_margin,
-                                     self.config.friction)
+                                     self.config.friction, self.config.contact_rule)
             fc[rows] = lc.fc_score
         return fc
 

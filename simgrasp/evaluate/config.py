@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from simgrasp.candidates.config import GRASPNET_FRICTION
+from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
 from simgrasp.gripper.geometry import GripperGeometry
 
@@ -33,6 +33,8 @@ class APConfig:
     assign_spacing: float = 0.004  # m: surface samples used to assign a grasp to its nearest object
     collision: str = "fcl"  # "fcl": exact python-fcl boxes vs meshes and table; "none": skip (tests)
     width_margin: float = 0.0  # graspnetAPI closes from the predicted width itself
+    contact_rule: str = "fingers"  # graspnetAPI's: each finger on its own half of the line; or "crossing"
+    exact_primitives: bool = True  # contacts on the MuJoCo primitive the physics simulates
     geometry: GripperGeometry = field(default_factory=GripperGeometry)
     seed: int = 0  # seeds the surface samples (assignment, empty test): same seed, same numbers
 
@@ -47,6 +49,8 @@ class APConfig:
         object.__setattr__(self, "friction", fr)
         if self.collision not in ("fcl", "none"):
             raise ConfigError(f'APConfig.collision = {self.collision!r}: use "fcl" or "none"')
+        if self.contact_rule not in CONTACT_RULES:
+            raise ConfigError(f"APConfig.contact_rule = {self.contact_rule!r}: use one of {CONTACT_RULES}")
 
 
 @dataclass(frozen=True)
