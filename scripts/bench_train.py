@@ -15,7 +15,7 @@ The graspnet configuration runs one forward/backward at 20 000 points (and a sin
 labeled dataset in the real formats, `simgrasp.data.synthetic`, 4 scenes x 2 views): sample loading,
 sampling, augmentation and label mapping, the forward pass, per-seed assignment, GraspNet's loss with the
 baseline loss, backward and Adam, for N optimizer steps; it extrapolates the time of an epoch of 100 scenes
-x 8 views = 800 samples, and times `GraspPlanner` inference on the dataset's clouds.
+x 8 views = 800 samples, and times `NetworkPlanner` inference on the dataset's clouds.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ def bench_epoch(dataset: str | None, steps: int, batch: int, threads: int, infer
     from simgrasp.data import DataConfig, GraspDataset
     from simgrasp.data.synthetic import write_synthetic_dataset
     from simgrasp.model import CPU
-    from simgrasp.train import GraspPlanner, TrainConfig, train
+    from simgrasp.train import NetworkPlanner, TrainConfig, train
 
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(dataset) if dataset else write_synthetic_dataset(Path(tmp) / "ds", n_scenes=4, n_views=2,
@@ -143,7 +143,7 @@ def bench_epoch(dataset: str | None, steps: int, batch: int, threads: int, infer
         cfg1 = cfg.replace(epochs=1)
         train(GraspDataset(root, CPU, DataConfig(num_points=CPU.num_points), scene_ids=[ds.samples[0][0]],
                            views=[ds.samples[0][1]]), cfg1, Path(tmp) / "one", progress=False)
-        planner = GraspPlanner(Path(tmp) / "one", topk=50, threads=threads)
+        planner = NetworkPlanner(Path(tmp) / "one", topk=50, threads=threads)
         times = []
         for i in range(infer + 1):
             sid, view = ds.samples[i % len(ds)]
@@ -153,7 +153,7 @@ def bench_epoch(dataset: str | None, steps: int, batch: int, threads: int, infer
             Tcw = invert_T(T)
             cam = pts.astype("float64") @ Tcw[:3, :3].T + Tcw[:3, 3]
             t1 = time.perf_counter()
-            planner(cam, T)
+            planner.plan_cloud(cam, T)
             times.append(time.perf_counter() - t1)
     res = {"dataset": str(dataset or "synthetic (4 scenes x 2 views, 30 000 points a view)"),
            "epoch_samples_s": samples / wall, "epoch_cpu_s_per_sample": cpu / samples,

@@ -18,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="late (default): full lr until the last epoch, then x0.1; graspnet: graspnet-baseline's "
                         "decays at the same fractions of the run (TrainConfig.scaled_to)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true", help="print the results table (and output files, timings) as JSON")
     p.set_defaults(func=_run)
 
 
@@ -30,13 +31,14 @@ def _run(args: argparse.Namespace) -> int:
                               ("train_epochs", args.epochs), ("views", args.views),
                               ("lr_schedule", args.lr_schedule), ("seed", args.seed)) if v is not None}
     rep = run_demo(args.out, dataclasses.replace(DemoConfig(), **over))
-    print(rep.table)
+    if args.json:
+        import json
+
+        print(json.dumps({**rep.table_json, "files": rep.files, "timings_s": rep.timings}, indent=1))
+        return 0
     for k, v in rep.files.items():
         print(f"{k}: {v}")
     print("timings (s): " + ", ".join(f"{k} {v:.0f}" for k, v in rep.timings.items()))
-    if rep.missing:
-        print("\nmissing pieces (their rows are not in the table):")
-        for m in rep.missing:
-            print(f"  - {m}")
-        return 3
+    print()
+    print(rep.table, end="")
     return 0

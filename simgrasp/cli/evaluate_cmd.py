@@ -1,7 +1,8 @@
 """`simgrasp evaluate`: a planner on a dataset in simulation (analytic AP, physics, clutter removal).
 
 Writes EVAL/results.json (per scene and aggregated, config, seeds, planner with its checkpoint hash,
-dataset hash; atomic), EVAL/table.md (the paper's layout) and PNG plots. Heavy modules (mujoco, torch,
+dataset hash; atomic), EVAL/table.md and EVAL/table.json (the results table, docs/results.md's layout)
+and PNG plots, and ends by printing the table (`--json`: as JSON). Heavy modules (mujoco, torch,
 open3d, matplotlib) load inside the command, never at import.
 """
 
@@ -36,7 +37,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clutter-family", default="pile", choices=["pile", "packed"])
     p.add_argument("--seed", type=int, default=0, help="seed of the random / analytic planners")
     p.add_argument("--library", type=Path, default=None, help="object library (default: the dataset's)")
+    p.add_argument("--no-collision-filter", action="store_true",
+                   help="judge planners' grasps as returned (default: graspnet-baseline's test-time collision "
+                        "check on the observed cloud, 1 cm voxels, threshold 0.01, for every planner but the oracle)")
+    p.add_argument("--contact-rule", default="fingers", choices=["fingers", "crossing"],
+                   help="AP force closure: fingers (graspnetAPI's: each finger on its own half of the grasp line, "
+                        "default) or crossing (a finger's contact may lie past the grasp centre)")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the results table as JSON instead of markdown")
     p.set_defaults(func=_run)
 
 
@@ -50,9 +58,10 @@ def _ints(text: str, what: str) -> tuple[int, ...]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from simgrasp.evaluate.config import ClutterConfig, EvalConfig, PhysicsEvalConfig
+    from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
+    from simgrasp.evaluate.config import APConfig, ClutterConfig, EvalConfig, PhysicsEvalConfig
     from simgrasp.evaluate.planners import make_planner
-    from simgrasp.evaluate.report import markdown_table, write_outputs
+    from simgrasp.evaluate.report import markdown_table, table_json, write_outputs
     from simgrasp.evaluate.runner import evaluate_dataset
 
     modes = ("analytic", "physics", "clutter") if args.mode == "all" else \
@@ -61,6 +70,8 @@ def _run(args: argparse.Namespace) -> int:
     cfg = EvalConfig(
         modes=modes, split=args.split, max_scenes=args.scenes,
         views=None if args.views == "all" else _ints(args.views, "--views"),
+        ap=APConfig(contact_rule=args.contact_rule),
+        collision_filter=CollisionFilterConfig(enabled=not args.no_collision_filter),
         physics=PhysicsEvalConfig(top_k=args.top_k, physics_ap=not args.no_physics_ap, trial=args.trial,
                                   threads=args.threads),
         clutter=ClutterConfig(rounds=args.rounds, seeds=_ints(args.clutter_seeds, "--clutter-seeds"),
@@ -72,7 +83,13 @@ def _run(args: argparse.Namespace) -> int:
     doc = evaluate_dataset(args.dataset, planner, cfg, library=args.library,
                            progress=lambda m: print(m, file=sys.stderr, flush=True))
     files = write_outputs(args.out, [doc], plots=cfg.plots)
-    print(markdown_table([doc]))
+    if args.json:
+        import json
+
+        print(json.dumps({**table_json([doc]), "files": files}, indent=1))
+        return 0
     for k, v in files.items():
         print(f"{k}: {v}")
+    print()
+    print(markdown_table([doc]), end="")
     return 0

@@ -107,7 +107,6 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from simgrasp.core.errors import InputError
     from simgrasp.io.atomic import atomic_write_json
     from simgrasp.labels.quality import dataset_quality, format_table
 
@@ -123,13 +122,8 @@ def _stats(args: argparse.Namespace) -> int:
     print(format_table(q["agreement"], ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success", "nofc_fail",
                                         "agreement", "precision", "recall", "success_given_no_fc"]))
     if args.corruption is not None:
-        # Hook for the corruption overlays (simgrasp.corrupt): `corruption_stats(dataset, name)` returns a
-        # dict with the overlay's figures ("columns"/"rows" among them), `format_corruption_stats` its text.
-        try:
-            from simgrasp.corrupt import corruption_stats, format_corruption_stats
-        except ImportError:
-            raise InputError(f"--corruption {args.corruption}: this simgrasp has no corruption statistics "
-                             "(simgrasp.corrupt.corruption_stats)") from None
+        from simgrasp.corrupt import corruption_stats, format_corruption_stats
+
         cq = corruption_stats(args.dataset, args.corruption)
         q["corruption"] = cq
         print(f"\ncorruption overlay {args.corruption!r}")

@@ -44,7 +44,7 @@ def workspace_mask(points_world: np.ndarray, margin: float, table_z: float) -> n
     graspnet-baseline crops its clouds to a workspace around the objects. Here the box is estimated from
     the cloud itself (world frame = table frame, the table top at z = 0: points higher than `table_z` are
     on objects), never from ground-truth segmentation, so training (`GraspDataset`) and inference
-    (`simgrasp.train.GraspPlanner`) see the same kind of cloud. A cloud with nothing above the table is
+    (`simgrasp.train.NetworkPlanner`) see the same kind of cloud. A cloud with nothing above the table is
     kept whole.
     """
     pts = np.asarray(points_world, dtype=np.float64)

@@ -231,7 +231,7 @@ class ViewAP:
     collides: np.ndarray  # (K,) bool
     empty: np.ndarray  # (K,) bool
     precision: np.ndarray  # (top_k, M)
-    n_input: int  # grasps the planner returned
+    n_input: int  # grasps given to the AP (what the planner returned, less the collision filter's)
     n_after_nms: int
 
     def to_json(self) -> dict[str, Any]:

@@ -1,8 +1,9 @@
 """Clutter removal (VGN / GIGA protocol): observe, plan, execute the best grasp, continue from its end state.
 
 A round samples a fresh scene of `n_objects` objects of the split (pile or packed, `simgrasp.scenes`),
-settles it, then repeats: render one depth view (`simgrasp.sensing`) -> planner -> the highest-scoring
-grasp is executed as a MuJoCo trial (`simgrasp.physics`) aimed at the object nearest its centre -> the
+settles it, then repeats: render one depth view (`simgrasp.sensing`) -> planner (an oracle is told the
+current scene through `GroundTruthPlanner.set_truth`; every other planner's grasps pass the cloud
+collision filter, `simgrasp.evaluate.cloud_filter`) -> the highest-scoring remaining grasp is executed as a MuJoCo trial (`simgrasp.physics`) aimed at the object nearest its centre -> the
 next scene is the trial's physical end state: every object at its pose in the trial's last simulated
 state (`run_trials(..., return_final_poses=True)`), the object held up by the gripper removed on a
 success, the gripper removed, the rest re-settled (`simgrasp.scenes.settle.settle_scene`) -> observe
@@ -21,7 +22,7 @@ that of the lever-run trial (a trial decided early ends with the gripper in plac
 where they were); an invalid trial (the simulation failed) leaves the scene as it was.
 
 GSR = successes / attempts, DR = objects removed by successful grasps / objects, per seed over its
-rounds; mean and spread over seeds. Round r of seed s uses scene seed `derive_seed(s, r)`, recorded with
+rounds; mean and sample standard deviation over seeds (undefined, NaN, with one seed). Round r of seed s uses scene seed `derive_seed(s, r)`, recorded with
 the round; each attempt records the poses of the scene it observed (with the round's first scene, enough
 to replay it alone), what was removed, what fell off or left the workspace, and how far the remaining
 objects moved.
@@ -37,8 +38,10 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.rng import derive_seed
+from simgrasp.core.planner import Observation, Planner
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, filter_planned
 from simgrasp.evaluate.config import ClutterConfig, PhysicsEvalConfig
-from simgrasp.evaluate.planners import Observation, Planner
+from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
 from simgrasp.scenes.spec import SceneObject, SceneSpec
 
 
@@ -58,7 +61,7 @@ def observe(spec: SceneSpec, library: Library, config: ClutterConfig) -> Observa
     m = 0.05
     keep = (pw[:, 0] >= x0 - m) & (pw[:, 0] <= x1 + m) & (pw[:, 1] >= y0 - m) & (pw[:, 1] <= y1 + m) & (pw[:, 2] >= -m)
     return Observation(pw[keep].astype(np.float64), T_world_camera, pc[keep].astype(np.float64),
-                       scene_id=int(spec.scene_id), view=0, spec=spec, library=library)
+                       scene_id=int(spec.scene_id), view=0)
 
 
 def scene_from_poses(spec: SceneSpec, poses: np.ndarray,
@@ -149,7 +152,8 @@ def next_scene(spec: SceneSpec, end_poses: np.ndarray, gone: int, library: Libra
 
 def run_round(planner: Planner, library: Library, config: ClutterConfig, physics: PhysicsEvalConfig,
               round_seed: int, round_index: int, spec: SceneSpec | None = None,
-              progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+              progress: Callable[[str], None] | None = None,
+              collision_filter: CollisionFilterConfig = CollisionFilterConfig()) -> dict[str, Any]:
     """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays)."""
     from simgrasp.evaluate.ap import SceneGeometry
     from simgrasp.evaluate.config import APConfig
@@ -176,7 +180,10 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
     cur: SceneSpec | None = spec
     for attempt in range(config.n_objects * config.max_attempts_factor):
         obs = observe(cur, library, config)
-        grasps = planner.plan(obs)
+        oracle = isinstance(planner, GroundTruthPlanner)
+        if oracle:
+            planner.set_truth(SceneTruth(cur, library))
+        grasps = filter_planned(planner.plan(obs), obs, collision_filter, exempt=oracle).grasps
         if len(grasps) == 0:
             stop = "no_grasp"
             break
@@ -234,11 +241,14 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
 
 
 def clutter_removal(planner: Planner, library: Library, config: ClutterConfig, physics: PhysicsEvalConfig,
-                    progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Every round of every seed; GSR / DR per seed and their mean and spread over seeds."""
+                    progress: Callable[[str], None] | None = None,
+                    collision_filter: CollisionFilterConfig = CollisionFilterConfig()) -> dict[str, Any]:
+    """Every round of every seed; GSR / DR per seed and their mean and spread over seeds (the sample
+    standard deviation; NaN, "undefined", with a single seed)."""
     per_seed = []
     for s in config.seeds:
-        rounds = [run_round(planner, library, config, physics, derive_seed(int(s), r), r, progress=progress)
+        rounds = [run_round(planner, library, config, physics, derive_seed(int(s), r), r, progress=progress,
+                            collision_filter=collision_filter)
                   for r in range(config.rounds)]
         att = sum(r["n_attempts"] for r in rounds)
         suc = sum(r["successes"] for r in rounds)
@@ -253,8 +263,9 @@ def clutter_removal(planner: Planner, library: Library, config: ClutterConfig, p
     dr = np.array([p["DR"] for p in per_seed])
     return {
         "per_seed": per_seed,
-        "GSR": float(gsr.mean()), "GSR_std": float(gsr.std(ddof=1)) if len(gsr) > 1 else 0.0,
-        "DR": float(dr.mean()), "DR_std": float(dr.std(ddof=1)) if len(dr) > 1 else 0.0,
+        "GSR": float(gsr.mean()), "GSR_std": float(gsr.std(ddof=1)) if len(gsr) > 1 else float("nan"),
+        "DR": float(dr.mean()), "DR_std": float(dr.std(ddof=1)) if len(dr) > 1 else float("nan"),
+        "seeds": len(per_seed),
         "note": ("each attempt continues from the executed trial's physical end state (a failed grasp disturbs "
                  "the pile), re-settled without the gripper and with end velocities dropped; objects knocked off "
                  "the table or out of the workspace are removed and counted apart (fell_off, left_workspace), "

@@ -1,7 +1,9 @@
 """Frozen configs of the evaluation: analytic AP, physics evaluation, clutter removal, and the whole run.
 
 Defaults are graspnetAPI's protocol (DESIGN section 10): NMS at 3 cm / 30 degrees, 10 grasps per object,
-50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region.
+50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region, force closure
+with each finger on its own half of the grasp line; before it, graspnet-baseline's test-time collision
+filter on the observed cloud (1 cm voxels, threshold 0.01, 5 cm approach) for every cloud-based planner.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import numpy as np
 
 from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
 
 MODES = ("analytic", "physics", "clutter")
@@ -113,6 +116,9 @@ class EvalConfig:
     ap: APConfig = field(default_factory=APConfig)
     physics: PhysicsEvalConfig = field(default_factory=PhysicsEvalConfig)
     clutter: ClutterConfig = field(default_factory=ClutterConfig)
+    # graspnet-baseline's test-time collision check on the observed cloud, for every planner but the
+    # oracle (simgrasp.evaluate.cloud_filter); CollisionFilterConfig(enabled=False) turns it off.
+    collision_filter: CollisionFilterConfig = field(default_factory=CollisionFilterConfig)
     plots: bool = True
 
     def __post_init__(self) -> None:

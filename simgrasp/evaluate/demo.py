@@ -11,8 +11,8 @@ On the built-in library and scene families, small enough for a 2-core CPU in abo
    AP and physics on the test scenes, clutter removal for each planner; the table, precision plot,
    success-by-family plot and a render of executed grasps land in DIR/eval.
 
-A stage whose package is missing is reported (which piece, what to install or build) and skipped; the
-rows it would have fed are left out of the table, and the demo exits non-zero.
+The run ends with the results table (`simgrasp.evaluate.report.markdown_table`, the layout of
+docs/results.md), also as JSON (`DemoReport.table_json`).
 """
 
 from __future__ import annotations
@@ -63,12 +63,12 @@ class DemoConfig:
 
 @dataclass
 class DemoReport:
-    """What ran, where its outputs are, and which pieces were missing."""
+    """What ran, where its outputs are, and how long each stage took."""
 
     out: Path
-    table: str = ""
+    table: str = ""  # the results table (markdown), as `simgrasp evaluate` prints it
+    table_json: dict[str, Any] = field(default_factory=dict)  # the same table for machines
     files: dict[str, str] = field(default_factory=dict)
-    missing: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -158,63 +158,41 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), progress: Calla
              for k, s in enumerate(("seen", "novel"))]
     rep.timings["scenes_s"] = time.perf_counter() - t0
 
-    labeled = False
     t0 = time.perf_counter()
-    try:
-        from simgrasp.labels.config import LabelConfig
-        from simgrasp.labels.stage import run_labels
+    from simgrasp.corrupt import corrupt_dataset
+    from simgrasp.labels.config import LabelConfig
+    from simgrasp.labels.stage import run_labels
 
-        say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
-        run_labels(train_ds, LabelConfig(physics_budget=cfg.physics_budget, seed=cfg.seed), workers=cfg.workers,
-                   progress=False)
-        labeled = True
-        say("labels: done")
-    except ImportError as exc:
-        rep.missing.append(f"labels stage (simgrasp.labels): {exc}")
-        say(f"MISSING labels stage: {exc}")
+    say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
+    run_labels(train_ds, LabelConfig(physics_budget=cfg.physics_budget, seed=cfg.seed), workers=cfg.workers,
+               progress=False)
+    say("labels: done")
     rep.timings["labels_s"] = time.perf_counter() - t0
 
     overlay = f"missing_{cfg.kappa:g}"
-    corrupted = False
-    if labeled:
-        try:
-            from simgrasp.corrupt import corrupt_dataset
-
-            m = corrupt_dataset(train_ds, overlay, "missing", {"kappa": cfg.kappa}, seed=cfg.seed, overwrite=True,
-                                score_source=cfg.score)
-            corrupted = True
-            say(f"corrupt: overlay {overlay} (achieved ratios {m.get('ratios')})")
-        except ImportError as exc:
-            rep.missing.append(f"corruption (simgrasp.corrupt): {exc}")
-            say(f"MISSING corruption stage: {exc}")
+    m = corrupt_dataset(train_ds, overlay, "missing", {"kappa": cfg.kappa}, seed=cfg.seed, overwrite=True,
+                        score_source=cfg.score)
+    say(f"corrupt: overlay {overlay} (achieved ratios {m.get('ratios')})")
 
     runs: list[tuple[str, Path]] = []
     t0 = time.perf_counter()
-    if corrupted:
-        for loss in cfg.losses:
-            run_dir = out / "runs" / f"{loss}_{overlay}"
-            try:
-                say(f"train: cpu network, loss {loss}, {cfg.train_epochs} epochs (lr schedule {cfg.lr_schedule}) "
-                    f"on {overlay}")
-                runs.append((f"network/{loss}", _train(train_ds, overlay, loss, cfg, run_dir, say)))
-                say(f"train: {loss} done -> {run_dir}")
-            except ImportError as exc:
-                rep.missing.append(f"training (simgrasp.train): {exc}; network rows left out")
-                say(f"MISSING training stage: {exc}; the network rows are left out of the table")
-                break
+    for loss in cfg.losses:
+        run_dir = out / "runs" / f"{loss}_{overlay}"
+        say(f"train: cpu network, loss {loss}, {cfg.train_epochs} epochs (lr schedule {cfg.lr_schedule}) "
+            f"on {overlay}")
+        runs.append((f"network/{loss}", _train(train_ds, overlay, loss, cfg, run_dir, say)))
+        say(f"train: {loss} done -> {run_dir}")
     rep.timings["train_s"] = time.perf_counter() - t0
 
-    from simgrasp.evaluate.planners import AnalyticPlanner, NetworkPlanner, OraclePlanner, RandomPlanner
+    from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
     from simgrasp.evaluate.report import write_outputs
     from simgrasp.evaluate.runner import evaluate_dataset
 
     planners: list[tuple[str, Any]] = []
-    for label, run_dir in runs:
-        try:
-            planners.append((label, NetworkPlanner(run_dir, name=label)))
-        except Exception as exc:  # a missing adapter is reported, the other planners still run
-            rep.missing.append(f"network planner for {run_dir}: {exc}")
-            say(f"MISSING network planner {label}: {exc}")
+    if runs:
+        from simgrasp.train.planner import NetworkPlanner  # torch: only when networks were trained
+
+        planners += [(label, NetworkPlanner(run_dir, name=label)) for label, run_dir in runs]
     planners += [("analytic", AnalyticPlanner(seed=cfg.seed)), ("random", RandomPlanner(seed=cfg.seed)),
                  ("oracle", OraclePlanner())]
     ecfg = cfg.eval_config()
@@ -238,9 +216,10 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), progress: Calla
         rep.files["executed_grasps"] = str(_render_executed(tests[0], docs, planners, eval_dir / "executed_grasps.png"))
     except Exception as exc:  # a picture is not worth failing the demo for; say why
         say(f"render of executed grasps skipped: {exc}")
-    from simgrasp.evaluate.report import json_safe, markdown_table
+    from simgrasp.evaluate.report import json_safe, markdown_table, table_json
 
     rep.table = markdown_table([json_safe(d) for d in docs])
+    rep.table_json = table_json(docs)
     rep.timings["total_s"] = time.perf_counter() - t_start
     say(f"done in {rep.timings['total_s']:.0f} s")
     return rep
@@ -259,7 +238,9 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
 
     from simgrasp.assets.library import Library
     from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
+    from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, filter_planned
     from simgrasp.evaluate.config import PhysicsEvalConfig
+    from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
     from simgrasp.evaluate.planners import Observation
     from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
     from simgrasp.io.dataset import SceneDataset
@@ -281,9 +262,13 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
         vrec = next(v for v in scene["views"] if v["view"] == view)
         spec = SceneSpec.from_json(dset.scene_json(sid))
         pts, _ = dset.cloud(sid, view)
-        obs = Observation(pts, dset.views(sid)["T_world_camera"][view], scene_id=sid, view=view, dataset=dset.root,
-                          spec=spec, library=lib)
-        va = evaluate_view_ap(planner.plan(obs), SceneGeometry(spec, lib))
+        obs = Observation(pts, dset.views(sid)["T_world_camera"][view], scene_id=sid, view=view)
+        oracle = isinstance(planner, GroundTruthPlanner)
+        if oracle:
+            planner.set_truth(SceneTruth(spec, lib, dset.root))
+        cf = CollisionFilterConfig(**{f: v for f, v in (doc["config"].get("collision_filter") or {}).items()
+                                      if f in CollisionFilterConfig.__dataclass_fields__})
+        va = evaluate_view_ap(filter_planned(planner.plan(obs), obs, cf, exempt=oracle).grasps, SceneGeometry(spec, lib))
         ph = vrec.get("physics", {})
         k = min(int(ph.get("n_executed", 0)), len(va.grasps))
         g = va.grasps[np.arange(k)]

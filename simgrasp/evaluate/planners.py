@@ -1,21 +1,22 @@
-"""Grasp planners behind one protocol, and the observations they plan from.
+"""The built-in grasp planners and `make_planner`, behind `simgrasp.core.planner.Planner`.
 
 A planner is anything with `name` and `plan(observation) -> GraspSet` (world-frame grasps in the
-GraspGroup layout, higher score = better). Built in:
+GraspGroup layout, higher score = better); the `Observation` holds one view's sensor data only
+(cloud, camera pose, the view's identity). Built in:
 
-* `NetworkPlanner`: a trained checkpoint through `simgrasp.train.planner.GraspPlanner` (torch is
-  imported only here, on first use);
+* `simgrasp.train.planner.NetworkPlanner`: a trained checkpoint (torch is imported only when one is built);
 * `AnalyticPlanner`: antipodal sampling on the OBSERVED cloud, no training (normals from open3d,
   pairs of points with opposing normals within the maximum opening, scored by the antipodal angle,
-  collision-checked against the observed cloud);
+  an approach chosen whose gripper holds no observed point);
 * `RandomPlanner`: random grasps centred on random cloud points (a floor);
-* `OraclePlanner`: the scene's ground-truth labels (the dataset's labels when present, else the
-  analytic labels of the scene's exact geometry) - a ceiling and a sanity check;
+* `simgrasp.evaluate.oracle.OraclePlanner`: the scene's ground-truth labels, which it holds itself (the
+  evaluation hands them to it, never to the others) - a ceiling and a sanity check;
 * `CallablePlanner`: a user's Python callable `f(observation) -> GraspSet | (N, 17) array`;
 * `FolderPlanner`: a folder of GraspGroup `.npy` files, one per scene view.
 
-`make_planner("analytic" | "random" | "oracle" | "grasps:FOLDER" | RUN_DIR | CHECKPOINT)` builds one
-from the command line's --planner string.
+Every planner but the oracle gets the same collision filter on the observed cloud before it is judged
+(`simgrasp.evaluate.cloud_filter`). `make_planner("analytic" | "random" | "oracle" | "grasps:FOLDER" |
+RUN_DIR | CHECKPOINT)` builds one from the command line's --planner string.
 """
 
 from __future__ import annotations
@@ -23,64 +24,25 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 
-from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.planner import Observation, Planner
 from simgrasp.core.rng import derive_seed
-from simgrasp.core.transforms import invert_T, transform_points
+from simgrasp.evaluate.oracle import GroundTruthPlanner, OraclePlanner, SceneTruth
 from simgrasp.gripper.geometry import GripperGeometry
 
-
-@dataclass(frozen=True, eq=False)
-class Observation:
-    """What a planner sees of one scene view.
-
-    `points_world` (N, 3) is the observed cloud in the world frame (one view, or several fused);
-    `points_camera` the same points in the frame of the camera `T_world_camera`. `scene_id`, `view`,
-    `dataset` and `spec` identify the scene for planners that read per-scene files (folder, oracle);
-    learned and analytic planners must not use them.
-    """
-
-    points_world: np.ndarray
-    T_world_camera: np.ndarray
-    points_camera: np.ndarray | None = None
-    scene_id: int | None = None
-    view: int | None = None
-    dataset: Path | None = None
-    spec: Any = None  # SceneSpec (ground truth; oracle only)
-    library: Any = None  # Library of `spec` (oracle only)
-
-    def __post_init__(self) -> None:
-        pw = np.asarray(self.points_world, dtype=np.float64).reshape(-1, 3)
-        object.__setattr__(self, "points_world", pw)
-        T = np.asarray(self.T_world_camera, dtype=np.float64)
-        if T.shape != (4, 4):
-            raise InputError(f"Observation.T_world_camera has shape {T.shape}, expected (4, 4)")
-        object.__setattr__(self, "T_world_camera", T)
-        if self.points_camera is None:
-            object.__setattr__(self, "points_camera", transform_points(invert_T(T), pw))
-
-    @property
-    def camera_position(self) -> np.ndarray:
-        return self.T_world_camera[:3, 3].copy()
-
-
-@runtime_checkable
-class Planner(Protocol):
-    """The planner protocol: a name for the results and one method."""
-
-    name: str
-
-    def plan(self, observation: Observation) -> GraspSet:
-        """World-frame grasps (GraspGroup layout), higher score = better."""
-        ...
+__all__ = [
+    "AnalyticPlanner", "CallablePlanner", "FolderPlanner", "GroundTruthPlanner", "Observation", "OraclePlanner",
+    "Planner", "RandomPlanner", "SceneTruth", "describe", "make_planner",
+]
 
 
 def describe(planner: Planner) -> dict[str, Any]:
-    """A JSON-ready description of a planner for the results file."""
+    """A JSON-ready description of a planner for the results file (its `describe()`, else its name)."""
     d = getattr(planner, "describe", None)
     return d() if callable(d) else {"name": getattr(planner, "name", type(planner).__name__)}
 
@@ -264,57 +226,6 @@ def _points_in_gripper(q: np.ndarray, width: float, depth: float, g: GripperGeom
     return int(np.sum(finger | palm))
 
 
-# --- oracle ----------------------------------------------------------------------------------------
-
-
-@dataclass
-class OraclePlanner:
-    """Ground truth as a planner: every valid, force-closed label of the scene, best first.
-
-    With the dataset's labels (`simgrasp generate`), physically verified successes rank first (smaller
-    physical mu first), then analytic force closure (smaller mu first). Without labels, the scene's
-    analytic labels are computed from its exact geometry (`label_scene_analytic`, cached per object).
-    The oracle ignores the cloud: it is a ceiling for the metrics, not a perception method.
-    """
-
-    max_grasps: int = 2000
-    use_labels: bool = True
-    name: str = "oracle"
-    _cache: dict = field(default_factory=dict, repr=False)
-
-    def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "kind": "oracle", "max_grasps": self.max_grasps, "use_labels": self.use_labels}
-
-    def plan(self, observation: Observation) -> GraspSet:
-        key = (str(observation.dataset), observation.scene_id, id(observation.spec))
-        if key not in self._cache:
-            self._cache = {key: self._scene_grasps(observation)}  # one scene at a time: bounded memory
-        return self._cache[key]
-
-    def _scene_grasps(self, obs: Observation) -> GraspSet:
-        if self.use_labels and obs.dataset is not None and obs.scene_id is not None:
-            from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
-
-            if int(obs.scene_id) in labeled_scene_ids(Path(obs.dataset)):
-                lab = load_scene_labels(obs.dataset, int(obs.scene_id))
-                cells = np.flatnonzero(lab.valid.reshape(-1) & np.isfinite(lab.fc_score.reshape(-1)))
-                fc = lab.fc_score.reshape(-1)[cells].astype(np.float64)
-                phys = lab.physical_score_dense().reshape(-1)[cells].astype(np.float64)
-                score = np.where(np.isfinite(phys), 2.0 + (1.1 - phys), 1.1 - fc)
-                return self._best(lab.to_graspset(cells, score))
-        if obs.spec is None or obs.library is None:
-            raise InputError("the oracle planner needs the scene (spec and library) or a labeled dataset")
-        from simgrasp.candidates.scene import label_scene_analytic
-
-        al = label_scene_analytic(obs.spec, obs.library)
-        mask = al.valid & al.force_closed
-        return self._best(al.to_graspset("graspnet", mask=mask))
-
-    def _best(self, g: GraspSet) -> GraspSet:
-        order = np.argsort(-g.score, kind="stable")[: self.max_grasps]
-        return g[order]
-
-
 # --- user planners ----------------------------------------------------------------------------------
 
 
@@ -365,49 +276,6 @@ class FolderPlanner:
         return load_graspgroup(p)
 
 
-# --- the trained network ------------------------------------------------------------------------------
-
-
-class NetworkPlanner:
-    """A trained checkpoint (RUN_DIR or checkpoint file) through `simgrasp.train.planner.GraspPlanner`.
-
-    The adapter maps (points_camera, T_world_camera) to world-frame grasps; torch is imported only when
-    this planner is built.
-    """
-
-    def __init__(self, path: str | Path, name: str | None = None, **kwargs: Any):
-        try:
-            from simgrasp.train import planner as train_planner
-        except ImportError as exc:
-            raise DatasetError(
-                f"planner {path}: simgrasp.train.planner is not available ({exc}); the network planner needs the "
-                "training package (GraspPlanner adapter)"
-            ) from exc
-        self.path = Path(path)
-        if not self.path.exists():
-            raise InputError(f"--planner {path}: no such run directory or checkpoint; pass a RUN_DIR written by "
-                             "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")
-        cls = train_planner.GraspPlanner
-        ctor = getattr(cls, "from_path", None) or getattr(cls, "load", None) or getattr(cls, "from_run", None)
-        self._impl = ctor(self.path, **kwargs) if ctor is not None else cls(self.path, **kwargs)
-        self.name = name or self.path.name
-
-    def describe(self) -> dict[str, Any]:
-        d = {"name": self.name, "kind": "network", "path": str(self.path)}
-        for attr in ("checkpoint_hash", "describe"):
-            v = getattr(self._impl, attr, None)
-            if v is not None:
-                v = v() if callable(v) else v
-                d.update(v if isinstance(v, dict) else {attr: v})
-        return d
-
-    def plan(self, observation: Observation) -> GraspSet:
-        out = self._impl(observation.points_camera, observation.T_world_camera)
-        if isinstance(out, GraspSet):
-            return out
-        return GraspSet.from_graspgroup_array(np.asarray(out), source=f"network planner {self.name}")
-
-
 def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
     """A planner from its command-line string: analytic | random | oracle | grasps:FOLDER | RUN_DIR."""
     s = str(spec)
@@ -422,4 +290,9 @@ def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
         if not folder.is_dir():
             raise InputError(f"--planner {s}: {folder} is not a directory of GraspGroup .npy files")
         return FolderPlanner(folder, name=name or f"grasps:{folder.name}")
+    if not Path(s).exists():
+        raise InputError(f"--planner {s}: no such run directory or checkpoint; pass a RUN_DIR written by "
+                         "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")
+    from simgrasp.train.planner import NetworkPlanner  # torch: only for a network
+
     return NetworkPlanner(s, name=name)

@@ -1,8 +1,9 @@
 """`evaluate_dataset`: one planner on a dataset's scenes in the chosen modes, as one results document.
 
 Scenes of the chosen split (or every split, reported per split), views `EvalConfig.views` of each: the
-observation is that view's stored cloud (world frame) and camera pose; the planner's grasps go through
-the analytic AP (`simgrasp.evaluate.ap`) and, in physics mode, the same ranked grasps through MuJoCo
+observation is that view's stored cloud (world frame) and camera pose, nothing else (an oracle is told
+the scene through `GroundTruthPlanner.set_truth`); the planner's grasps, less those the cloud collision
+filter removes (`simgrasp.evaluate.cloud_filter`, every planner but the oracle), go through the analytic AP (`simgrasp.evaluate.ap`) and, in physics mode, the same ranked grasps through MuJoCo
 trials (`simgrasp.evaluate.physics_eval`). Clutter mode samples its own rounds from the library
 (`simgrasp.evaluate.clutter`). Everything the numbers depend on (config, planner, dataset hash, seeds,
 versions) is in the document; timings are reported apart, per scene and mode.
@@ -20,8 +21,11 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.planner import Observation, Planner
+from simgrasp.evaluate.cloud_filter import filter_planned
 from simgrasp.evaluate.config import EvalConfig
-from simgrasp.evaluate.planners import Observation, Planner, describe
+from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
+from simgrasp.evaluate.planners import describe
 from simgrasp.io.meta import artifact_meta
 
 log = logging.getLogger(__name__)
@@ -88,16 +92,18 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig =
                                    "object_families": [lib.get(o.name).family for o in spec.objects],
                                    "objects": [o.name for o in spec.objects]}
             t_plan = t_ap = t_phys = 0.0
+            oracle = isinstance(planner, GroundTruthPlanner)
+            if oracle:
+                planner.set_truth(SceneTruth(spec, lib, root))
             for v in vids:
-                pts, _ = dset.cloud(sid, v)
-                obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v, dataset=root, spec=spec,
-                                  library=lib)
+                pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
+                obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)
                 t0 = time.perf_counter()
-                grasps = planner.plan(obs)
+                planned = filter_planned(planner.plan(obs), obs, config.collision_filter, exempt=oracle)
                 t1 = time.perf_counter()
-                va = evaluate_view_ap(grasps, geom, config.ap)
+                va = evaluate_view_ap(planned.grasps, geom, config.ap)
                 t2 = time.perf_counter()
-                vrec = {"view": v, "ap": va.to_json(), "precision": va.precision.tolist(),
+                vrec = {"view": v, **planned.to_json(), "ap": va.to_json(), "precision": va.precision.tolist(),
                         **{k: val for k, val in ap_summary(va.precision, config.ap.friction).items()}}
                 if "physics" in config.modes:
                     from simgrasp.evaluate.physics_eval import evaluate_view_physics
@@ -128,11 +134,15 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig =
 
         clib = Library.load(config.clutter.library) if config.clutter.library else lib
         t0 = time.perf_counter()
-        doc["clutter"] = clutter_removal(planner, clib, config.clutter, config.physics, progress=say)
+        doc["clutter"] = clutter_removal(planner, clib, config.clutter, config.physics, progress=say,
+                                         collision_filter=config.collision_filter)
         n_rounds = config.clutter.rounds * len(config.clutter.seeds)
         timing["clutter_s_per_round"] = [(time.perf_counter() - t0) / n_rounds]
-        say(f"[{planner.name}] clutter removal: GSR {doc['clutter']['GSR']:.1f} ± {doc['clutter']['GSR_std']:.1f}, "
-            f"DR {doc['clutter']['DR']:.1f} ± {doc['clutter']['DR_std']:.1f}")
+        from simgrasp.evaluate.report import mean_spread
+
+        c = doc["clutter"]
+        say(f"[{planner.name}] clutter removal: GSR {mean_spread(c['GSR'], c['GSR_std'], len(c['per_seed']))}, "
+            f"DR {mean_spread(c['DR'], c['DR_std'], len(c['per_seed']))}")
     doc["timing"] = {k: {"mean_s": float(np.mean(v)), "n": len(v)} for k, v in timing.items() if v}
     return doc
 

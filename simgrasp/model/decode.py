@@ -1,9 +1,12 @@
 """Network outputs → grasps in graspnetAPI's GraspGroup layout (17 floats a row, DESIGN §3).
 
-Owns `decode_grasps`, following graspnet-baseline's pred_decode: keep seeds classified as objects;
-per depth, the in-plane angle is the argmax angle class and the score and width are read at that
-angle; the depth with the highest score wins. Rotation: x = approach, in-plane angle = class·π/A
-about x (viewpoint_to_matrix), translation = seed point, height 0.02 m, object_id −1.
+Owns `decode_grasps`, following graspnet-baseline's pred_decode (test.py): keep seeds classified as
+objects; per depth, the in-plane angle is the argmax angle class and the score, width and tolerance
+are read at that angle; the depth with the highest score wins; the grasp's score is then score ×
+tolerance / max tolerance (graspnet divides by GRASP_MAX_TOLERANCE = 0.05 m, here the tolerance bins'
+top), so a grasp that stays good under larger perturbations ranks higher. Rotation: x = approach,
+in-plane angle = class·π/A about x (viewpoint_to_matrix), translation = seed point, height 0.02 m,
+object_id −1. `use_tolerance=False` ranks by the score head alone.
 
 `min_grasps`: when fewer seeds than that pass the objectness filter (an undertrained network whose
 objectness probabilities sit just under 0.5 everywhere), the `min_grasps` seeds with the highest
@@ -31,7 +34,8 @@ GRASP_HEIGHT = 0.02  # m, graspnet-baseline's fixed finger height
 @torch.no_grad()
 def decode_grasps(outputs: dict[str, torch.Tensor], cfg: NetConfig, topk: int | None = None,
                   batch_index: int = 0, mode: Literal["expected", "argmax"] = "expected",
-                  width_scale: float = 1.0, objectness_only: bool = True, min_grasps: int = 0) -> np.ndarray:
+                  width_scale: float = 1.0, objectness_only: bool = True, min_grasps: int = 0,
+                  use_tolerance: bool = True) -> np.ndarray:
     """(N, 17) float64 GraspGroup rows for cloud `batch_index`, sorted by score (highest first).
 
     topk: keep the best `topk` (None = all). mode: how score and width bins are decoded.
@@ -49,9 +53,13 @@ def decode_grasps(outputs: dict[str, torch.Tensor], cfg: NetConfig, topk: int | 
     width = decode_bins(outputs["width_logits"][b], cfg.width_bins, mode)
     score = score.gather(-1, angle_cls[..., None])[..., 0]  # (S, D)
     width = width.gather(-1, angle_cls[..., None])[..., 0]
-    best_depth = score.argmax(-1)  # (S,)
+    best_depth = score.argmax(-1)  # (S,): chosen on the score alone, as graspnet-baseline does
     pick = best_depth[:, None]
     score = score.gather(1, pick)[:, 0]
+    if use_tolerance:
+        tol = decode_bins(outputs["tolerance_logits"][b], cfg.tolerance_bins, mode)  # (S, D, A), m
+        tol = tol.gather(-1, angle_cls[..., None])[..., 0].gather(1, pick)[:, 0]
+        score = score * tol / cfg.tolerance_bins.high
     width = (width.gather(1, pick)[:, 0] * width_scale).clamp(cfg.width_bins.low, cfg.width_bins.high)
     angle = angle_cls.gather(1, pick)[:, 0].to(score.dtype) * (math.pi / a)
     depth = torch.as_tensor(cfg.depths, dtype=score.dtype, device=score.device)[best_depth]

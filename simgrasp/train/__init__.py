@@ -2,7 +2,7 @@
 
 `TrainConfig` (frozen; graspnet-baseline's optimiser and schedule), `train(dataset, config, out)` (the
 loop: checkpoints, exact resume, per-epoch metrics CSV / TensorBoard), `graspnet_loss` (GraspNet's loss
-weighting with any `simgrasp.losses` entry) and `GraspPlanner` (a checkpoint as a planner returning
+weighting with any `simgrasp.losses` entry) and `NetworkPlanner` (a checkpoint as a `Planner` returning
 world-frame GraspSets for evaluation).
 """
 
@@ -10,9 +10,9 @@ from simgrasp.train.checkpoint import dataset_hash, load_checkpoint, overlay_has
 from simgrasp.train.config import TrainConfig
 from simgrasp.train.loop import data_config, train
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
-from simgrasp.train.planner import GraspPlanner
+from simgrasp.train.planner import NetworkPlanner
 
 __all__ = [
-    "EpochMetrics", "GraspPlanner", "TrainConfig", "data_config", "dataset_hash", "graspnet_loss",
+    "EpochMetrics", "NetworkPlanner", "TrainConfig", "data_config", "dataset_hash", "graspnet_loss",
     "load_checkpoint", "overlay_hash", "save_checkpoint", "train",
 ]

@@ -1,14 +1,17 @@
-"""`GraspPlanner`: a trained checkpoint as a planner for evaluation.
+"""`NetworkPlanner`: a trained checkpoint as a `simgrasp.core.planner.Planner`.
 
-Owns the adapter the evaluation stage calls: ``planner(points_camera (N, 3), T_world_camera (4, 4))
--> GraspSet`` in the WORLD frame (GraspGroup layout, DESIGN section 3). The cloud is first cropped to
+`plan(observation)` (the protocol) and `plan_cloud(points_camera (N, 3), T_world_camera (4, 4))` return
+grasps in the WORLD frame (GraspGroup layout, DESIGN section 3); the planner reads only the observed
+cloud and the camera pose. The cloud is first cropped to
 the workspace exactly as the run's training samples were (`simgrasp.data.workspace_mask` with the
 run's `workspace_margin` and `table_z`: the box of the points above the table, in the world frame),
 because a network fed the whole view (mostly table, at a point density it never saw) classifies
 nothing as an object. Then it is sampled or padded to the network's point count with a numpy Generator seeded per call from the planner's seed (same
 cloud, same grasps), run in eval mode and decoded with `simgrasp.model.decode_grasps` (objectness
-filter, best angle and depth per seed), then mapped from the camera frame to the world frame.
-Object ids are -1 (the network does not segment instances).
+filter, best angle and depth per seed, score x tolerance as graspnet-baseline's test-time decoding),
+then mapped from the camera frame to the world frame. Object ids are -1 (the network does not segment
+instances). `describe()` carries the run's training record (`loss_record`), which the results tables
+print beside every network row.
 
 BatchNorm at inference (`bn_stats`): "cloud" (default) normalises with the statistics of the cloud
 being planned (train-mode BatchNorm, running averages untouched), "running" with the stored running
@@ -22,12 +25,14 @@ seed survived the objectness filter. Per-cloud statistics match what the network
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.planner import Observation
 from simgrasp.data import DataConfig, workspace_mask
 from simgrasp.model import NetConfig, build_model, decode_grasps
 from simgrasp.train.checkpoint import load_checkpoint
@@ -45,18 +50,39 @@ def _net_from_dict(d: dict) -> NetConfig:
     return NetConfig(**kw)
 
 
-class GraspPlanner:
-    """A checkpoint (RUN directory or checkpoint.pt) turned into a callable planner.
+def loss_record(train_config: dict[str, Any]) -> dict[str, Any]:
+    """The resolved training record of a run, from its stored TrainConfig: the loss and every parameter
+    it resolved to, the corruption overlay and the score source. The results tables print it beside each
+    network row (`simgrasp.evaluate.report`); this is the one place that reads it from a run."""
+    c = dict(train_config or {})
+    params = c.get("loss_params") or []
+    rec: dict[str, Any] = {"loss": c.get("loss"), **{str(k): v for k, v in (dict(params) if params else {}).items()}}
+    if c.get("noisy_delta") is not None:
+        rec["noisy_delta"] = c["noisy_delta"]
+    rec["corruption"] = c.get("corruption")
+    rec["score"] = c.get("score")
+    rec["epochs"] = c.get("epochs")
+    return rec
 
-    topk: keep the best `topk` grasps (None: every object seed's). seed: sampling of the cloud.
-    min_grasps: `decode_grasps`' fallback when fewer seeds are classified as objects (0: none).
-    threads: torch threads during a call (None: leave as is). use_teacher: plan with the EMA teacher's
-    weights when the run has one.
+
+class NetworkPlanner:
+    """A checkpoint (RUN directory or checkpoint.pt) as a planner.
+
+    name: the results' row label (default: the run directory's name). topk: keep the best `topk` grasps
+    (None: every object seed's). seed: sampling of the cloud. min_grasps: `decode_grasps`' fallback when
+    fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: leave as
+    is). use_teacher: plan with the EMA teacher's weights when the run has one. use_tolerance: score x
+    predicted tolerance (graspnet-baseline's decoding; False ranks by the score head alone).
     """
 
-    def __init__(self, checkpoint: str | Path, topk: int | None = None, seed: int = 0,
+    def __init__(self, checkpoint: str | Path, name: str | None = None, topk: int | None = None, seed: int = 0,
                  threads: int | None = None, device: str = "cpu", use_teacher: bool = False,
-                 min_grasps: int = 0, bn_stats: str = "cloud") -> None:
+                 min_grasps: int = 0, bn_stats: str = "cloud", use_tolerance: bool = True) -> None:
+        self.path = Path(checkpoint)
+        if not self.path.exists():
+            raise InputError(f"planner {checkpoint}: no such run directory or checkpoint; pass a RUN_DIR written by "
+                             "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")
+        self.name = name or (self.path.name if self.path.is_dir() else self.path.parent.name)
         doc = load_checkpoint(checkpoint)
         self.net = _net_from_dict(doc["net"])
         self.model = build_model(self.net, seed=0)
@@ -70,6 +96,8 @@ class GraspPlanner:
         self.device = device
         self.topk, self.seed, self.threads = topk, int(seed), threads
         self.min_grasps = int(min_grasps)
+        self.use_tolerance, self.use_teacher = bool(use_tolerance), bool(use_teacher)
+        self.train_config = dict(doc.get("config") or {})
         if bn_stats not in ("cloud", "running"):
             raise InputError(f"bn_stats={bn_stats!r}; use 'cloud' or 'running'")
         self.bn_stats = bn_stats
@@ -84,6 +112,16 @@ class GraspPlanner:
         default = DataConfig()
         self.workspace_margin = data.get("workspace_margin", default.workspace_margin)
         self.table_z = float(data.get("table_z", default.table_z))
+
+    def describe(self) -> dict[str, Any]:
+        """The results' record of this planner: the run, its network and its training record."""
+        return {"name": self.name, "kind": "network", "path": str(self.path), "net": self.net.name,
+                "epoch": self.epoch, "use_teacher": self.use_teacher, "use_tolerance": self.use_tolerance,
+                "bn_stats": self.bn_stats, "seed": self.seed, "loss": loss_record(self.train_config)}
+
+    def plan(self, observation: Observation) -> GraspSet:
+        """World-frame grasps from the observation's camera-frame cloud (the `Planner` protocol)."""
+        return self.plan_cloud(observation.points_camera, observation.T_world_camera)
 
     def crop(self, points_camera: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
         """The camera-frame points inside the training workspace crop (all of them without a crop)."""
@@ -100,7 +138,8 @@ class GraspPlanner:
             return rng.choice(n, want, replace=False)
         return np.concatenate([np.arange(n), rng.choice(n, want - n, replace=True)])
 
-    def __call__(self, points_camera: np.ndarray, T_world_camera: np.ndarray) -> GraspSet:
+    def plan_cloud(self, points_camera: np.ndarray, T_world_camera: np.ndarray) -> GraspSet:
+        """World-frame grasps from a camera-frame cloud (N, 3) and the camera pose T_world_camera."""
         pts = np.asarray(points_camera, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 3 or not len(pts):
             raise InputError(f"points_camera must be a non-empty (N, 3) camera-frame cloud, got {pts.shape}")
@@ -114,7 +153,8 @@ class GraspPlanner:
             torch.set_num_threads(self.threads)
         try:
             with torch.no_grad():
-                rows = decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps)
+                rows = decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps,
+                                     use_tolerance=self.use_tolerance)
         finally:
             torch.set_num_threads(threads0)
         gs = GraspSet.from_graspgroup_array(rows)

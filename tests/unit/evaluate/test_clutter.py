@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from simgrasp.core.grasp import GraspSet
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.evaluate.clutter import next_scene, run_round, spec_poses, without_object
 from simgrasp.evaluate.config import ClutterConfig, PhysicsEvalConfig
 from simgrasp.evaluate.planners import OraclePlanner, RandomPlanner
@@ -37,7 +38,9 @@ def test_two_object_round_counts(two_box_scene, eval_library):
 
 
 def test_random_round_stops_after_two_failures(two_box_scene, eval_library):
-    rec = run_round(RandomPlanner(n_grasps=5), eval_library, CFG, PhysicsEvalConfig(), 1, 0, spec=two_box_scene)
+    # Unfiltered: random grasps nearly all collide with the cloud, and the filter would leave none.
+    rec = run_round(RandomPlanner(n_grasps=5), eval_library, CFG, PhysicsEvalConfig(), 1, 0, spec=two_box_scene,
+                    collision_filter=CollisionFilterConfig(enabled=False))
     _counts_add_up(rec)
     if rec["successes"] == 0 and rec["remaining"] > 0:
         assert rec["status"] == "consecutive_failures" and rec["n_attempts"] == 2
@@ -46,15 +49,20 @@ def test_random_round_stops_after_two_failures(two_box_scene, eval_library):
 class _PushPlanner:
     """First call: a horizontal 'grasp' whose nearly shut fingers ram box_a from -x; then nothing.
 
-    Records the scene of every observation, so the test sees what the second observation saw."""
+    A ground-truth planner (it reads the scene it is told, and no collision filter judges its ram), so
+    it records the scene of every attempt and the test sees what the second observation saw."""
 
     name = "push"
 
     def __init__(self):
         self.seen = []
+        self.truth = None
+
+    def set_truth(self, truth):
+        self.truth = truth
 
     def plan(self, obs):
-        self.seen.append(obs.spec)
+        self.seen.append(self.truth.spec)
         if len(self.seen) > 1:
             return GraspSet.empty()
         # Grasp frame = world frame: approach +x, closing y, height z; the fingertips end 3.5 cm past

@@ -13,7 +13,7 @@ import torch
 from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets, workspace_mask
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.model import CPU, BinSpec, build_model
-from simgrasp.train import GraspPlanner, TrainConfig, train
+from simgrasp.train import NetworkPlanner, TrainConfig, train
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
@@ -80,14 +80,14 @@ def test_briefly_trained_net_plans_grasps_near_objects(synth_dataset, tmp_path):
     """A few dozen steps of the tiny network, then planning on a raw stored view (table and all)."""
     cfg = TrainConfig(net=TINY, loss="baseline", score="analytic", batch_size=2, threads=1, seed=0).scaled_to(16)
     train(synth_dataset, cfg, tmp_path / "run", progress=False)
-    planner = GraspPlanner(tmp_path / "run")
+    planner = NetworkPlanner(tmp_path / "run")
     scenes = SceneDataset(synth_dataset)
     total, near = 0, 0
     for sid in scenes.scene_ids:
         cloud, oid = scenes.cloud(sid, 0)
         T = scenes.views(sid)["T_world_camera"][0]
         cam = (cloud.astype(np.float64) - T[:3, 3]) @ T[:3, :3]
-        gs = planner(cam, T)
+        gs = planner.plan_cloud(cam, T)
         assert len(gs) > 0, f"scene {sid}: the trained network planned no grasp"
         obj = cloud[oid >= 0].astype(np.float64)
         d = np.min(np.linalg.norm(gs.translation[:, None] - obj[None], axis=-1), axis=1)

@@ -10,7 +10,7 @@ import torch
 from simgrasp.core.errors import DatasetError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
 from simgrasp.model import CPU, BinSpec, build_model
-from simgrasp.train import GraspPlanner, TrainConfig, data_config, graspnet_loss, load_checkpoint, train
+from simgrasp.train import NetworkPlanner, TrainConfig, data_config, graspnet_loss, load_checkpoint, train
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
@@ -110,18 +110,18 @@ def test_overfits_two_scenes(synth_dataset, tmp_path):
 def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
     train(synth_dataset, cfg, tmp_path / "run", progress=False)
-    planner = GraspPlanner(tmp_path / "run", topk=20)
+    planner = NetworkPlanner(tmp_path / "run", topk=20)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
     s = ds[0]
     pts, T = s["points"].numpy(), s["T_world_camera"].numpy()
-    gs = planner(pts, T)
+    gs = planner.plan_cloud(pts, T)
     assert 0 < len(gs) <= 20
     world = pts.astype(np.float64) @ T[:3, :3].T + T[:3, 3]
     d = np.min(np.linalg.norm(gs.translation[:, None] - world[None], axis=-1), axis=1)
     assert d.max() < 1e-5  # grasp centres are seed points, in the world frame
     r = gs.rotation
     np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-5)
-    again = planner(pts, T)
+    again = planner.plan_cloud(pts, T)
     np.testing.assert_array_equal(gs.to_graspgroup_array(), again.to_graspgroup_array())
 
 
