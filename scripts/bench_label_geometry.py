@@ -3,19 +3,19 @@
 On settled piles (`scenes/<family>.toml`, seen objects), every object's candidates are labelled three
 ways (`simgrasp.candidates.label_scene_analytic`):
 
-* `crossing` - a finger's ray may cross the grasp centre (analytic version 1's rule), exact primitives;
-* `fingers`  - each finger searches only its own half of the grasp line (graspnetAPI's rule), exact
+* `crossing`    - a finger's ray may cross the grasp centre (simgrasp's rule), exact primitives;
+* `graspnetapi` - each finger searches only its own half of the grasp line (graspnetAPI's rule), exact
   primitives;
-* `mesh`     - the finger rule on the tessellated collision mesh (version 1's geometry).
+* `mesh`        - the crossing rule on the tessellated collision mesh (analytic version 1's geometry).
 
-Study "rule": the *one-sided* candidates (valid under `crossing`, no contact under `fingers`: the
+Study "rule": the *one-sided* candidates (valid under `crossing`, no contact under `graspnetapi`: the
 object lies wholly on one side of the grasp centre) and, as a control, two-sided valid candidates
 (the same contacts under both rules). A sample of each is executed in MuJoCo at the target's own
 friction (`TrialConfig.reference()` by default); each rule predicts success iff it finds force
 closure at that friction, and the script reports how often each rule's prediction is right.
 
 Study "primitives": valid candidates on primitive objects (sphere, ellipsoid, cylinder, capsule, box)
-whose force-closure score differs between `mesh` and `fingers` (exact), per primitive type, and a
+whose force-closure score differs between `mesh` and `crossing` (exact), per primitive type, and a
 sample of those executed in MuJoCo (which simulates the exact primitive), scored the same way.
 
     .venv/bin/python scripts/bench_label_geometry.py --scenes 8 --per-group 150 --json /tmp/geometry.json
@@ -98,8 +98,8 @@ def main() -> int:
     lib = Library.load(None)
     trial_cfg = dataclasses.replace(getattr(TrialConfig, args.trial)(), threads=args.threads)
     base = CandidateConfig()
-    configs = {"crossing": base.replace(contact_rule="crossing"), "fingers": base,
-               "mesh": base.replace(exact_primitives=False)}
+    configs = {"crossing": base.replace(contact_rule="crossing"), "graspnetapi": base.replace(contact_rule="graspnetapi"),
+               "mesh": base.replace(contact_rule="crossing", exact_primitives=False)}
     specs = make_piles(lib, args.family, args.scenes, args.objects, args.seed)
     rng = np.random.default_rng(args.seed)
     k = max(1, args.per_group // max(1, len(specs)))
@@ -108,16 +108,16 @@ def main() -> int:
     groups = {"one_sided": [], "two_sided": [], "primitive_changed": []}
     for spec in specs:
         labs = {n: label_scene_analytic(spec, lib, c) for n, c in configs.items()}
-        cr, fi, me = labs["crossing"], labs["fingers"], labs["mesh"]
+        cr, fi, me = labs["crossing"], labs["graspnetapi"], labs["mesh"]
         mu = np.array([spec.objects[i].friction for i in cr.object_id], dtype=np.float64)
         one = cr.valid & ~np.isfinite(fi.contact_width) & ~fi.too_wide
         two = cr.valid & fi.valid
         counts["valid_crossing"] += int(cr.valid.sum())
         counts["one_sided"] += int(one.sum())
         counts["two_sided"] += int(two.sum())
-        kinds = np.array([(lib.get(o.name).primitive or {}).get("type", "") for o in spec.objects])[fi.object_id]
-        both = fi.valid & me.valid & (kinds != "")
-        f_ex, f_me = fi.fc_score.astype(float), me.fc_score.astype(float)
+        kinds = np.array([(lib.get(o.name).primitive or {}).get("type", "") for o in spec.objects])[cr.object_id]
+        both = cr.valid & me.valid & (kinds != "")
+        f_ex, f_me = cr.fc_score.astype(float), me.fc_score.astype(float)
         diff = both & ~((np.isnan(f_ex) & np.isnan(f_me)) | (f_ex == f_me))
         for kind in np.unique(kinds[both]):
             m = both & (kinds == kind)
@@ -132,9 +132,9 @@ def main() -> int:
             rows = np.sort(rng.choice(rows, min(k, len(rows)), replace=False)) if len(rows) else rows
             if not len(rows):
                 continue
-            ok = run(spec, lib, fi if name == "primitive_changed" else cr, rows, trial_cfg)
+            ok = run(spec, lib, cr, rows, trial_cfg)
             groups[name].append({"ok": ok, "mu": mu[rows], "crossing": cr.fc_score[rows].astype(float),
-                                 "fingers": fi.fc_score[rows].astype(float), "mesh": me.fc_score[rows].astype(float)})
+                                 "graspnetapi": fi.fc_score[rows].astype(float), "mesh": me.fc_score[rows].astype(float)})
         print(f"[bench] scene {spec.scene_id}: one-sided {int(one.sum())} of {int(cr.valid.sum())} valid; "
               f"primitive fc differs on {int(diff.sum())} of {int(both.sum())}", file=sys.stderr, flush=True)
 
@@ -148,8 +148,8 @@ def main() -> int:
         ok = cat["ok"]
         entry = {"executed": int(len(ok)), "success_rate": float(ok.mean())}
         # Which labels predict the trial: the two rules, or (primitives) the mesh against the exact shape.
-        preds = ({"crossing": cat["crossing"], "fingers": cat["fingers"]} if name != "primitive_changed"
-                 else {"mesh": cat["mesh"], "exact": cat["fingers"]})
+        preds = ({"crossing": cat["crossing"], "graspnetapi": cat["graspnetapi"]} if name != "primitive_changed"
+                 else {"mesh": cat["mesh"], "exact": cat["crossing"]})
         for r, fc in preds.items():
             entry[r] = _accuracy(predicts(fc, cat["mu"]), ok)
         out[name] = entry

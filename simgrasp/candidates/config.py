@@ -19,10 +19,11 @@ GRASPNET_FRICTION = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)  # graspnetAPI's evaluation l
 GRASPNET_DEPTHS = (0.01, 0.02, 0.03, 0.04)
 # What the analytic labels mean. Part of every candidate cache key and of the resolved label config, so
 # a change of meaning relabels scenes and never serves a stale cache entry. History:
-# 1: contacts on the tessellated collision mesh, each finger's ray allowed past the grasp centre;
-# 2: each finger searches its own half of the grasp line (graspnetAPI's rule), exact primitive geometry.
+# 1: contacts on the tessellated collision mesh;
+# 2: contacts and normals on the exact MuJoCo primitive for primitive objects (the shape MuJoCo
+#    simulates), and the contact rule a named setting (default "crossing", as in version 1).
 ANALYTIC_VERSION = 2
-CONTACT_RULES = ("fingers", "crossing")  # simgrasp.candidates.contacts
+CONTACT_RULES = ("crossing", "graspnetapi")  # simgrasp.candidates.contacts
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ class CandidateConfig:
     sample_spacing: float = 0.004  # fine surface samples (fingers, closing region), m
     coarse_spacing: float = 0.008  # coarse surface samples (palm and its approach sweep), m
     seed: int = 0  # seeds each object's grasp points together with its mesh hash (rng=None path)
-    contact_rule: str = "fingers"  # "fingers": each finger on its own half of the line (graspnetAPI); "crossing"
+    contact_rule: str = "crossing"  # "crossing" (measured in physics) or "graspnetapi" (each finger on its half)
     exact_primitives: bool = True  # contacts and normals on the object's MuJoCo primitive when it has one
     analytic_version: int = ANALYTIC_VERSION  # the labels' meaning (not a setting: always the current one)
     ray_engine: str = "auto"  # "auto" (embree when importable), "embree" or "triangle" (rtree, slow)

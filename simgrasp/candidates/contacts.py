@@ -8,12 +8,15 @@ has one, else its collision mesh (`simgrasp.candidates.surfaces`).
 
 Contact rules (`CONTACT_RULES`):
 
-* "fingers" (default; graspnetAPI's rule and what coupled, symmetric fingers do): each finger's ray
-  stops at the grasp centre, so each finger only finds a contact on its own half of the line. An object
-  wholly on one side of the centre gives one finger no contact: no contact, no force closure (the
-  coupled fingers would have to push the object across the centre before both touch it).
-* "crossing" (simgrasp before analytic version 2): each ray may run on past the centre up to the whole
-  opening, so a one-sided object counts as held at the two surfaces the rays meet.
+* "crossing" (default): each finger's ray may run on past the grasp centre, up to the whole opening.
+  When the object lies wholly on one side of the centre, the near finger meets it first and, the fingers
+  being coupled, pushes it towards the centre until the far finger touches it too: the contacts are the
+  two surfaces the rays meet. Measured in MuJoCo (docs/benchmarks.md, "Which contact rule physics
+  follows"), such one-sided grasps hold as often as the others, and this rule predicts their outcome
+  better than graspnetAPI's.
+* "graspnetapi": graspnetAPI's rule - each finger's ray stops at the grasp centre, so each finger only
+  finds a contact on its own half of the line. An object wholly on one side of the centre gives one
+  finger no contact: no contact, no force closure.
 
 Then:
 
@@ -89,12 +92,12 @@ class LineContacts:
 
 
 def grasp_line_contacts(surface, centers: np.ndarray, closing: np.ndarray, max_width: float | np.ndarray,
-                        margin: float, friction: tuple[float, ...], rule: str = "fingers") -> LineContacts:
+                        margin: float, friction: tuple[float, ...], rule: str = "crossing") -> LineContacts:
     """Contacts for grasp lines through `centers` (N, 3) along unit `closing` (N, 3), object frame.
 
     `surface` is a `simgrasp.candidates.surfaces.RaySurface` (exact primitive or mesh). The fingers start
     at +-max_width/2 (a scalar, or one opening per grasp as in graspnetAPI's evaluation, where they start
-    at the predicted width); `rule` is "fingers" or "crossing" (module docstring).
+    at the predicted width); `rule` is "crossing" or "graspnetapi" (module docstring).
     """
     if rule not in CONTACT_RULES:
         raise ConfigError(f"contact rule {rule!r}: use one of {CONTACT_RULES}")
@@ -105,7 +108,7 @@ def grasp_line_contacts(surface, centers: np.ndarray, closing: np.ndarray, max_w
     o_plus, o_minus = centers + half[:, None] * y, centers - half[:, None] * y
     d_p, n_p = surface.first_hits(o_plus, -y)
     d_m, n_m = surface.first_hits(o_minus, y)
-    reach = half if rule == "fingers" else max_width  # how far each finger's ray may look
+    reach = half if rule == "graspnetapi" else max_width  # how far each finger's ray may look
     found_p, found_m = np.isfinite(d_p), np.isfinite(d_m)
     hit_p = found_p & (d_p <= reach)
     hit_m = found_m & (d_m <= reach)

@@ -40,9 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-collision-filter", action="store_true",
                    help="judge planners' grasps as returned (default: graspnet-baseline's test-time collision "
                         "check on the observed cloud, 1 cm voxels, threshold 0.01, for every planner but the oracle)")
-    p.add_argument("--contact-rule", default="fingers", choices=["fingers", "crossing"],
-                   help="AP force closure: fingers (graspnetAPI's: each finger on its own half of the grasp line, "
-                        "default) or crossing (a finger's contact may lie past the grasp centre)")
+    p.add_argument("--contact-rule", default="crossing", choices=["crossing", "graspnetapi"],
+                   help="AP force closure: crossing (default, the labels' rule: a finger's contact may lie past the "
+                        "grasp centre, where coupled fingers push the object) or graspnetapi (graspnetAPI's rule: each "
+                        "finger only on its own half of the grasp line)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--json", action="store_true", help="print the results table as JSON instead of markdown")
     p.set_defaults(func=_run)

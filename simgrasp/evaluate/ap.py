@@ -14,16 +14,18 @@ Per scene view, given a planner's grasps (GraspGroup rows, world frame):
    the table (exact boxes against the plane z = 0, checked in every configuration: a grasp inside the
    table is never a success) or fewer than 10 scene points (object surfaces voxel-sampled at 8 mm)
    lie in its closing region; else the smallest mu of {0.2, ..., 1.2} with force closure (fingers
-   closing from the grasp's width on the grasp line, each finger on its own half of the line as in
-   graspnetAPI, on the exact primitive or mesh: `simgrasp.candidates.contacts`), -1 where none;
+   closing from the grasp's width on the grasp line, by the labels' contact rule, on the exact
+   primitive or mesh: `simgrasp.candidates.contacts`), -1 where none;
 6. grasps sorted by score; precision@k(mu) = #{top-k with 0 < quality <= mu} / k for k = 1..50, divided
    by k even when fewer grasps exist (missing grasps count as failures);
 7. AP = mean over views, k and mu; AP_mu = mean over views and k at one mu.
 
 Differences from graspnetAPI, on purpose (DESIGN section 3): exact normals and contacts (the object's
 primitive, else its mesh) instead of its distance-field stencil, and simgrasp's gripper boxes (fixed
-6 cm fingers, a real palm) instead of its hard-coded 2 cm finger base. `APConfig.contact_rule =
-"crossing"` gives simgrasp's earlier rule (a finger's ray may cross the grasp centre) by name.
+6 cm fingers, a real palm) instead of its hard-coded 2 cm finger base, and the contact rule physics
+follows ("crossing": a finger's contact may lie past the grasp centre, where the coupled fingers push a
+one-sided object); `APConfig.contact_rule = "graspnetapi"` gives graspnetAPI's own rule (each finger
+only on its own half of the line) by name.
 """
 
 from __future__ import annotations

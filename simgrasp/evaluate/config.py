@@ -2,7 +2,8 @@
 
 Defaults are graspnetAPI's protocol (DESIGN section 10): NMS at 3 cm / 30 degrees, 10 grasps per object,
 50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region, force closure
-with each finger on its own half of the grasp line; before it, graspnet-baseline's test-time collision
+by the labels' contact rule (`APConfig.contact_rule`; graspnetAPI's own rule by name, "graspnetapi");
+before it, graspnet-baseline's test-time collision
 filter on the observed cloud (1 cm voxels, threshold 0.01, 5 cm approach) for every cloud-based planner.
 """
 
@@ -36,7 +37,7 @@ class APConfig:
     assign_spacing: float = 0.004  # m: surface samples used to assign a grasp to its nearest object
     collision: str = "fcl"  # "fcl": exact python-fcl boxes vs meshes and table; "none": skip (tests)
     width_margin: float = 0.0  # graspnetAPI closes from the predicted width itself
-    contact_rule: str = "fingers"  # graspnetAPI's: each finger on its own half of the line; or "crossing"
+    contact_rule: str = "crossing"  # the labels' rule; "graspnetapi": each finger on its own half of the line
     exact_primitives: bool = True  # contacts on the MuJoCo primitive the physics simulates
     geometry: GripperGeometry = field(default_factory=GripperGeometry)
     seed: int = 0  # seeds the surface samples (assignment, empty test): same seed, same numbers

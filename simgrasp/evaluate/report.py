@@ -106,9 +106,11 @@ def results_table(docs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _notes(docs: list[dict[str, Any]], phys: bool, clutter: bool, K: int | None) -> list[str]:
+    rules = sorted({(d.get("config", {}).get("ap") or {}).get("contact_rule", "crossing") for d in docs})
     notes = [("AP columns: graspnetAPI protocol (percent; NMS 3 cm / 30°, top 10 per object, precision@k averaged "
-              "over k = 1…50 and mu in 0.2…1.2; collision, table penetration or < 10 points = failure; force "
-              "closure with each finger on its own half of the grasp line) on simgrasp's exact geometry.")]
+              "over k = 1…50 and mu in 0.2…1.2; collision, table penetration or < 10 points = failure) on "
+              f"simgrasp's exact geometry; force closure by the contact rule {' / '.join(rules)} "
+              "(crossing: the labels' rule, which physics follows; graspnetapi: graspnetAPI's own).")]
     filt = {_label(d): (d.get("config", {}).get("collision_filter") or {}).get("enabled") for d in docs}
     on = [k for k, v in filt.items() if v]
     if on:

@@ -11,7 +11,7 @@ from simgrasp.candidates.surfaces import MeshSurface, PrimitiveSurface
 Y = np.array([[0.0, 1.0, 0.0]])
 
 
-def _line(surface, centre, width=0.10, rule="fingers"):
+def _line(surface, centre, width=0.10, rule="crossing"):
     return grasp_line_contacts(surface, np.atleast_2d(centre), Y, width, 0.0, GRASPNET_FRICTION, rule)
 
 
@@ -61,15 +61,15 @@ def test_primitive_hits_match_a_fine_tessellation(prim, mesh):
     assert inside.any() and np.all(trimesh.proximity.signed_distance(mesh, o[inside][:50]) > -1e-3)
 
 
-def test_one_sided_object_has_no_force_closure_under_the_finger_rule():
-    """A 3 cm box wholly on the + side of the grasp centre (y in [0.01, 0.04]): the - finger finds
-    nothing on its half of the line, so no contact and no force closure; the old crossing rule called
-    the two faces the rays meet a closure at the lowest mu."""
+def test_one_sided_object_has_no_force_closure_under_the_graspnetapi_rule():
+    """A 3 cm box wholly on the + side of the grasp centre (y in [0.01, 0.04]): under graspnetAPI's rule
+    the - finger finds nothing on its half of the line, so no contact and no force closure; the crossing
+    rule calls the two faces the rays meet a closure at the lowest mu."""
     box = trimesh.creation.box((0.03, 0.03, 0.03))
     box.apply_translation((0.0, 0.025, 0.0))
     for surface in (MeshSurface(box, "triangle"), PrimitiveSurface({"type": "box", "size": [0.015] * 3})):
         centre = (0.0, 0.0, 0.0) if isinstance(surface, MeshSurface) else (0.0, -0.025, 0.0)
-        fingers = _line(surface, centre, rule="fingers")
+        fingers = _line(surface, centre, rule="graspnetapi")
         assert np.isnan(fingers.fc_score[0]) and np.isnan(fingers.contact_width[0])
         assert not fingers.too_wide[0]
         crossing = _line(surface, centre, rule="crossing")
@@ -77,6 +77,6 @@ def test_one_sided_object_has_no_force_closure_under_the_finger_rule():
         assert crossing.contact_width[0] == pytest.approx(0.03, abs=1e-9)
         # Centred on the box, both rules agree.
         mid = np.asarray(centre) + (0.0, 0.025, 0.0)
-        for rule in ("fingers", "crossing"):
+        for rule in ("graspnetapi", "crossing"):
             lc = _line(surface, mid, rule=rule)
             assert lc.fc_score[0] == pytest.approx(0.2) and lc.contact_width[0] == pytest.approx(0.03, abs=1e-9)

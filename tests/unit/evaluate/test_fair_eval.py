@@ -112,16 +112,17 @@ def test_a_grasp_inside_the_table_is_minus_one(two_box_scene, eval_library, coll
 
 def test_one_sided_grasp_line_fails_under_graspnetapi_rule(two_box_scene, eval_library):
     """Top-down, closing along x, centre at x = -0.035 with a 10 cm opening: box_a (x in [-0.08, -0.04])
-    lies wholly on the -x half. graspnetAPI's rule (the default): the +x finger finds nothing on its half,
-    quality -1; the crossing rule, offered by name, calls it force-closed at 0.2."""
+    lies wholly on the -x half. graspnetAPI's rule, by name: the +x finger finds nothing on its half,
+    quality -1; the crossing rule (the default, what the coupled fingers do by pushing the box to the
+    centre) calls it force-closed at 0.2."""
     g = topdown([[-0.035, 0.0, 0.05]], closing=(1, 0, 0), width=0.10)
     q = {}
-    for rule in ("fingers", "crossing"):
+    for rule in ("graspnetapi", "crossing"):
         va = evaluate_view_ap(g, SceneGeometry(two_box_scene, eval_library, APConfig(contact_rule=rule)))
         assert not va.collides[0] and not va.empty[0] and va.grasps.object_id[0] == 0
         q[rule] = va.quality[0]
-    assert q == {"fingers": -1.0, "crossing": pytest.approx(0.2)}
-    assert APConfig().contact_rule == "fingers"
+    assert q == {"graspnetapi": -1.0, "crossing": pytest.approx(0.2)}
+    assert APConfig().contact_rule == "crossing"
 
 
 def _doc(name, kind, top_k, seeds, loss=None):
