@@ -16,7 +16,6 @@ Deterministic (same data, same figures on one machine); only the timings depend 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -27,11 +26,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simgrasp.evaluate.cloud_filter import CollisionFilterConfig  # noqa: E402
-from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig  # noqa: E402
-from simgrasp.evaluate.demo import merge_docs  # noqa: E402
-from simgrasp.evaluate.planners import make_planner  # noqa: E402
-from simgrasp.evaluate.runner import evaluate_dataset  # noqa: E402
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
+from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
+from simgrasp.evaluate.demo import merge_docs
+from simgrasp.evaluate.planners import make_planner
+from simgrasp.evaluate.runner import evaluate_dataset
 
 
 def variants(spec: str):

@@ -37,8 +37,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simgrasp.assets.library import Library  # noqa: E402
-from simgrasp.candidates import CandidateConfig, label_scene_analytic  # noqa: E402
+from simgrasp.assets.library import Library
+from simgrasp.candidates import CandidateConfig, label_scene_analytic
 
 
 def make_piles(library: Library, family: str, count: int, n_objects: int, seed: int) -> list:
@@ -146,7 +146,7 @@ def main() -> int:
             continue
         cat = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
         ok = cat["ok"]
-        entry = {"executed": int(len(ok)), "success_rate": float(ok.mean())}
+        entry = {"executed": len(ok), "success_rate": float(ok.mean())}
         # Which labels predict the trial: the two rules, or (primitives) the mesh against the exact shape.
         preds = ({"crossing": cat["crossing"], "graspnetapi": cat["graspnetapi"]} if name != "primitive_changed"
                  else {"mesh": cat["mesh"], "exact": cat["crossing"]})

@@ -24,8 +24,8 @@ from simgrasp.assets.objects import load_mesh
 from simgrasp.candidates.boxes import box_hits, finger_centres, table_hits
 from simgrasp.candidates.config import CandidateConfig
 from simgrasp.candidates.contacts import grasp_line_contacts
-from simgrasp.candidates.surfaces import object_surface
 from simgrasp.candidates.objects import DEFAULT_CONFIG, DEFAULT_GEOMETRY, ObjectCandidates, object_candidates
+from simgrasp.candidates.surfaces import object_surface
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.gripper.geometry import GripperGeometry

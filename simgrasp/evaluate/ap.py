@@ -146,7 +146,8 @@ class SceneGeometry:
     Built once per scene and reused for every view and planner.
     """
 
-    def __init__(self, spec: SceneSpec, library: Library, config: APConfig = APConfig()):
+    def __init__(self, spec: SceneSpec, library: Library, config: APConfig | None = None):
+        config = APConfig() if config is None else config
         from simgrasp.assets.objects import load_mesh
         from simgrasp.candidates.grid import dense_surface_sample
         from simgrasp.candidates.surfaces import object_surface

@@ -68,9 +68,9 @@ def voxel_downsample(points: np.ndarray, voxel: float) -> np.ndarray:
         return pts
     origin = pts.min(axis=0) - 0.5 * voxel
     key = np.floor((pts - origin) / voxel).astype(np.int64)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    out = np.zeros((len(cnt), 3))
-    np.add.at(out, inv.reshape(-1), pts)
+    flat = np.ravel_multi_index(key.T, tuple(key.max(axis=0) + 1))  # one integer per voxel: a 1-D unique
+    _, inv, cnt = np.unique(flat, return_inverse=True, return_counts=True)
+    out = np.stack([np.bincount(inv, weights=pts[:, k], minlength=len(cnt)) for k in range(3)], axis=1)
     return out / cnt[:, None]
 
 

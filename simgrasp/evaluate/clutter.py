@@ -37,8 +37,8 @@ from typing import Any
 import numpy as np
 
 from simgrasp.assets.library import Library
-from simgrasp.core.rng import derive_seed
 from simgrasp.core.planner import Observation, Planner
+from simgrasp.core.rng import derive_seed
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, filter_planned
 from simgrasp.evaluate.config import ClutterConfig, PhysicsEvalConfig
 from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
@@ -153,8 +153,9 @@ def next_scene(spec: SceneSpec, end_poses: np.ndarray, gone: int, library: Libra
 def run_round(planner: Planner, library: Library, config: ClutterConfig, physics: PhysicsEvalConfig,
               round_seed: int, round_index: int, spec: SceneSpec | None = None,
               progress: Callable[[str], None] | None = None,
-              collision_filter: CollisionFilterConfig = CollisionFilterConfig()) -> dict[str, Any]:
-    """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays)."""
+              collision_filter: CollisionFilterConfig | None = None) -> dict[str, Any]:
+    """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays);
+    `collision_filter` defaults to `CollisionFilterConfig()` (graspnet-baseline's check, on)."""
     from simgrasp.evaluate.ap import SceneGeometry
     from simgrasp.evaluate.config import APConfig
     from simgrasp.physics.trials import INVALID, REASONS, SUCCESS, run_trials
@@ -183,7 +184,8 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
         oracle = isinstance(planner, GroundTruthPlanner)
         if oracle:
             planner.set_truth(SceneTruth(cur, library))
-        grasps = filter_planned(planner.plan(obs), obs, collision_filter, exempt=oracle).grasps
+        grasps = filter_planned(planner.plan(obs), obs, collision_filter or CollisionFilterConfig(),
+                                exempt=oracle).grasps
         if len(grasps) == 0:
             stop = "no_grasp"
             break
@@ -242,7 +244,7 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
 
 def clutter_removal(planner: Planner, library: Library, config: ClutterConfig, physics: PhysicsEvalConfig,
                     progress: Callable[[str], None] | None = None,
-                    collision_filter: CollisionFilterConfig = CollisionFilterConfig()) -> dict[str, Any]:
+                    collision_filter: CollisionFilterConfig | None = None) -> dict[str, Any]:
     """Every round of every seed; GSR / DR per seed and their mean and spread over seeds (the sample
     standard deviation; NaN, "undefined", with a single seed)."""
     per_seed = []

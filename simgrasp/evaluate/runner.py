@@ -65,10 +65,12 @@ def select_scenes(dset: Any, split: str, max_scenes: int | None) -> list[tuple[i
     return out
 
 
-def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig = EvalConfig(),
+def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig | None = None,
                      library: str | Path | None = None,
                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Evaluate `planner` on `dataset` in `config.modes`; returns the results document (JSON-ready)."""
+    """Evaluate `planner` on `dataset` in `config.modes` (default `EvalConfig()`); returns the results
+    document (JSON-ready)."""
+    config = EvalConfig() if config is None else config
     from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
     from simgrasp.io.dataset import SceneDataset
 

@@ -9,7 +9,12 @@ from eval_helpers import topdown
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation
 from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
-from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, cloud_collisions, filter_planned, voxel_downsample
+from simgrasp.evaluate.cloud_filter import (
+    CollisionFilterConfig,
+    cloud_collisions,
+    filter_planned,
+    voxel_downsample,
+)
 from simgrasp.evaluate.config import APConfig
 
 CFG = CollisionFilterConfig()
