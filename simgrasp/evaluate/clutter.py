@@ -39,9 +39,10 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.planner import Observation, Planner
 from simgrasp.core.rng import derive_seed
-from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, filter_planned
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.evaluate.config import ClutterConfig, PhysicsEvalConfig
-from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
+from simgrasp.evaluate.oracle import SceneTruth
+from simgrasp.evaluate.planners import plan_view
 from simgrasp.scenes.spec import SceneObject, SceneSpec
 
 
@@ -181,11 +182,7 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
     cur: SceneSpec | None = spec
     for attempt in range(config.n_objects * config.max_attempts_factor):
         obs = observe(cur, library, config)
-        oracle = isinstance(planner, GroundTruthPlanner)
-        if oracle:
-            planner.set_truth(SceneTruth(cur, library))
-        grasps = filter_planned(planner.plan(obs), obs, collision_filter or CollisionFilterConfig(),
-                                exempt=oracle).grasps
+        grasps = plan_view(planner, obs, SceneTruth(cur, library), collision_filter).grasps
         if len(grasps) == 0:
             stop = "no_grasp"
             break

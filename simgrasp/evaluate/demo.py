@@ -238,10 +238,9 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
 
     from simgrasp.assets.library import Library
     from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
-    from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, filter_planned
+    from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
     from simgrasp.evaluate.config import PhysicsEvalConfig
-    from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
-    from simgrasp.evaluate.planners import Observation
+    from simgrasp.evaluate.planners import Observation, SceneTruth, plan_view
     from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.scenes.spec import SceneSpec
@@ -263,12 +262,10 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
         spec = SceneSpec.from_json(dset.scene_json(sid))
         pts, _ = dset.cloud(sid, view)
         obs = Observation(pts, dset.views(sid)["T_world_camera"][view], scene_id=sid, view=view)
-        oracle = isinstance(planner, GroundTruthPlanner)
-        if oracle:
-            planner.set_truth(SceneTruth(spec, lib, dset.root))
         cf = CollisionFilterConfig(**{f: v for f, v in (doc["config"].get("collision_filter") or {}).items()
                                       if f in CollisionFilterConfig.__dataclass_fields__})
-        va = evaluate_view_ap(filter_planned(planner.plan(obs), obs, cf, exempt=oracle).grasps, SceneGeometry(spec, lib))
+        planned = plan_view(planner, obs, SceneTruth(spec, lib, dset.root), cf)
+        va = evaluate_view_ap(planned.grasps, SceneGeometry(spec, lib))
         ph = vrec.get("physics", {})
         k = min(int(ph.get("n_executed", 0)), len(va.grasps))
         g = va.grasps[np.arange(k)]

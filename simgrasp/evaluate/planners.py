@@ -32,13 +32,30 @@ from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation, Planner
 from simgrasp.core.rng import derive_seed
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, FilteredGrasps, filter_planned
 from simgrasp.evaluate.oracle import GroundTruthPlanner, OraclePlanner, SceneTruth
 from simgrasp.gripper.geometry import GripperGeometry
 
 __all__ = [
     "AnalyticPlanner", "CallablePlanner", "FolderPlanner", "GroundTruthPlanner", "Observation", "OraclePlanner",
-    "Planner", "RandomPlanner", "SceneTruth", "describe", "make_planner",
+    "Planner", "RandomPlanner", "SceneTruth", "describe", "make_planner", "plan_view",
 ]
+
+
+def plan_view(planner: Planner, observation: Observation, truth: SceneTruth | None,
+              collision_filter: CollisionFilterConfig | None = None) -> FilteredGrasps:
+    """A planner's grasps for one view as the evaluation judges them.
+
+    An oracle (`GroundTruthPlanner`) is first told the scene (`truth`) and its grasps are taken as they
+    are; every other planner sees the observation only and its grasps pass the cloud collision filter
+    (`collision_filter`, default graspnet-baseline's check; `enabled=False` turns it off)."""
+    cf = CollisionFilterConfig() if collision_filter is None else collision_filter
+    oracle = isinstance(planner, GroundTruthPlanner)
+    if oracle:
+        if truth is None:
+            raise InputError(f"planner {planner.name} reads the ground truth: pass the scene's SceneTruth")
+        planner.set_truth(truth)
+    return filter_planned(planner.plan(observation), observation, cf, exempt=oracle)
 
 
 def describe(planner: Planner) -> dict[str, Any]:

@@ -22,10 +22,9 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.core.planner import Observation, Planner
-from simgrasp.evaluate.cloud_filter import filter_planned
 from simgrasp.evaluate.config import EvalConfig
-from simgrasp.evaluate.oracle import GroundTruthPlanner, SceneTruth
-from simgrasp.evaluate.planners import describe
+from simgrasp.evaluate.oracle import SceneTruth
+from simgrasp.evaluate.planners import describe, plan_view
 from simgrasp.io.meta import artifact_meta
 
 log = logging.getLogger(__name__)
@@ -94,14 +93,12 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
                                    "object_families": [lib.get(o.name).family for o in spec.objects],
                                    "objects": [o.name for o in spec.objects]}
             t_plan = t_ap = t_phys = 0.0
-            oracle = isinstance(planner, GroundTruthPlanner)
-            if oracle:
-                planner.set_truth(SceneTruth(spec, lib, root))
+            truth = SceneTruth(spec, lib, root)  # only an oracle is told it (plan_view)
             for v in vids:
                 pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
                 obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)
                 t0 = time.perf_counter()
-                planned = filter_planned(planner.plan(obs), obs, config.collision_filter, exempt=oracle)
+                planned = plan_view(planner, obs, truth, config.collision_filter)
                 t1 = time.perf_counter()
                 va = evaluate_view_ap(planned.grasps, geom, config.ap)
                 t2 = time.perf_counter()

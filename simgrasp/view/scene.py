@@ -140,15 +140,15 @@ def _labelled(dataset: Path, sid: int, cfg: SceneViewConfig) -> tuple[GraspSet, 
 def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: SceneViewConfig) -> GraspSet:
     """The planner's top-k as the evaluation ranks them (NMS, top 50, each grasp assigned its object)."""
     from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
-    from simgrasp.evaluate.planners import Observation, make_planner
+    from simgrasp.evaluate.planners import Observation, SceneTruth, make_planner, plan_view
 
     views = dset.views(sid)
     if not 0 <= cfg.planner_view < len(views["T_world_camera"]):
         raise InputError(f"--planner-view {cfg.planner_view}: scene {sid} has views 0..{len(views['K']) - 1}")
     pts, _ = dset.cloud(sid, cfg.planner_view)
-    obs = Observation(pts, views["T_world_camera"][cfg.planner_view], scene_id=sid, view=cfg.planner_view,
-                      dataset=dset.root, spec=spec, library=library)
-    va = evaluate_view_ap(make_planner(cfg.planner).plan(obs), SceneGeometry(spec, library))
+    obs = Observation(pts, views["T_world_camera"][cfg.planner_view], scene_id=sid, view=cfg.planner_view)
+    planned = plan_view(make_planner(cfg.planner), obs, SceneTruth(spec, library, dset.root))
+    va = evaluate_view_ap(planned.grasps, SceneGeometry(spec, library))
     return va.grasps[np.arange(min(cfg.top_k, len(va.grasps)))]
 
 

@@ -83,7 +83,9 @@ def test_planners_receive_no_ground_truth(generated):
 
     oracle = _RecordingOracle()
     odoc = evaluate_dataset(generated, oracle, cfg)
-    assert [t.spec.scene_id for t in oracle.truths] == list(dset.scene_ids)
+    # Told the scene before each of its views, one SceneTruth per scene.
+    assert [t.spec.scene_id for t in oracle.truths] == [sid for sid in dset.scene_ids for _ in (0, 1)]
+    assert oracle.truths[0] is oracle.truths[1] and oracle.truths[1] is not oracle.truths[2]
     assert all(isinstance(t, SceneTruth) and t.labels_dataset == generated for t in oracle.truths)
     assert all(not v["filter_applied"] for s in odoc["scenes"] for v in s["views"])
     # The truth is worth something: the oracle (the scenes' own labels) outranks the cloud planner.
