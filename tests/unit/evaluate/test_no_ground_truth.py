@@ -13,7 +13,7 @@ import pytest
 from simgrasp.core.planner import IDENTITY_FIELDS, SENSOR_FIELDS, Observation
 from simgrasp.evaluate.config import EvalConfig
 from simgrasp.evaluate.oracle import SceneTruth
-from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner
+from simgrasp.evaluate.planners import OraclePlanner, RandomPlanner
 from simgrasp.evaluate.runner import evaluate_dataset
 
 
@@ -43,7 +43,7 @@ class _Recorder:
 
     def plan(self, observation):
         self.seen.append(observation)
-        return AnalyticPlanner(n_anchors=60, max_grasps=40).plan(observation)
+        return RandomPlanner(n_grasps=60).plan(observation)
 
 
 class _RecordingOracle(OraclePlanner):
