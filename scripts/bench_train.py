@@ -248,7 +248,7 @@ def child_threads(dataset: str, threads: int, workers: int, steps: int, scenes: 
 def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[str, Any]], tmp: Path) -> list[dict]:
     from simgrasp.data import GraspDataset, collate, label_view_index, seed_targets
     from simgrasp.evaluate.config import EvalConfig
-    from simgrasp.evaluate.planners import NetworkPlanner
+    from simgrasp.train.planner import NetworkPlanner
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.train import TrainConfig, data_config, train
     from simgrasp.train.loss import graspnet_loss

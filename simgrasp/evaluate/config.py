@@ -1,7 +1,10 @@
 """Frozen configs of the evaluation: analytic AP, physics evaluation, clutter removal, and the whole run.
 
 Defaults are graspnetAPI's protocol (DESIGN section 10): NMS at 3 cm / 30 degrees, 10 grasps per object,
-50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region.
+50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region, force closure
+by the labels' contact rule (`APConfig.contact_rule`; graspnetAPI's own rule by name, "graspnetapi");
+before it, graspnet-baseline's test-time collision
+filter on the observed cloud (1 cm voxels, threshold 0.01, 5 cm approach) for every cloud-based planner.
 """
 
 from __future__ import annotations
@@ -12,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from simgrasp.candidates.config import GRASPNET_FRICTION
+from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
+from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
 
 MODES = ("analytic", "physics", "clutter")
@@ -33,6 +37,8 @@ class APConfig:
     assign_spacing: float = 0.004  # m: surface samples used to assign a grasp to its nearest object
     collision: str = "fcl"  # "fcl": exact python-fcl boxes vs meshes and table; "none": skip (tests)
     width_margin: float = 0.0  # graspnetAPI closes from the predicted width itself
+    contact_rule: str = "crossing"  # the labels' rule; "graspnetapi": each finger on its own half of the line
+    exact_primitives: bool = True  # contacts on the MuJoCo primitive the physics simulates
     geometry: GripperGeometry = field(default_factory=GripperGeometry)
     seed: int = 0  # seeds the surface samples (assignment, empty test): same seed, same numbers
 
@@ -47,6 +53,8 @@ class APConfig:
         object.__setattr__(self, "friction", fr)
         if self.collision not in ("fcl", "none"):
             raise ConfigError(f'APConfig.collision = {self.collision!r}: use "fcl" or "none"')
+        if self.contact_rule not in CONTACT_RULES:
+            raise ConfigError(f"APConfig.contact_rule = {self.contact_rule!r}: use one of {CONTACT_RULES}")
 
 
 @dataclass(frozen=True)
@@ -109,6 +117,9 @@ class EvalConfig:
     ap: APConfig = field(default_factory=APConfig)
     physics: PhysicsEvalConfig = field(default_factory=PhysicsEvalConfig)
     clutter: ClutterConfig = field(default_factory=ClutterConfig)
+    # graspnet-baseline's test-time collision check on the observed cloud, for every planner but the
+    # oracle (simgrasp.evaluate.cloud_filter); CollisionFilterConfig(enabled=False) turns it off.
+    collision_filter: CollisionFilterConfig = field(default_factory=CollisionFilterConfig)
     plots: bool = True
 
     def __post_init__(self) -> None:
