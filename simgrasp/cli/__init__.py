@@ -22,6 +22,7 @@ COMMAND_MODULES = [
     "simgrasp.cli.scenes_cmd",
     "simgrasp.cli.label_cmd",
     "simgrasp.cli.export_cmd",
+    "simgrasp.cli.stats_cmd",
     "simgrasp.cli.render_cmd",
     "simgrasp.cli.trial_cmd",
     "simgrasp.cli.corrupt_cmd",

@@ -1,8 +1,11 @@
 """`simgrasp corrupt`: write a corruption overlay (missing / noisy ground truth) of a labelled dataset.
 
     simgrasp corrupt DATASET --name NAME (--missing K1 | --noisy K2 --factor EPS | --model MODEL --param k=v ...)
-                     [--seed S] [--score physical|analytic] [--force]
+                     [--seed S] [--score hybrid|physical|analytic] [--force]
     simgrasp corrupt --list-models
+
+`--missing` and `--noisy` are the paper's protocols over (point, view) ground-truth units (DESIGN
+section 7); the old row protocols are `--model missing-valid` (MNAR) and `--model noisy-cells`.
 
 Parses arguments into `simgrasp.corrupt.corrupt_dataset`; nothing heavy is imported at module level.
 """
@@ -23,14 +26,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("dataset", type=Path, nargs="?", help="labelled dataset directory")
     p.add_argument("--name", help="overlay name, e.g. missing-0.5 (a directory under DATASET/corruptions)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--missing", type=str, metavar="K1", help="paper 5.1: fraction of labels made missing (MCAR)")
-    g.add_argument("--noisy", type=str, metavar="K2", help="paper 5.2: fraction of labels scaled (needs --factor)")
+    g.add_argument("--missing", type=str, metavar="K1",
+                   help="paper 5.1: fraction of (point, view) ground-truth units made missing, MCAR over every grasp")
+    g.add_argument("--noisy", type=str, metavar="K2",
+                   help="paper 5.2: fraction of units whose rotation and width targets are scaled (needs --factor)")
     g.add_argument("--model", help="any registered model (see --list-models), parameters with --param")
-    p.add_argument("--factor", type=str, metavar="EPS", help="with --noisy: factor on angle and width (epsilon)")
+    p.add_argument("--factor", type=str, metavar="EPS", help="with --noisy: factor on rotation and width (epsilon)")
     p.add_argument("--param", action="append", default=[], metavar="K=V", help="with --model: a model parameter")
     p.add_argument("--seed", type=int, default=0, help="base seed (scene i uses derive_seed(seed, i)); default 0")
-    p.add_argument("--score", choices=("physical", "analytic"), default=None,
-                   help="which clean score the overlay corrupts (default: physical)")
+    p.add_argument("--score", choices=("hybrid", "physical", "analytic"), default=None,
+                   help="row models: the clean score corrupted (default hybrid); unit models apply to every "
+                   "score source and this only picks the headline statistics")
     p.add_argument("--force", action="store_true", help="replace an existing overlay of the same name")
     p.add_argument("--list-models", action="store_true", help="list the models and their parameters, then exit")
     p.set_defaults(func=_run)
@@ -76,14 +82,20 @@ def _run(args: argparse.Namespace) -> int:
     from simgrasp.corrupt.dataset import corrupt_dataset
     from simgrasp.corrupt.models import get_model
 
+    from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
+
     spec = get_model(model)
-    score = args.score or spec.score_source or "physical"
+    score = args.score or spec.score_source or DEFAULT_SCORE_SOURCE
     meta = corrupt_dataset(args.dataset, args.name, model, params, seed=args.seed, score_source=score,
                            overwrite=args.force)
     r = meta["ratios"]
-    print(json.dumps({"overlay": str(Path(args.dataset) / "corruptions" / args.name), "model": model,
-                      "params": meta["config"]["params"], "score_source": score, "seed": args.seed,
-                      "scenes": len(meta["scenes"]), "rows": r["rows"], "missing": r["missing"],
-                      "changed": r["changed"], "selected": r.get("selected"),
-                      "time_s": round(meta["timing_s"], 3)}, indent=2))
+    doc = {"overlay": str(Path(args.dataset) / "corruptions" / args.name), "model": model,
+           "params": meta["config"]["params"], "unit": meta["unit"], "seed": args.seed, "scenes": len(meta["scenes"])}
+    if meta["unit"] == "point-view":
+        doc.update(units=r["units"], cells=r["cells"], hidden=r["hidden"], scaled=r["scaled"])
+    else:
+        doc.update(score_source=score, rows=r["rows"], missing=r["missing"], changed=r["changed"],
+                   selected=r.get("selected"))
+    doc["time_s"] = round(meta["timing_s"], 3)
+    print(json.dumps(doc, indent=2))
     return 0

@@ -1,8 +1,8 @@
-"""`simgrasp label`, `generate` and `stats`: grasp labels of a scenes dataset (`export`: cli/export_cmd.py).
+"""`simgrasp label` and `generate`: grasp labels of a scenes dataset (`export`: cli/export_cmd.py; `stats`:
+cli/stats_cmd.py).
 
 * `label DATASET`: add analytic + physics labels (resumable, parallel; `simgrasp.labels.stage`);
-* `generate --config scenes/pile.toml --count N --seed S --out DATASET`: the scenes stage, then labels;
-* `stats DATASET`: per split and object counts, success rates, analytic-vs-physics agreement per mu.
+* `generate --config scenes/pile.toml --count N --seed S --out DATASET`: the scenes stage, then labels.
 
 Nothing heavy (mujoco, open3d, torch) is imported at module level.
 """
@@ -49,13 +49,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--library", type=Path, default=None, help="object library directory (default: built-in)")
     _label_options(g)
     g.set_defaults(func=_generate)
-
-    s = sub.add_parser("stats", help="label counts, success rates and analytic-vs-physics agreement of a dataset")
-    s.add_argument("dataset", type=Path)
-    s.add_argument("--json", type=Path, default=None, help="also write the figures as JSON")
-    s.add_argument("--corruption", default=None,
-                   help="also report a corruption overlay NAME (implemented by simgrasp.corrupt)")
-    s.set_defaults(func=_stats)
 
 
 def _config(args: argparse.Namespace):
@@ -104,31 +97,3 @@ def _generate(args: argparse.Namespace) -> int:
                       address=args.address)
     rc = _print_run(meta)
     return rc if smeta["status"] == "complete" else 1
-
-
-def _stats(args: argparse.Namespace) -> int:
-    from simgrasp.io.atomic import atomic_write_json
-    from simgrasp.labels.quality import dataset_quality, format_table
-
-    q = dataset_quality(args.dataset)
-    counts = ["candidates", "collision_free", "valid", "force_closed", "verified", "invalid", "success", "fail",
-              "success_rate", "success_rate_weighted"]
-    print(f"{args.dataset}: {q['scenes']} labeled scenes\n")
-    print("per split and object (success rate over verified trials; weighted: reweighted to all valid candidates)")
-    print(format_table(q["objects"], ["split", "object"] + counts))
-    print("\nper split")
-    print(format_table(q["splits"], ["split"] + counts))
-    print("\nanalytic vs physical labels: force closure at mu (fc) against physical success at mu, verified trials")
-    print(format_table(q["agreement"], ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success", "nofc_fail",
-                                        "agreement", "precision", "recall", "success_given_no_fc"]))
-    if args.corruption is not None:
-        from simgrasp.corrupt import corruption_stats, format_corruption_stats
-
-        cq = corruption_stats(args.dataset, args.corruption)
-        q["corruption"] = cq
-        print(f"\ncorruption overlay {args.corruption!r}")
-        print(format_corruption_stats(cq))
-    if args.json is not None:
-        atomic_write_json(args.json, q)
-    return 0
-

@@ -14,7 +14,8 @@ import json
 import os
 from pathlib import Path
 
-LOSS_CHOICES = ("baseline", "robust", "fixmatch", "sce", "gce", "ls")
+# `robust` is the measured default variant (simgrasp.losses.DEFAULT_ROBUST); the three variants by name.
+LOSS_CHOICES = ("baseline", "robust", "robust-paper", "robust-hard", "robust-teacher", "fixmatch", "sce", "gce", "ls")
 
 
 def _param(text: str) -> tuple[str, object]:
@@ -36,9 +37,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("dataset", type=Path, help="labeled dataset directory (`simgrasp generate` / `simgrasp label`)")
     p.add_argument("--corruption", default=None, help="train on overlay DATASET/corruptions/NAME (default: clean)")
     p.add_argument("--loss", choices=LOSS_CHOICES, required=True,
-                   help="baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n")
+                   help="baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n in "
+                   "the measured default variant (robust-hard); robust-paper / robust-hard / robust-teacher by name")
     p.add_argument("--loss-param", action="append", type=_param, default=[], metavar="NAME=VALUE",
-                   help="a parameter of the loss, repeatable (robust: gamma, xi, lambda1, lambda2, target=paper|hard|teacher)")
+                   help="a parameter of the loss, repeatable (robust-*: gamma, xi, lambda1, lambda2, alpha1, alpha2; "
+                   "with --loss robust also target=paper|hard|teacher)")
     p.add_argument("--noisy-delta", type=float, default=None,
                    help="robust loss: apply L_n with this delta to the angle/score/width heads (noisy labels)")
     p.add_argument("--config", choices=("cpu", "cpu-small", "graspnet"), default="cpu",
@@ -49,7 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch-size", type=int, default=2)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--score", choices=("physical", "analytic"), default="physical", help="score labels (default physical)")
+    p.add_argument("--score", choices=("hybrid", "physical", "analytic"), default=None,
+                   help="score labels: hybrid (default: physical where verified, analytic elsewhere), physical "
+                   "(verified cells only) or analytic")
+    p.add_argument("--supervision", choices=("graspnet", "best-angle", "all-cells"), default=None,
+                   help="cells the score/width/tolerance heads learn from (default graspnet: graspable best-angle "
+                   "cells of object seeds, as graspnet-baseline)")
     p.add_argument("--assign-radius", type=float, default=0.01, help="label assignment radius, m (default 0.01)")
     p.add_argument("--no-augment", action="store_true", help="no flip / rotation augmentation")
     p.add_argument("--threads", type=int, default=None,
@@ -70,16 +78,19 @@ def _train(args: argparse.Namespace) -> int:
     from simgrasp.train import TrainConfig, train
     from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
 
+    optional = {k: v for k, v in (("score", args.score), ("supervision", args.supervision)) if v is not None}
     cfg = TrainConfig(net=args.config, loss=args.loss, loss_params=tuple(sorted(args.loss_param)),
                       noisy_delta=args.noisy_delta, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                      corruption=args.corruption, score=args.score, augment=not args.no_augment,
+                      corruption=args.corruption, augment=not args.no_augment,
                       assign_radius=args.assign_radius, threads=choose_threads(args.threads),
                       loader_workers=DEFAULT_LOADER_WORKERS if args.loader_workers is None else args.loader_workers,
-                      point_subsets=args.point_subsets)
+                      point_subsets=args.point_subsets, **optional)
     if args.epochs is not None:
         cfg = cfg.scaled_to(args.epochs)
     summary = train(args.dataset, cfg, args.out, resume=args.resume, progress=not args.no_progress)
     last = summary["last"] or {}
     print(json.dumps({"run": summary["run"], "epochs": summary["epochs"], "steps": summary["steps"],
-                      "loss": last.get("loss"), "objectness_acc": last.get("objectness_acc")}, indent=2))
+                      "loss": cfg.loss_record, "score": cfg.score, "supervision": cfg.supervision,
+                      "supervised_score_rows": {k: v for k, v in last.items() if k.startswith("sup_")},
+                      "final_loss": last.get("loss"), "objectness_acc": last.get("objectness_acc")}, indent=2))
     return 0

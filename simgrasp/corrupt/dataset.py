@@ -1,10 +1,15 @@
 """Corrupting a labelled dataset: `corrupt_dataset` writes overlay DATASET/corruptions/NAME.
 
-This module owns the driver: it reads each labelled scene's clean label table (`simgrasp.io.labels`),
-builds the model's inputs (visibility from the scene's views.npz when the model needs it), runs the
-model with the scene's own Generator (seed `derive_seed(seed, scene_id)`, so any scene replays alone)
-and writes the observed arrays plus meta.json through `simgrasp.io.overlays`. The clean label files
-are only read, never written.
+This module owns the driver: it reads each labelled scene's clean labels (`simgrasp.io.labels`),
+builds the model's inputs (the (point, view) unit grid for unit models, the scored label table for
+row models; visibility from the scene's views.npz when the model needs it), runs the model with the
+scene's own Generator (seed `derive_seed(seed, scene_id)`, so any scene replays alone) and writes the
+unit masks or observed rows plus meta.json through `simgrasp.io.overlays`. The clean label files are
+only read, never written.
+
+Score source: a row overlay corrupts one clean score ("physical", "analytic" or "hybrid") and training
+must read that source. A unit overlay never reads a score and applies to every source alike;
+its `score_source` only picks the source whose statistics the summary headlines (all three are recorded).
 """
 
 from __future__ import annotations
@@ -20,20 +25,34 @@ import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.core.rng import derive_seed
-from simgrasp.corrupt.models import DEFAULT_MAX_WIDTH, CleanLabels, apply_model, get_model, resolve_params
+from simgrasp.corrupt.models import (
+    DEFAULT_MAX_WIDTH,
+    UNIT,
+    CleanGrid,
+    CleanLabels,
+    apply_model,
+    apply_unit_model,
+    get_model,
+    resolve_params,
+)
 from simgrasp.corrupt.stats import add_counts, compare_counts, ratios
+from simgrasp.corrupt.unit_stats import add_unit_counts, unit_counts, unit_invariants
 from simgrasp.corrupt.visibility import point_visibility
-from simgrasp.io.labels import SceneLabels, labeled_scene_ids, load_scene_labels, make_label_table
+from simgrasp.io.labels import SceneLabels, labeled_scene_ids, load_scene_labels
 from simgrasp.io.meta import artifact_meta
 from simgrasp.io.overlays import (
     OVERLAY_KIND,
     OVERLAY_SCHEMA_VERSION,
+    DEFAULT_SCORE_SOURCE,
+    SCORE_SOURCES,
+    UNIT_POINT_VIEW,
+    UNIT_ROW,
     check_name,
     clean_labels_hash,
     overlay_writer,
+    scored_label_table,
 )
 
-SCORE_SOURCES = ("physical", "analytic")
 log = logging.getLogger(__name__)
 
 
@@ -43,7 +62,7 @@ class CorruptionConfig:
 
     model: str
     params: Mapping[str, Any] = field(default_factory=dict)  # resolved: every parameter, defaults filled
-    score_source: str = "physical"  # which clean score the overlay corrupts ("physical" | "analytic")
+    score_source: str = DEFAULT_SCORE_SOURCE  # row models: the clean score corrupted; unit models: headline stats
     max_width: float = DEFAULT_MAX_WIDTH  # m, widths are clipped to [0, max_width]
 
     def __post_init__(self) -> None:
@@ -66,19 +85,33 @@ def _uniform_angle_grid(angles: np.ndarray, where: str) -> int:
     return a
 
 
+def _visibility(dataset: str | Path, scene_id: int, labels: SceneLabels, tolerance: float, scenes: Any) -> np.ndarray:
+    """(P,) bool: the grasp points some camera view of the scene sees."""
+    from simgrasp.io.dataset import SceneDataset
+
+    views = (scenes or SceneDataset(dataset)).views(scene_id)
+    return point_visibility(labels.points_world, views["depth"], views["K"], views["T_world_camera"], tolerance,
+                            views.get("segmentation"), labels.point_object_id)
+
+
+def scene_grid(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptionConfig,
+               scenes: Any = None) -> CleanGrid:
+    """A unit model's input for one scene: the (point, view) grid (and visibility if the model needs it)."""
+    p, v = labels.grid_shape[:2]
+    visible = None
+    if "visible" in get_model(config.model).needs:
+        visible = _visibility(dataset, scene_id, labels, config.params["tolerance"], scenes)
+    return CleanGrid(n_points=p, n_views=v, point_object_id=labels.point_object_id.astype(np.int64), visible=visible)
+
+
 def scene_inputs(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptionConfig,
                  scenes: Any = None) -> tuple[Any, CleanLabels]:
-    """(clean label table, model inputs) of one scene; `scenes`: an open SceneDataset (for views.npz)."""
-    table = make_label_table(labels, config.score_source)
+    """(clean label table, model inputs) of one scene for a row model; `scenes`: an open SceneDataset."""
+    table = scored_label_table(labels, config.score_source)
     spec = get_model(config.model)
     visible = None
     if "visible" in spec.needs:
-        from simgrasp.io.dataset import SceneDataset
-
-        views = (scenes or SceneDataset(dataset)).views(scene_id)
-        seen = point_visibility(labels.points_world, views["depth"], views["K"], views["T_world_camera"],
-                                config.params["tolerance"], views.get("segmentation"), labels.point_object_id)
-        visible = seen[table.point_index]
+        visible = _visibility(dataset, scene_id, labels, config.params["tolerance"], scenes)[table.point_index]
     friction = labels.physics_friction if config.score_source == "physical" else labels.analytic_friction
     clean = CleanLabels(object_id=table.object_id, angle_index=table.angle_index, width=table.width,
                         score=table.score, n_angles=_uniform_angle_grid(labels.angles, f"{dataset} scene {scene_id}"),
@@ -88,21 +121,49 @@ def scene_inputs(dataset: str | Path, scene_id: int, labels: SceneLabels, config
     return table, clean
 
 
+def _row_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+               rng: np.random.Generator) -> dict[str, float]:
+    """Corrupt one scene with a row model, write it; returns its counts."""
+    table, clean = scene_inputs(root, sid, labels, config, scenes_ds)
+    obs = apply_model(config.model, clean, rng, config.params)
+    w.write_scene(sid, {"observed": obs.observed, "angle_index": obs.angle_index, "width": obs.width,
+                        "score": obs.score, "changed": obs.changed, "center_offset": obs.center_offset})
+    counts = compare_counts(clean.angle_index, clean.width, clean.score, clean.n_angles, obs.observed,
+                            obs.angle_index, obs.width, obs.score, obs.changed, obs.selected, obs.center_offset)
+    counts["verified"] = int(table.verified.sum())
+    counts["changed_verified"] = int((obs.changed & table.verified).sum())
+    return counts
+
+
+def _unit_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+                rng: np.random.Generator) -> dict[str, Any]:
+    """Corrupt one scene with a unit model, write its masks; returns its counts (`unit_counts`)."""
+    grid = scene_grid(root, sid, labels, config, scenes_ds)
+    obs = apply_unit_model(config.model, grid, rng, config.params)
+    w.write_scene(sid, {"hidden": obs.hidden, "scaled": obs.scaled})
+    factor = float(config.params.get("factor", 1.0))
+    return unit_counts(labels, obs.hidden, obs.scaled, factor, config.max_width)
+
+
 def corrupt_dataset(dataset: str | Path, name: str, model: str, params: Mapping[str, Any] | None = None,
-                    seed: int = 0, score_source: str = "physical", max_width: float = DEFAULT_MAX_WIDTH,
+                    seed: int = 0, score_source: str | None = None, max_width: float = DEFAULT_MAX_WIDTH,
                     overwrite: bool = False) -> dict[str, Any]:
-    """Write overlay NAME of a labelled dataset with corruption `model` and returns its meta.json dict
+    """Write overlay NAME of a labelled dataset with corruption `model` and return its meta.json dict
     (plus "timing_s", which is not written, so identical inputs give identical bytes).
 
-    Every labelled scene is corrupted with its own Generator seeded `derive_seed(seed, scene_id)`.
+    score_source None: the model's required source if it has one (analytic-as-truth: physical), else
+    `DEFAULT_SCORE_SOURCE`. Every labelled scene is corrupted with its own Generator seeded
+    `derive_seed(seed, scene_id)`.
     The overlay names its parent by the hash of the clean label files; the ratios it actually produced
-    are in "ratios" (all scenes) and "scenes" (per scene).
+    are in "ratios" (all scenes; for unit models the invariants of `unit_invariants`) and "scenes".
     """
     t0 = time.perf_counter()
     check_name(name)
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise InputError(f"corruption: seed = {seed!r} must be a non-negative integer")
-    config = CorruptionConfig(model=model, params=dict(params or {}), score_source=score_source,
+    spec = get_model(model)
+    config = CorruptionConfig(model=model, params=dict(params or {}),
+                              score_source=score_source or spec.score_source or DEFAULT_SCORE_SOURCE,
                               max_width=max_width)
     root = Path(dataset)
     ids = labeled_scene_ids(root)
@@ -119,50 +180,58 @@ def corrupt_dataset(dataset: str | Path, name: str, model: str, params: Mapping[
         if unlabelled:
             log.warning("%s: %d accepted scene(s) have no complete labels and get no overlay: %s", root,
                         len(unlabelled), unlabelled[:10])
-    elif "visible" in get_model(config.model).needs:
+    elif "visible" in spec.needs:
         raise DatasetError(f"{root}: model {config.model!r} needs the scenes' views.npz, but this is not a scenes "
                            "dataset (no meta.json)")
-    total: dict[str, float] = {}
+    total: dict[str, Any] = {}
     scenes: dict[str, Any] = {}
     n_angles = None
+    unit = UNIT_POINT_VIEW if spec.unit == UNIT else UNIT_ROW
     with overlay_writer(root, name, overwrite=overwrite) as w:
         for sid in ids:
             labels = load_scene_labels(root, sid)
-            table, clean = scene_inputs(root, sid, labels, config, scenes_ds)
+            a = _uniform_angle_grid(labels.angles, f"{root} scene {sid}")
             if n_angles is None:
-                n_angles = clean.n_angles
-            elif clean.n_angles != n_angles:
-                raise DatasetError(f"{root}: scene {sid} has {clean.n_angles} angles, others {n_angles}")
+                n_angles = a
+            elif a != n_angles:
+                raise DatasetError(f"{root}: scene {sid} has {a} angles, others {n_angles}")
             scene_seed = derive_seed(int(seed), sid)
-            obs = apply_model(config.model, clean, np.random.default_rng(scene_seed), config.params)
-            w.write_scene(sid, {"observed": obs.observed, "angle_index": obs.angle_index, "width": obs.width,
-                                "score": obs.score, "changed": obs.changed, "center_offset": obs.center_offset})
-            counts = compare_counts(clean.angle_index, clean.width, clean.score, clean.n_angles, obs.observed,
-                                    obs.angle_index, obs.width, obs.score, obs.changed, obs.selected,
-                                    obs.center_offset)
-            if table.verified is not None:
-                counts["verified"] = int(table.verified.sum())
-                counts["changed_verified"] = int((obs.changed & table.verified).sum())
-            add_counts(total, counts)
-            scenes[str(sid)] = {"rows": len(table), "seed": scene_seed, "labels_sha256": shas[sid],
-                                "missing": counts["missing"], "changed": counts["changed"],
-                                "selected": counts["selected"]}
-        summary = ratios(total)
-        summary["changed_of_verified"] = round(total.get("changed_verified", 0) / max(total.get("verified", 0), 1),
-                                               10)
-        counts = {k: (int(v) if float(v).is_integer() else v) for k, v in total.items()}
+            rng = np.random.default_rng(scene_seed)
+            rec: dict[str, Any] = {"seed": scene_seed, "labels_sha256": shas[sid]}
+            if unit == UNIT_POINT_VIEW:
+                counts = _unit_scene(w, root, sid, labels, config, scenes_ds, rng)
+                add_unit_counts(total, counts)
+                rec.update(units=counts["units"], hidden=counts["hidden_units"], scaled=counts["scaled_units"])
+            else:
+                counts = _row_scene(w, root, sid, labels, config, scenes_ds, rng)
+                add_counts(total, counts)
+                rec.update(rows=counts["rows"], missing=counts["missing"], changed=counts["changed"],
+                           selected=counts["selected"])
+            scenes[str(sid)] = rec
+        summary, counts_out = _summary(total, unit, config, len(ids))
         meta = artifact_meta(OVERLAY_KIND, config, int(seed), parent_hash,
-                             overlay_schema_version=OVERLAY_SCHEMA_VERSION, name=name, n_angles=int(n_angles),
-                             selection_note=_selection_note(config), scenes_without_labels=unlabelled,
-                             ratios=summary, counts=counts, scenes=scenes)
+                             overlay_schema_version=OVERLAY_SCHEMA_VERSION, name=name, unit=unit,
+                             n_angles=int(n_angles), selection_note=_selection_note(config, unit),
+                             scenes_without_labels=unlabelled, ratios=summary, counts=counts_out, scenes=scenes)
         w.write_meta(meta)
     return {**meta, "timing_s": time.perf_counter() - t0}
 
 
-def _selection_note(config: CorruptionConfig) -> str:
+def _summary(total: dict[str, Any], unit: str, config: CorruptionConfig, n_scenes: int
+             ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(ratios, counts) recorded in meta.json."""
+    if unit == UNIT_POINT_VIEW:
+        return unit_invariants(total, config.model, dict(config.params), n_scenes), total
+    summary = ratios(total)
+    summary["changed_of_verified"] = round(total.get("changed_verified", 0) / max(total.get("verified", 0), 1), 10)
+    return summary, {k: (int(v) if float(v).is_integer() else v) for k, v in total.items()}
+
+
+def _selection_note(config: CorruptionConfig, unit: str) -> str:
+    what = "(point, view) units" if unit == UNIT_POINT_VIEW else "label-table rows"
     sel = config.params.get("selection")
     if sel == "exact":
-        return "exact count per scene: round(kappa * rows) rows drawn uniformly without replacement"
+        return f"exact count per scene: round(kappa * N) of the N {what} drawn uniformly without replacement"
     if sel == "bernoulli":
-        return "Bernoulli per row with probability kappa"
+        return f"Bernoulli per {what[:-1] if what.endswith('s') else what} with probability kappa"
     return "deterministic given the clean labels and the scene seed (see the model's docstring)"

@@ -1,6 +1,9 @@
 """Observed-vs-clean statistics of corruption overlays (`simgrasp stats DATASET --corruption NAME`).
 
-This module owns how an overlay is measured against its clean labels: per scene `compare_counts` sums
+This module owns how an overlay is measured against its clean labels and `corruption_stats`, which
+does it for a whole overlay on disk: unit overlays through `simgrasp.corrupt.unit_stats` (fractions of
+(point, view) units, positive rates of hidden vs observed grasps per score source, noisy changes),
+row overlays as follows. Per scene `compare_counts` sums
 counts and absolute changes (so scenes aggregate exactly), `ratios` turns the sums into fractions and
 means, and `corruption_stats` does it for a whole overlay on disk. The corruption driver records the
 same ratios in the overlay's meta.json when it writes it.
@@ -20,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from simgrasp.io.overlays import observed_labels, read_overlay_meta
+from simgrasp.corrupt.unit_stats import add_unit_counts, format_unit_invariants, unit_counts, unit_invariants
+from simgrasp.io.labels import load_scene_labels
+from simgrasp.io.overlays import UNIT_POINT_VIEW, observed_labels, overlay_unit, read_overlay_meta, unit_masks
 
 FIELDS = ("angle", "width", "score", "center")
 
@@ -95,23 +100,35 @@ def ratios(c: dict[str, float]) -> dict[str, Any]:
 def corruption_stats(dataset: str | Path, name: str) -> dict[str, Any]:
     """Observed vs clean statistics of overlay NAME, recomputed from the files.
 
-    Returns {"name", "model", "params", "score_source", "seed", "scenes", "counts", "ratios", "recorded",
-    "columns", "rows"}: "ratios" are this computation's, "recorded" the ratios meta.json stored when the
-    overlay was made (they agree unless the files changed); "columns" / "rows" are the same figures as a
-    table (what `simgrasp stats DATASET --corruption NAME` prints).
+    Returns {"name", "model", "params", "score_source", "unit", "seed", "scenes", "counts", "ratios",
+    "recorded", ...}: "ratios" are this computation's, "recorded" the ratios meta.json stored when the
+    overlay was made (they agree unless the files changed). Row overlays add "columns" / "rows" (the
+    figures as a table); unit overlays' "ratios" are the invariants of `unit_invariants`.
     """
     meta = read_overlay_meta(dataset, name)
-    total: dict[str, float] = {}
-    for sid in sorted(int(s) for s in meta["scenes"]):
-        ob = observed_labels(dataset, sid, name)
-        t = ob.clean
-        add_counts(total, compare_counts(t.angle_index, t.width, t.score, ob.n_angles, ob.observed, ob.angle_index,
-                                         ob.width, ob.score, ob.changed, center_offset=ob.center_offset))
     cfg = meta["config"]
-    r = ratios(total)
+    unit = overlay_unit(meta)
+    ids = sorted(int(s) for s in meta["scenes"])
+    total: dict[str, Any] = {}
+    if unit == UNIT_POINT_VIEW:
+        for sid in ids:
+            m = unit_masks(dataset, sid, name)
+            add_unit_counts(total, unit_counts(load_scene_labels(dataset, sid), m.hidden, m.scaled, m.factor,
+                                               cfg.get("max_width", 0.10)))
+        r = unit_invariants(total, cfg["model"], cfg["params"], len(ids))
+        extra: dict[str, Any] = {}
+    else:
+        for sid in ids:
+            ob = observed_labels(dataset, sid, name)
+            t = ob.clean
+            add_counts(total, compare_counts(t.angle_index, t.width, t.score, ob.n_angles, ob.observed,
+                                             ob.angle_index, ob.width, ob.score, ob.changed,
+                                             center_offset=ob.center_offset))
+        r = ratios(total)
+        extra = {"columns": list(TABLE_COLUMNS), "rows": table_rows(r)}
     return {"name": name, "model": cfg["model"], "params": cfg["params"], "score_source": cfg["score_source"],
-            "seed": meta["seed"], "scenes": len(meta["scenes"]), "counts": total, "ratios": r,
-            "recorded": meta.get("ratios"), "columns": list(TABLE_COLUMNS), "rows": table_rows(r)}
+            "unit": unit, "seed": meta["seed"], "scenes": len(ids), "counts": total, "ratios": r,
+            "recorded": meta.get("ratios"), **extra}
 
 
 TABLE_COLUMNS = ("field", "unit", "missing", "changed", "mean_abs_change", "mean_abs_change_changed")
@@ -130,9 +147,13 @@ def table_rows(r: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def format_corruption_stats(stats: dict[str, Any]) -> str:
-    """A plain-text table of `corruption_stats` output."""
+    """A plain-text report of `corruption_stats` output (invariant lines for unit overlays, a table for rows)."""
     r = stats["ratios"]
     params = ", ".join(f"{k}={v}" for k, v in stats["params"].items()) or "-"
+    if stats.get("unit") == UNIT_POINT_VIEW:
+        head = (f"overlay {stats['name']}: model {stats['model']} ({params}), unit (point, view), seed "
+                f"{stats['seed']}, {stats['scenes']} scenes, {r['units']} units, {r['cells']} grasps")
+        return "\n".join([head, *format_unit_invariants(r, stats["model"])])
     lines = [
         (f"overlay {stats['name']}: model {stats['model']} ({params}), score {stats['score_source']}, "
          f"seed {stats['seed']}, {stats['scenes']} scenes, {r['rows']} label rows"),

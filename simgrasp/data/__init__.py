@@ -6,13 +6,13 @@ and the labels of nearby grasp points on the network's grid (`grid`), observed a
 Configuration: `DataConfig`; label sources: `LabelRows`, `DatasetLabels`.
 """
 
-from simgrasp.data.assign import angle_targets, label_view_index, seed_targets
+from simgrasp.data.assign import label_view_index, seed_targets
 from simgrasp.data.config import DataConfig
 from simgrasp.data.dataset import GraspDataset, augmentation_matrix, collate, workspace_mask
 from simgrasp.data.grid import IGNORE, MISSING
 from simgrasp.data.source import DatasetLabels, LabelRows
 
 __all__ = [
-    "IGNORE", "MISSING", "DataConfig", "DatasetLabels", "GraspDataset", "LabelRows", "angle_targets",
+    "IGNORE", "MISSING", "DataConfig", "DatasetLabels", "GraspDataset", "LabelRows",
     "augmentation_matrix", "collate", "label_view_index", "seed_targets", "workspace_mask",
 ]

@@ -2,22 +2,23 @@
 
 Owns `seed_targets`: the network picks its seeds (farthest point sampling) and, per seed, the approach
 view it crops along; this module reads the batch's per-point assignment (`GraspDataset`) at the seed
-indices and the label codes at the chosen view, for every head:
+indices and the label codes at the chosen view, for every head (`simgrasp.data.grid` defines them):
 
 * objectness (B, S): object id >= 0 at the seed;
-* view (B, S, V): view-graspness classes of the seed's grasp point;
-* score, width, tolerance (B, S, D, A): classes of every (depth, angle) cell at the chosen view;
-* angle (B, S, D): the class of the best observed score over the angles (graspnet-baseline's target),
-  MISSING where no observed angle is good but some are hidden, IGNORE where the seed has no good grasp
-  at that depth (graspnet-baseline's graspable mask).
+* view (B, S, V): view targets of the seed's grasp point at every template view;
+* best-angle targets (B, S, D) at the chosen view: "angle" (the class of the best angle; IGNORE where
+  the seed has no good grasp at that depth, graspnet-baseline's graspable mask), "cell" (the class
+  where score, width and tolerance are read: the clean best angle), "bscore", "bwidth", "btol";
+* every cell (B, S, D, A) at the chosen view: "score", "width", "tol" (the every-cell supervision)
+  and "source" (SOURCE_*: which stage the clean score came from).
 
-Codes keep their meaning (`simgrasp.data.grid`): >= 0 label, -1 MISSING (unlabeled: the baseline masks
-it, the robust losses use it), -2 IGNORE. Background seeds are IGNORE on every grasp head; object
-seeds with no grasp point within the assignment radius are MISSING (or IGNORE with
-``far_seeds="ignore"``). Every target comes in an observed and a clean version.
+Codes keep their meaning: >= 0 label, -1 MISSING (unlabeled: the baseline masks it, the robust losses
+use it), -2 IGNORE. Background seeds are IGNORE on every grasp head; object seeds with no grasp point
+within the assignment radius are MISSING (or IGNORE with ``far_seeds="ignore"``). Every target comes
+in an observed and a clean version. Which of them a loss supervises is `simgrasp.train.loss`'s choice.
 
 `label_view_index` picks the view a seed is cropped along during training: the best labeled view of
-its grasp point (observed view graspness, ties broken by the network's own view score) for a random
+its grasp point (observed view target, ties broken by the network's own view score) for a random
 fraction of the labeled seeds, the predicted view for the rest. graspnet-baseline always crops along
 the predicted view; with simgrasp's sparse grids (about 1 % of the cells of a grasp point are
 collision-free contacts) a predicted view of an untrained network almost never holds a good grasp, so
@@ -37,14 +38,6 @@ def _gather_points(arr: torch.Tensor, gp: torch.Tensor) -> torch.Tensor:
     b = arr.shape[0]
     idx = gp.clamp_min(0)
     return arr[torch.arange(b, device=arr.device)[:, None], idx]
-
-
-def angle_targets(score: torch.Tensor) -> torch.Tensor:
-    """(B, S, D) angle classes from score codes (B, S, D, A): argmax of the best good score."""
-    best, arg = score.max(-1)
-    any_missing = (score == MISSING).any(-1)
-    out = torch.where(best > 0, arg, torch.full_like(arg, IGNORE))
-    return torch.where((best <= 0) & any_missing, torch.full_like(arg, MISSING), out)
 
 
 def label_view_index(batch: dict[str, torch.Tensor], outputs: dict[str, torch.Tensor], fraction: float,
@@ -87,16 +80,18 @@ def seed_targets(batch: dict[str, torch.Tensor], outputs: dict[str, torch.Tensor
         t = torch.where((gp < 0).view(shape) & is_obj.view(shape), torch.full_like(t, far), t)
         return torch.where(~is_obj.view(shape), torch.full_like(t, IGNORE), t)
 
+    def at_view(key: str) -> torch.Tensor:
+        return batch[key].to(dev)[bi, gp.clamp_min(0), view_idx].long()
+
     for version in ("obs", "clean"):
         view = _gather_points(batch[f"view_{version}"].to(dev), gp).long()  # (B, S, V)
         out[f"view_{version}"] = finish(view)
-        score_all = batch[f"score_{version}"].to(dev)
-        score = score_all[bi, gp.clamp_min(0), view_idx].long()  # (B, S, D, A)
-        width = batch[f"width_{version}"].to(dev)[bi, gp.clamp_min(0), view_idx].long()
-        out[f"score_{version}"] = finish(score)
-        out[f"width_{version}"] = finish(width)
-        out[f"angle_{version}"] = finish(angle_targets(score))
-    out["tol_obs"] = finish(batch["tol"].to(dev)[bi, gp.clamp_min(0), view_idx].long())
+        for k in ("score", "width", "tol"):
+            out[f"{k}_{version}"] = finish(at_view(f"{k}_{version}"))
+        for k, src in (("angle", "angle"), ("cell", "cell"), ("bscore", "score"), ("bwidth", "width"),
+                       ("btol", "tol")):
+            out[f"{k}_{version}"] = finish(at_view(f"best_{src}_{version}"))
+    out["source"] = finish(at_view("source"))
     out["labeled_seed"] = is_obj & (gp >= 0)
     out["object_seed"] = is_obj
     return out

@@ -11,6 +11,9 @@ object, versus graspnet-1Billion's 5 mm voxels): at 5 mm most object seeds would
 every surface point is within about half a grid spacing of a labeled point, and the gripper's
 geometry (2 cm fingers, 5 cm crop cylinder) changes little over 1 cm. Use about half the grasp-point
 spacing of your label grid; the per-epoch metrics report the fraction of object seeds labeled.
+
+Score source (`score`): "hybrid" by default, physical where the cell was verified and analytic elsewhere
+(docs/benchmarks.md "Score source" has the measurements that chose it).
 """
 
 from __future__ import annotations
@@ -20,9 +23,9 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
 
-ScoreSource = Literal["physical", "analytic"]
-SCORE_SOURCES = ("physical", "analytic")
+ScoreSource = Literal["physical", "analytic", "hybrid"]
 FAR_SEEDS = ("missing", "ignore")
 
 
@@ -38,8 +41,7 @@ class DataConfig:
     table_z: float = 0.005  # m: cloud points higher than this above the table (z = 0) count as objects for the crop
     assign_radius: float = 0.01  # see the module docstring
     far_seeds: str = "missing"  # object seeds beyond assign_radius: "missing" (-1) or "ignore" (not supervised)
-    score: str = "physical"  # "physical" (default) or "analytic" scores
-    good_score: float = 0.5  # score (1.1 - mu) counted as a good grasp for view graspness (mu <= 0.6)
+    score: str = DEFAULT_SCORE_SOURCE  # "hybrid" (default), "physical" or "analytic" (simgrasp.data.source)
     seed: int = 0  # sampling and augmentation streams derive from (seed, epoch, sample index)
     fixed_sampling: bool = False  # the same points (and augmentation) every epoch: overfit checks
     # 0: a fresh random point subset of the cloud every epoch; K >= 1: sample i uses one of K fixed subsets

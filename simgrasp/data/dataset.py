@@ -34,8 +34,13 @@ from simgrasp.data.source import DatasetLabels, LabelProvider, LabelRows
 from simgrasp.io.dataset import SceneDataset, shard_dir
 from simgrasp.model.config import NetConfig
 
-GRID_KEYS = ("score_obs", "score_clean", "width_obs", "width_clean", "tol")
-VIEW_KEYS = ("view_obs", "view_clean")
+VERSIONS = ("obs", "clean")
+# Per grasp point of a sample: full cell grids (P', V_m, D_m, A_m), view targets (P', V_m) and best-angle
+# targets (P', V_m, D_m) (`simgrasp.data.grid`), each observed and clean; "source" is clean only.
+GRID_KEYS = tuple(f"{k}_{v}" for k in ("score", "width", "tol") for v in VERSIONS) + ("source",)
+VIEW_KEYS = tuple(f"view_{v}" for v in VERSIONS)
+BEST_KEYS = tuple(f"best_{k}_{v}" for k in G.BEST_KEYS for v in VERSIONS)
+TARGET_KEYS = GRID_KEYS + VIEW_KEYS + BEST_KEYS
 
 
 def workspace_mask(points_world: np.ndarray, margin: float, table_z: float) -> np.ndarray:
@@ -114,20 +119,20 @@ class GraspDataset(Dataset):
 
     # -- per scene (independent of the camera view and augmentation), cached -------------------------
     def scene_labels(self, scene_id: int) -> dict[str, Any]:
+        """Label-grid codes and targets of one scene, both versions (cached; see `simgrasp.data.grid`)."""
         if scene_id in self._cache:
             self._cache.move_to_end(scene_id)
             return self._cache[scene_id]
         lab: LabelRows = self.labels(scene_id)
-        cfg = self.config
-        obs = G.label_grid_codes(lab, self.net, cfg.good_score, "obs")
-        clean = G.label_grid_codes(lab, self.net, cfg.good_score, "clean")
-        entry = {
-            "labels": lab,
-            "score_obs": obs["score"], "width_obs": obs["width"],
-            "score_clean": clean["score"], "width_clean": clean["width"],
-            "tol": G.tolerance_codes(lab, obs["score"], self.net),
-            "dmap": G.depth_map(lab.depths, self.net),
-        }
+        entry: dict[str, Any] = {"labels": lab, "dmap": G.depth_map(lab.depths, self.net),
+                                 "source": G.source_codes(lab)}
+        codes = {v: G.label_grid_codes(lab, self.net, v) for v in VERSIONS}
+        tol_clean = G.tolerance_codes(lab, codes["clean"]["score"], self.net)
+        tol = {"clean": tol_clean, "obs": G.observed_tolerance(tol_clean, codes["obs"]["score"])}
+        for v in VERSIONS:
+            entry[f"score_{v}"], entry[f"width_{v}"], entry[f"tol_{v}"] = codes[v]["score"], codes[v]["width"], tol[v]
+            entry[f"view_{v}"] = G.view_targets(codes[v]["score"], self.net)
+            entry[f"best_{v}"] = G.best_angle_targets(codes[v]["score"], codes[v]["width"], tol[v], lab, self.net, v)
         entry["T_world_camera"] = self.camera_poses(scene_id)
         self._cache[scene_id] = entry
         if len(self._cache) > self._cache_size:
@@ -205,18 +210,25 @@ class GraspDataset(Dataset):
         R_cam_obj = np.einsum("ij,ojk->oik", M, lab.T_world_object[:, :3, :3]) if len(lab.T_world_object) \
             else np.zeros((0, 3, 3))
         vmap, amap = G.map_views_and_angles(R_cam_obj, lab.views, lab.angles, self.net)
-        pobj = lab.point_object_id
+        out.update(self._model_targets(sl, used, vmap, amap))
+        return out
+
+    def _model_targets(self, sl: dict[str, Any], used: np.ndarray, vmap: np.ndarray, amap: np.ndarray
+                       ) -> dict[str, torch.Tensor]:
+        """The scene's label-grid codes and targets of the grasp points `used`, on the network's grid."""
+        pobj = sl["labels"].point_object_id
         a_m, d_m = self.net.num_angle, self.net.num_depth
-        for version in ("obs", "clean"):
-            sc = sl[f"score_{version}"]
-            out[f"score_{version}"] = torch.from_numpy(
-                G.to_model_grid(sc, used, pobj, vmap, amap, sl["dmap"], a_m, d_m))
-            out[f"width_{version}"] = torch.from_numpy(
-                G.to_model_grid(sl[f"width_{version}"], used, pobj, vmap, amap, sl["dmap"], a_m, d_m, priority=sc))
-            out[f"view_{version}"] = torch.from_numpy(
-                G.view_codes(out[f"score_{version}"].numpy(), self.net, cfg.good_score))
-        out["tol"] = torch.from_numpy(
-            G.to_model_grid(sl["tol"], used, pobj, vmap, amap, sl["dmap"], a_m, d_m, priority=sl["score_obs"]))
+        out: dict[str, torch.Tensor] = {}
+        for v in VERSIONS:
+            sc = sl[f"score_{v}"]
+            for k in ("score", "width", "tol"):
+                out[f"{k}_{v}"] = torch.from_numpy(G.to_model_grid(sl[f"{k}_{v}"], used, pobj, vmap, amap, sl["dmap"],
+                                                                  a_m, d_m, priority=sc))
+            out[f"view_{v}"] = torch.from_numpy(G.view_to_model_grid(sl[f"view_{v}"], used, pobj, vmap))
+            best = G.best_to_model_grid(sl[f"best_{v}"], used, pobj, vmap, amap, sl["dmap"], d_m)
+            out.update({f"best_{k}_{v}": torch.from_numpy(best[k]) for k in G.BEST_KEYS})
+        out["source"] = torch.from_numpy(G.to_model_grid(sl["source"], used, pobj, vmap, amap, sl["dmap"], a_m, d_m,
+                                                         priority=sl["score_clean"]))
         return out
 
 
@@ -228,7 +240,7 @@ def collate(samples: list[dict[str, Any]]) -> dict[str, Any]:
     for k in ("scene_id", "view", "flip", "angle"):
         out[k] = [s[k] for s in samples]
     pmax = max(1, max(len(s["gp_xyz"]) for s in samples))
-    for k in GRID_KEYS + VIEW_KEYS:
+    for k in TARGET_KEYS:
         shape = samples[0][k].shape[1:]
         buf = torch.full((len(samples), pmax, *shape), G.IGNORE, dtype=torch.int8)
         for i, s in enumerate(samples):

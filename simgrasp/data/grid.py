@@ -1,20 +1,34 @@
-"""From a scene's label rows on its candidate grid to dense class codes on the network's grid (numpy).
+"""From a scene's label rows on its candidate grid to dense class codes and targets on the network's
+grid (numpy).
 
-Owns the conversions of label values to head classes and the mapping of the label grid (object-frame
-views x angles x depths) to the network's grid (camera-frame template views x angle classes x crop
-depths) for one (scene, camera view) sample, after augmentation.
+Owns the conversions of label values to head classes, the targets derived from groups of cells, and
+the mapping of the label grid (object-frame views x angles x depths) to the network's grid
+(camera-frame template views x angle classes x crop depths) for one (scene, camera view) sample,
+after augmentation.
 
 Codes (int8 class indices): >= 0 a class, ``MISSING`` (-1) a label that exists but is unknown (hidden
 by the overlay, an unverified physical score, or a seed beyond the assignment radius), ``IGNORE``
 (-2) no label is defined here (grid gaps, widths of certain failures): never supervised.
 
-Values: score = 1.1 - mu (GraspNet's label score) clipped to the score bins, 0 for failures (mu NaN)
-and for every cell missing from the label table (collision, empty, too wide, no contact: certain
-failures); widths in metres; tolerance (see `tolerance_codes`) in metres; view graspness as
-graspnet-baseline: per (point, view) the fraction of good grasps (score >= good_score, i.e. mu <= 0.6)
-over the A x D cells, min-max normalised over the views of the point. Under missing labels the
-fraction is over the known cells only (an unbiased estimate under MCAR); a view with no known cell is
-MISSING.
+Cell values: score = 1.1 - mu (GraspNet's label score) clipped to the score bins, 0 for failures (mu
+NaN) and for every cell missing from the label table (collision, empty, too wide, no contact: certain
+failures); widths in metres; tolerance (see `tolerance_codes`) in metres, a per-grasp annotation
+computed once from the CLEAN grid (as GraspNet-1Billion ships its tolerance labels with the dataset).
+
+Targets derived from groups of cells (DESIGN section 9; the unit of the paper's corruption, a (point,
+view) with its A x D cells, is what makes each of them either fully observed or fully hidden):
+
+* view target of (point, view): the best label score over its A x D cells (graspnet-baseline's view
+  label is the max over the cells too), binned on the view bins;
+* best-angle targets of (point, view, depth): the angle with the best score over the A angles (first
+  on ties) is the angle target and the cell where score, width and tolerance are supervised; a
+  (point, view, depth) whose best score is a failure is not graspable (angle, width, tolerance IGNORE,
+  score 0);
+* any unknown cell in the group makes the group's target MISSING: a target is never recomputed from
+  an observed remainder (that turns missing labels into wrong ones);
+* a unit overlay's scaled units (the paper's noisy protocol) change only the angle target (best angle
+  index a -> round(factor * a), in the label frame) and the width target (width * factor); scores,
+  views, objectness and the supervised cell stay clean.
 
 Mapping (graspnet-baseline's matching, made explicit): each object's label views are rotated into the
 camera frame; each network template view takes the nearest label view (by direction; so a label grid
@@ -31,12 +45,18 @@ from __future__ import annotations
 import numpy as np
 
 from simgrasp.core.errors import InputError
+from simgrasp.corrupt.spec import scaled_angle_index
 from simgrasp.data.source import LabelRows
 from simgrasp.model.config import BinSpec, NetConfig
 
 MISSING = -1
 IGNORE = -2
 SCORE_OFFSET = 1.1  # GraspNet label score = 1.1 - mu
+# Where a cell's clean score comes from (`source_codes`): the geometry stage (an invalid cell is a
+# certain failure), the analytic force-closure score, or a physics trial.
+SOURCE_GEOMETRY, SOURCE_ANALYTIC, SOURCE_PHYSICS = 0, 1, 2
+SOURCE_NAMES = ("geometry", "analytic", "physics")
+BEST_KEYS = ("angle", "cell", "score", "width", "tol")  # best-angle targets per (point, view, depth)
 
 
 def to_bin(values: np.ndarray, spec: BinSpec) -> np.ndarray:
@@ -70,13 +90,13 @@ def frames_at_angle0(approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return y, np.cross(x, y)
 
 
-def label_grid_codes(labels: LabelRows, cfg: NetConfig, good_score: float, version: str
-                     ) -> dict[str, np.ndarray]:
+def label_grid_codes(labels: LabelRows, cfg: NetConfig, version: str) -> dict[str, np.ndarray]:
     """Dense codes over the label grid (P, V_l, A_l, D_l) of one version ("obs" or "clean").
 
-    Returns score and width codes (int8) and a `good` bool array; cells outside the table are
-    failures (score class of 0, width IGNORE); hidden rows are MISSING. Rows that land in one cell
-    (a noisy angle moved onto another row) keep the better score.
+    Returns score and width codes (int8); cells outside the table are failures (score class of 0,
+    width IGNORE); unknown scores are MISSING. "obs" applies the overlay: hidden rows of a row overlay
+    are MISSING at their clean cell (rows that land in one cell, a moved angle, keep the better score)
+    and every cell of a hidden (point, view) unit is MISSING in score and width.
     """
     p, v, a, d = len(labels.point_object_id), len(labels.views), len(labels.angles), len(labels.depths)
     shape = (p, v, a, d)
@@ -84,30 +104,97 @@ def label_grid_codes(labels: LabelRows, cfg: NetConfig, good_score: float, versi
     width = np.full(shape, IGNORE, dtype=np.int8)
     if version == "obs":
         keep = labels.observed
-        ang, w, mu, known = labels.angle_obs, labels.width_obs, labels.score_obs, labels.score_known
+        ang, w, mu = labels.angle_obs, labels.width_obs, labels.score_obs
         hidden = ~labels.observed
     elif version == "clean":
         keep = np.ones(len(labels), dtype=bool)
-        ang, w, mu, known = labels.angle_clean, labels.width_clean, labels.score_clean, labels.score_known
+        ang, w, mu = labels.angle_clean, labels.width_clean, labels.score_clean
         hidden = np.zeros(len(labels), dtype=bool)
     else:
         raise InputError(f"version={version!r}; use 'obs' or 'clean'")
+    known = labels.score_known
     # Hidden rows: the clean cell is unknown to the learner (MISSING), in both score and width.
     hflat = np.ravel_multi_index((labels.point_index[hidden], labels.view_index[hidden],
                                   labels.angle_clean[hidden], labels.depth_index[hidden]), shape)
     score.reshape(-1)[hflat] = MISSING
     width.reshape(-1)[hflat] = MISSING
-    sel = keep
-    flat = np.ravel_multi_index((labels.point_index[sel], labels.view_index[sel], ang[sel],
-                                 labels.depth_index[sel]), shape)
-    sc = np.where(known[sel], to_bin(score_values(mu[sel]), cfg.score_bins), MISSING).astype(np.int8)
-    wc = to_bin(w[sel], cfg.width_bins)
+    flat = np.ravel_multi_index((labels.point_index[keep], labels.view_index[keep], ang[keep],
+                                 labels.depth_index[keep]), shape)
+    sc = np.where(known[keep], to_bin(score_values(mu[keep]), cfg.score_bins), MISSING).astype(np.int8)
+    wc = to_bin(w[keep], cfg.width_bins)
     # Ascending score order, then numpy's in-order assignment leaves the best row of a cell last.
     order = np.argsort(sc, kind="stable")
     score.reshape(-1)[flat[order]] = sc[order]
     width.reshape(-1)[flat[order]] = wc[order]
-    good_code = int(to_bin(np.array([good_score]), cfg.score_bins)[0])
-    return {"score": score, "width": width, "good": score >= good_code}
+    if version == "obs":
+        score[labels.hidden_units] = MISSING
+        width[labels.hidden_units] = MISSING
+    return {"score": score, "width": width}
+
+
+def source_codes(labels: LabelRows) -> np.ndarray:
+    """(P, V_l, A_l, D_l) int8: where each cell's clean score comes from (SOURCE_*)."""
+    shape = (len(labels.point_object_id), len(labels.views), len(labels.angles), len(labels.depths))
+    src = np.full(shape, SOURCE_GEOMETRY, dtype=np.int8)
+    flat = np.ravel_multi_index((labels.point_index, labels.view_index, labels.angle_clean, labels.depth_index),
+                                shape)
+    src.reshape(-1)[flat] = np.where(labels.score_from_physics, SOURCE_PHYSICS, SOURCE_ANALYTIC)
+    return src
+
+
+def width_values(labels: LabelRows) -> np.ndarray:
+    """(P, V_l, A_l, D_l) float32 clean widths, m (NaN outside the label table)."""
+    shape = (len(labels.point_object_id), len(labels.views), len(labels.angles), len(labels.depths))
+    out = np.full(shape, np.nan, dtype=np.float32)
+    out[labels.point_index, labels.view_index, labels.angle_clean, labels.depth_index] = labels.width_clean
+    return out
+
+
+def observed_tolerance(tol_clean: np.ndarray, score_obs: np.ndarray) -> np.ndarray:
+    """The tolerance codes the learner sees: the clean annotation where the observed score is a success,
+    MISSING where the observed score is unknown, IGNORE elsewhere."""
+    out = np.where(score_obs > 0, tol_clean, IGNORE).astype(np.int8)
+    out[score_obs == MISSING] = MISSING
+    return out
+
+
+def view_targets(score: np.ndarray, cfg: NetConfig) -> np.ndarray:
+    """(P, V_l) view codes from score codes (P, V_l, A_l, D_l): the best score over the unit's cells on the
+    view bins; MISSING where some cell of the unit is unknown."""
+    best = score.max((2, 3)).astype(np.float64)
+    step = (cfg.score_bins.high - cfg.score_bins.low) / (cfg.score_bins.num - 1)
+    value = cfg.score_bins.low + np.maximum(best, 0) * step
+    out = to_bin(value, cfg.view_bins)
+    return np.where((score == MISSING).any((2, 3)), MISSING, out).astype(np.int8)
+
+
+def best_angle_targets(score: np.ndarray, width: np.ndarray, tol: np.ndarray, labels: LabelRows,
+                       cfg: NetConfig, version: str) -> dict[str, np.ndarray]:
+    """Best-angle targets (P, V_l, D_l) int8 of one version (see the module docstring): "angle" (label angle
+    index), "cell" (label angle where score / width / tolerance are read), "score", "width", "tol"."""
+    best = score.max(2)  # (P, V, D)
+    arg = score.argmax(2)
+    unknown = (score == MISSING).any(2)
+    graspable = (best > 0) & ~unknown
+    pick = arg[:, :, None, :]
+    out = {
+        "angle": np.where(graspable, arg, IGNORE),
+        "cell": np.where(graspable, arg, IGNORE),
+        "score": np.where(unknown, MISSING, best),
+        "width": np.where(graspable, np.take_along_axis(width, pick, 2)[:, :, 0], IGNORE),
+        "tol": np.where(graspable, np.take_along_axis(tol, pick, 2)[:, :, 0], IGNORE),
+    }
+    for k in ("angle", "cell", "width", "tol"):
+        out[k] = np.where(unknown, MISSING, out[k])
+    scaled = labels.scaled_units[:, :, None] & graspable
+    if version == "obs" and scaled.any():
+        a_l = len(labels.angles)
+        f = labels.noise_factor
+        out["angle"] = np.where(scaled, scaled_angle_index(arg, f, a_l), out["angle"])
+        w = np.take_along_axis(width_values(labels), pick, 2)[:, :, 0]
+        w_scaled = to_bin(np.clip(f * np.nan_to_num(w.astype(np.float64)), 0.0, cfg.width_bins.high), cfg.width_bins)
+        out["width"] = np.where(scaled, w_scaled, out["width"])
+    return {k: v.astype(np.int8) for k, v in out.items()}
 
 
 def tolerance_codes(labels: LabelRows, score_codes: np.ndarray, cfg: NetConfig) -> np.ndarray:
@@ -207,14 +294,34 @@ def to_model_grid(codes: np.ndarray, points: np.ndarray, point_object: np.ndarra
     return out
 
 
-def view_codes(score_model: np.ndarray, cfg: NetConfig, good_score: float) -> np.ndarray:
-    """View graspness codes (P', V_m) from score codes on the network grid (P', V_m, D, A)."""
-    good_code = int(to_bin(np.array([good_score]), cfg.score_bins)[0])
-    known = (score_model >= 0).sum((2, 3))
-    good = (score_model >= good_code).sum((2, 3))
-    rate = np.where(known > 0, good / np.maximum(known, 1), np.nan)
-    lo = np.nanmin(np.where(known > 0, rate, np.inf), axis=1, keepdims=True)
-    hi = np.nanmax(np.where(known > 0, rate, -np.inf), axis=1, keepdims=True)
-    norm = (rate - lo) / (hi - lo + 1e-8)
-    norm = np.where(np.isfinite(norm), norm, 0.0)
-    return np.where(known > 0, to_bin(norm, cfg.view_bins), MISSING).astype(np.int8)
+def best_to_model_grid(best: dict[str, np.ndarray], points: np.ndarray, point_object: np.ndarray,
+                       vmap: np.ndarray, amap: np.ndarray, dmap: np.ndarray, num_depth: int) -> dict[str, np.ndarray]:
+    """Best-angle targets (P, V_l, D_l) of the grasp points `points` (P',) -> (P', V_m, D_m) on the network
+    grid: label view by `vmap`, label angles ("angle", "cell") to network classes by `amap`, label depths
+    by `dmap` (where two label depths land in one network depth the better score wins; network depths
+    no label depth reaches are IGNORE)."""
+    o = point_object[points]
+    vm = vmap[o]  # (P', V_m)
+    pn, nv = vm.shape
+    out = {k: np.full((pn, nv, num_depth), IGNORE, dtype=np.int8) for k in BEST_KEYS}
+    prio = np.full((pn, nv, num_depth), np.iinfo(np.int16).min, dtype=np.int16)
+    amap_o = amap[o]  # (P', V_m, A_l)
+    for dl, dm in enumerate(dmap):
+        src = {k: best[k][points[:, None], vm, dl] for k in BEST_KEYS}  # (P', V_m)
+        cand = src["score"].astype(np.int16)
+        win = cand > prio[:, :, dm]
+        prio[:, :, dm] = np.where(win, cand, prio[:, :, dm])
+        for k in BEST_KEYS:
+            val = src[k].astype(np.int64)
+            if k in ("angle", "cell"):
+                cls = np.take_along_axis(amap_o, np.clip(val, 0, None)[:, :, None], 2)[:, :, 0]
+                val = np.where(val >= 0, cls, val)
+            out[k][:, :, dm] = np.where(win, val, out[k][:, :, dm])
+    return out
+
+
+def view_to_model_grid(view: np.ndarray, points: np.ndarray, point_object: np.ndarray, vmap: np.ndarray
+                       ) -> np.ndarray:
+    """View codes (P, V_l) of the grasp points `points` (P',) -> (P', V_m): each template view takes its
+    matched label view's target."""
+    return view[points[:, None], vmap[point_object[points]]].astype(np.int8)

@@ -1,14 +1,17 @@
 """Where the training side gets one scene's labels: `LabelRows` and the providers that fill it.
 
-Owns `LabelRows` (the label-table columns training needs, observed and clean side by side, plus the
-label grid and the object poses) and `DatasetLabels`, the default provider, which reads them through
-the dataset's own readers (`simgrasp.io.labels` tables / `simgrasp.io.overlays.observed_labels`,
-numpy only, never mujoco). Anything callable as ``provider(scene_id) -> LabelRows`` works as a
-provider (tests build them in memory).
+Owns `LabelRows` (the label-table columns training needs, observed and clean side by side, the unit
+masks of a unit overlay, plus the label grid and the object poses) and `DatasetLabels`, the default
+provider, which reads them through the dataset's own readers (`simgrasp.io.labels`,
+`simgrasp.io.overlays.unit_masks` / `observed_labels`, numpy only, never mujoco). Anything callable as
+``provider(scene_id) -> LabelRows`` works as a provider (tests build them in memory).
 
 Scores here are friction coefficients mu (GraspNet's semantics; smaller = better) with NaN for "no mu
 succeeds"; `score_known` is False where the score is unknown (a physical score of a cell the physics
-stage did not verify). Training turns them into GraspNet's label score 1.1 - mu (`simgrasp.data.grid`).
+stage did not verify). Score sources (DESIGN section 9): "analytic" (force closure of every valid
+cell), "physical" (verified cells only; the rest unknown) and "hybrid" (physical where verified,
+analytic elsewhere); `score_from_physics` marks the rows whose clean score is a physics verdict.
+Training turns them into GraspNet's label score 1.1 - mu (`simgrasp.data.grid`).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,6 +36,9 @@ class LabelRows:
     then the clean labels (`angle_clean`, `width_clean` m, `score_clean` mu) and the observed ones
     (`observed` False = the overlay hid the row; `angle_obs`, `width_obs`, `score_obs`).
     `T_world_object` (O, 4, 4) holds the scene's object poses (object id = index).
+    Unit overlay (`simgrasp.io.overlays`): `hidden_units` (P, V) bool, the (point, view) units whose
+    ground truth is missing (every cell and every target they feed); `scaled_units` (P, V) bool, the
+    units whose rotation and width targets are multiplied by `noise_factor`. None: no unit overlay.
     """
 
     views: np.ndarray
@@ -51,16 +58,32 @@ class LabelRows:
     angle_obs: np.ndarray
     width_obs: np.ndarray
     score_obs: np.ndarray
+    score_from_physics: np.ndarray | None = None  # (N,) bool; None: no row is a physics verdict
+    hidden_units: np.ndarray | None = None  # (P, V) bool
+    scaled_units: np.ndarray | None = None  # (P, V) bool
+    noise_factor: float = 1.0
 
     _ROW_FIELDS = ("point_index", "view_index", "depth_index", "angle_clean", "width_clean", "score_clean",
                    "score_known", "observed", "angle_obs", "width_obs", "score_obs")
 
     def __post_init__(self) -> None:
         n = len(self.point_index)
+        if self.score_from_physics is None:
+            object.__setattr__(self, "score_from_physics", np.zeros(n, dtype=bool))
+        for name in ("hidden_units", "scaled_units"):
+            m = getattr(self, name)
+            want = (len(self.point_object_id), len(self.views))
+            if m is None:
+                object.__setattr__(self, name, np.zeros(want, dtype=bool))
+            elif np.shape(m) != want:
+                raise InputError(f"LabelRows.{name} has shape {np.shape(m)}, expected {want} (points, views)")
         for name in self._ROW_FIELDS:
             v = np.asarray(getattr(self, name))
             if v.shape != (n,):
                 raise InputError(f"LabelRows.{name} has shape {v.shape}, expected ({n},) like point_index")
+        if np.shape(self.score_from_physics) != (n,):
+            raise InputError(f"LabelRows.score_from_physics has shape {np.shape(self.score_from_physics)}, "
+                             f"expected ({n},)")
         p = len(self.point_object_id)
         if self.points_world.shape != (p, 3):
             raise InputError(f"LabelRows.points_world has shape {self.points_world.shape}, expected ({p}, 3)")
@@ -102,26 +125,30 @@ LabelProvider = Callable[[int], LabelRows]
 class DatasetLabels:
     """The default provider: labels (and an optional corruption overlay) of a labeled dataset on disk.
 
-    score: "physical" (default) or "analytic". corruption: an overlay name under DATASET/corruptions,
-    or None for the clean labels. Reads through `simgrasp.io.labels` / `simgrasp.io.overlays`. An
-    overlay fixes its own score source; asking for the other one is an error.
-    Not represented: overlays that move grasp centres (`center_offset`); their rows keep the clean
+    score: "hybrid" (default, `DEFAULT_SCORE_SOURCE`), "physical" or "analytic". corruption: an overlay
+    name under DATASET/corruptions, or None for the clean labels. A unit overlay (missing, noisy, ...)
+    applies to any score source; a row overlay fixes its own, and asking for another one is an error.
+    Not represented: row overlays that move grasp centres (`center_offset`); their rows keep the clean
     grasp point (a known limit of this provider).
     """
 
-    def __init__(self, root: str | Path, score: str = "physical", corruption: str | None = None) -> None:
+    def __init__(self, root: str | Path, score: str = DEFAULT_SCORE_SOURCE, corruption: str | None = None) -> None:
         from simgrasp.io import labels as io_labels
         from simgrasp.io import overlays as io_overlays
 
+        if score not in io_overlays.SCORE_SOURCES:
+            raise InputError(f"score source {score!r}; use one of {', '.join(io_overlays.SCORE_SOURCES)}")
         self.root = Path(root)
         self.score = score
         self.corruption = corruption
         self._labels, self._overlays = io_labels, io_overlays
+        self.unit = None
         io_labels.read_labels_meta(self.root)  # a DatasetError naming the fix if the dataset is unlabeled
         if corruption is not None:
             meta = io_overlays.read_overlay_meta(self.root, corruption)
+            self.unit = io_overlays.overlay_unit(meta)
             src = meta["config"].get("score_source", "physical")
-            if src != score:
+            if self.unit == io_overlays.UNIT_ROW and src != score:
                 raise DatasetError(f"overlay {corruption!r} corrupts the {src} scores but training asked for "
                                    f"{score} scores; pass --score {src} or make an overlay on {score} scores")
 
@@ -130,20 +157,23 @@ class DatasetLabels:
 
     def __call__(self, scene_id: int) -> LabelRows:
         lab = self._labels.load_scene_labels(self.root, scene_id)
-        if self.corruption is None:
-            table = self._labels.make_label_table(lab, self.score)
-            n = len(table)
-            obs = np.ones(n, dtype=bool)
-            angle_obs, width_obs, score_obs = table.angle_index, table.width, table.score
-        else:
+        table = self._overlays.scored_label_table(lab, self.score)
+        n = len(table)
+        obs = np.ones(n, dtype=bool)
+        angle_obs, width_obs, score_obs = table.angle_index, table.width, table.score
+        units: dict[str, object] = {}
+        if self.unit == self._overlays.UNIT_POINT_VIEW:
+            m = self._overlays.unit_masks(self.root, scene_id, self.corruption)
+            units = {"hidden_units": m.hidden, "scaled_units": m.scaled, "noise_factor": m.factor}
+        elif self.unit == self._overlays.UNIT_ROW:
             ol = self._overlays.observed_labels(self.root, scene_id, corruption=self.corruption)
-            table = ol.clean
             obs = ol.observed.astype(bool)
             # Missing rows carry -1 / NaN observed values; the clean ones stand in (never read: observed=False).
             angle_obs = np.where(obs, ol.angle_index, table.angle_index)
             width_obs = np.where(obs, ol.width, table.width)
             score_obs = np.where(obs, ol.score, table.score)
-        known = table.verified.astype(bool) if self.score == "physical" else np.ones(len(table), dtype=bool)
+        known = table.verified.astype(bool) if self.score == "physical" else np.ones(n, dtype=bool)
+        physics = table.verified.astype(bool) if self.score in ("physical", "hybrid") else np.zeros(n, dtype=bool)
         return LabelRows(
             views=lab.views, angles=lab.angles, depths=lab.depths,
             point_object_id=lab.point_object_id.astype(np.int64), points_world=lab.points_world.astype(np.float64),
@@ -153,4 +183,5 @@ class DatasetLabels:
             width_clean=table.width.astype(np.float32), score_clean=table.score.astype(np.float32),
             score_known=known, observed=obs, angle_obs=np.asarray(angle_obs).astype(np.int64),
             width_obs=np.asarray(width_obs).astype(np.float32), score_obs=np.asarray(score_obs).astype(np.float32),
+            score_from_physics=physics, **units,
         )

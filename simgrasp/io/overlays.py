@@ -1,14 +1,23 @@
-"""Corruption overlays on disk: layout, writer, readers, and the observed-vs-clean label reader.
+"""Corruption overlays on disk: layout, writer, readers, and the observed-vs-clean label readers.
 
 This module owns the overlay format (written by `simgrasp.corrupt`, read by statistics and training).
 An overlay never modifies the clean labels (`simgrasp.io.labels`); it sits beside them::
 
     DATASET/corruptions/NAME/
-        meta.json            # artifact_meta (kind "corruption-overlay"): parent_hash = hash of the clean
-                             # label files, config (model, params, score source), seed, achieved ratios,
-                             # per-scene records (rows, seed, sha256 of the clean labels.npz, counts)
-        scene_00000.npz      # one per labelled scene, rows aligned with the scene's label table
-                             # (`simgrasp.io.labels.LabelTable`, ascending cell), N rows:
+        meta.json            # artifact_meta (kind "corruption-overlay", overlay_schema_version 2):
+                             # parent_hash = hash of the clean label files, config (model, params, score
+                             # source), unit ("point-view" or "row"), seed, achieved ratios, per-scene
+                             # records (seed, sha256 of the clean labels.npz, counts)
+        scene_00000.npz      # one per labelled scene
+
+    unit overlays (unit "point-view": missing, noisy, missing-object, missing-visibility), P grasp
+    points x V views of the scene's candidate grid, one entry per (point, view) ground-truth unit:
+            hidden           #   (P, V) bool  the unit's ground truth is missing: every (angle, depth) cell
+                             #                and every target it feeds (view, angle, score, width, tolerance)
+            scaled           #   (P, V) bool  the unit's rotation and width targets are multiplied by
+                             #                config.params.factor (scores, views, objectness stay clean)
+    row overlays (unit "row": label-value models and missing-valid), N rows aligned with the scene's
+    label table (`simgrasp.io.labels.LabelTable`, ascending cell):
             observed         #   (N,) bool        False: the label is missing (unobserved)
             angle_index      #   (N,) int16       observed in-plane angle index (angle = index * pi / A); -1 missing
             width            #   (N,) float32 m   observed width; NaN missing
@@ -17,13 +26,15 @@ An overlay never modifies the clean labels (`simgrasp.io.labels`); it sits besid
             center_offset    #   (N,3) float32 m  observed minus clean grasp point, world frame (only written
                              #                    by models that move centres; absent: zero)
 
-The whole NAME directory is built under a temporary name and renamed into place in one step, so a
-directory `corruptions/NAME` with a meta.json is always complete. Numpy, json and `simgrasp.core` only:
-no mujoco, no torch.
+Schema 1 overlays (written before the unit models: `missing` then hid only valid cells, `noisy` moved
+cells) are refused with a message naming the rerun command. The whole NAME directory is built under a
+temporary name and renamed into place in one step, so a directory `corruptions/NAME` with a meta.json
+is always complete. Numpy, json and `simgrasp.core` only: no mujoco, no torch.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from collections.abc import Iterator
@@ -37,14 +48,24 @@ import numpy as np
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_write_json, is_temporary, npz_bytes
 from simgrasp.io.hashing import sha256_bytes, sha256_file, sha256_json
-from simgrasp.io.labels import LABELS_META, LABELS_NPZ, LabelTable, label_table, labeled_scene_ids
+from simgrasp.io.labels import (
+    LABELS_META,
+    LABELS_NPZ,
+    LabelTable,
+    SceneLabels,
+    labeled_scene_ids,
+    load_scene_labels,
+    make_label_table,
+)
 
 OVERLAY_KIND = "corruption-overlay"
-OVERLAY_SCHEMA_VERSION = 1
+OVERLAY_SCHEMA_VERSION = 2
+UNIT_POINT_VIEW = "point-view"
+UNIT_ROW = "row"
 CORRUPTIONS_DIR = "corruptions"
 OVERLAY_META = "meta.json"
 
-# name: (dtype, trailing shape); every array has N rows.
+# name: (dtype, trailing shape); every array has N rows (row overlays).
 OVERLAY_ARRAYS: dict[str, tuple[str, tuple[int, ...]]] = {
     "observed": ("bool", ()),
     "angle_index": ("int16", ()),
@@ -53,6 +74,7 @@ OVERLAY_ARRAYS: dict[str, tuple[str, tuple[int, ...]]] = {
     "changed": ("bool", ()),
 }
 OPTIONAL_ARRAYS: dict[str, tuple[str, tuple[int, ...]]] = {"center_offset": ("float32", (3,))}
+UNIT_ARRAYS = ("hidden", "scaled")  # (P, V) bool each (unit overlays)
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.=+-]{0,99}$")
 
@@ -105,7 +127,10 @@ def clean_labels_hash(dataset: str | Path, scene_ids: list[int] | None = None) -
 
 
 def _checked(arrays: dict[str, np.ndarray], where: str) -> dict[str, np.ndarray]:
-    """The overlay arrays cast to their dtypes, with every shape checked against the row count."""
+    """The overlay arrays of one scene cast to their dtypes, with every shape checked: either the two
+    (P, V) unit masks or the N-row arrays of a row overlay."""
+    if "hidden" in arrays or "scaled" in arrays:
+        return _checked_units(arrays, where)
     missing = sorted(set(OVERLAY_ARRAYS) - set(arrays))
     unknown = sorted(set(arrays) - set(OVERLAY_ARRAYS) - set(OPTIONAL_ARRAYS))
     if missing or unknown:
@@ -119,6 +144,16 @@ def _checked(arrays: dict[str, np.ndarray], where: str) -> dict[str, np.ndarray]
         if a.shape != (n, *tail):
             raise InputError(f"{where}: overlay array {name!r} has shape {a.shape}, expected {(n, *tail)}")
         out[name] = a
+    return out
+
+
+def _checked_units(arrays: dict[str, np.ndarray], where: str) -> dict[str, np.ndarray]:
+    if sorted(arrays) != sorted(UNIT_ARRAYS):
+        raise InputError(f"{where}: a unit overlay holds exactly {list(UNIT_ARRAYS)}, got {sorted(arrays)}")
+    out = {k: np.ascontiguousarray(np.asarray(arrays[k]).astype(bool, copy=False)) for k in UNIT_ARRAYS}
+    if out["hidden"].ndim != 2 or out["hidden"].shape != out["scaled"].shape:
+        raise InputError(f"{where}: unit masks must be (P, V) alike, got {out['hidden'].shape} and "
+                         f"{out['scaled'].shape}")
     return out
 
 
@@ -170,18 +205,47 @@ def overlay_writer(dataset: str | Path, name: str, overwrite: bool = False) -> I
 # --- reading -----------------------------------------------------------------------------------------------
 
 
+def rerun_command(dataset: str | Path, name: str, meta: dict[str, Any]) -> str:
+    """The `simgrasp corrupt` command that rewrites overlay NAME with this simgrasp, from its meta.json."""
+    cfg = meta.get("config") or {}
+    model, params = cfg.get("model", "MODEL"), dict(cfg.get("params") or {})
+    if model == "missing":
+        how = f"--missing {params.get('kappa', 'K1')}"
+    elif model == "noisy":
+        how = f"--noisy {params.get('kappa', 'K2')} --factor {params.get('factor', 'EPS')}"
+    else:
+        how = " ".join([f"--model {model}"] + [f"--param {k}={v}" for k, v in params.items()])
+    seed = meta.get("seed", 0)
+    return f"simgrasp corrupt {dataset} --name {name} {how}" + (f" --seed {seed}" if seed else "") + " --force"
+
+
 def read_overlay_meta(dataset: str | Path, name: str) -> dict[str, Any]:
-    """meta.json of overlay NAME, checked for kind and schema version."""
+    """meta.json of overlay NAME, checked for kind and schema version (an old schema is refused with the
+    command that rewrites it)."""
     p = overlay_dir(dataset, name) / OVERLAY_META
     if not p.is_file():
         have = list_overlays(dataset)
         raise DatasetError(f"{dataset}: no corruption overlay {name!r} (overlays: {', '.join(have) or 'none'}); "
                            f"make one with `simgrasp corrupt {dataset} --name {name} ...`")
     meta = json.loads(p.read_text())
-    if meta.get("kind") != OVERLAY_KIND or meta.get("overlay_schema_version") != OVERLAY_SCHEMA_VERSION:
-        raise DatasetError(f"{p}: kind {meta.get('kind')!r}, overlay schema {meta.get('overlay_schema_version')}; "
-                           f"this simgrasp reads {OVERLAY_KIND!r} schema {OVERLAY_SCHEMA_VERSION}: recreate it")
+    version = meta.get("overlay_schema_version")
+    if meta.get("kind") == OVERLAY_KIND and isinstance(version, int) and version < OVERLAY_SCHEMA_VERSION:
+        raise DatasetError(f"overlay {name!r} of {dataset} was written by the old corruption models (overlay schema "
+                           f"{version}: missing hid only valid cells, noisy moved cells); rewrite it with "
+                           f"`{rerun_command(dataset, name, meta)}`")
+    if meta.get("kind") != OVERLAY_KIND or version != OVERLAY_SCHEMA_VERSION:
+        raise DatasetError(f"{p}: kind {meta.get('kind')!r}, overlay schema {version}; this simgrasp reads "
+                           f"{OVERLAY_KIND!r} schema {OVERLAY_SCHEMA_VERSION}: rewrite it with "
+                           f"`{rerun_command(dataset, name, meta)}`")
     return meta
+
+
+def overlay_unit(meta: dict[str, Any]) -> str:
+    """UNIT_POINT_VIEW or UNIT_ROW: what the overlay's scene files hold."""
+    unit = meta.get("unit")
+    if unit not in (UNIT_POINT_VIEW, UNIT_ROW):
+        raise DatasetError(f"overlay {meta.get('name')!r}: unit {unit!r} is neither {UNIT_POINT_VIEW!r} nor {UNIT_ROW!r}")
+    return unit
 
 
 def read_overlay_scene(dataset: str | Path, name: str, scene_id: int) -> dict[str, np.ndarray]:
@@ -197,7 +261,8 @@ def read_overlay_scene(dataset: str | Path, name: str, scene_id: int) -> dict[st
 class ObservedLabels:
     """One scene's labels as the corrupted annotator saw them, with the clean ones beside them.
 
-    `clean` is the clean label table (its `score` is the overlay's score source, physical or analytic).
+    `clean` is the clean label table (its `score` is the overlay's score source: physical, analytic or
+    hybrid).
     The other arrays are row-aligned with it: use a row's observed values only where `observed` is
     True. `angle` is the observed angle in rad; `center_offset` (N,3) m is zero unless the overlay moved
     grasp centres (observed grasp point = clean grasp point + offset).
@@ -230,12 +295,28 @@ class ObservedLabels:
         return out
 
 
-def observed_labels(dataset: str | Path, scene_id: int, corruption: str, check: bool = True) -> ObservedLabels:
-    """Observed (overlay NAME = `corruption`) and clean labels of one scene, side by side.
+SCORE_SOURCES = ("physical", "analytic", "hybrid")
+# The score source training and row overlays use by default (chosen from measurements: docs/benchmarks.md,
+# "Score source"); numpy side, so that both the corruption and the learning side read one constant.
+DEFAULT_SCORE_SOURCE = "hybrid"
 
-    With `check` the scene's clean labels.npz must still be the file the overlay was made from (else a
-    DatasetError: recreate the overlay).
-    """
+
+def scored_label_table(labels: SceneLabels, source: str) -> LabelTable:
+    """The label table of one scene with `score` from `source`: "physical" (verified cells; NaN elsewhere,
+    tell apart with `verified`), "analytic" (force closure) or "hybrid" (physical where verified,
+    analytic elsewhere)."""
+    if source not in SCORE_SOURCES:
+        raise InputError(f"score source {source!r}; use one of {', '.join(SCORE_SOURCES)}")
+    if source != "hybrid":
+        return make_label_table(labels, source)
+    t = make_label_table(labels, "physical")
+    score = np.where(t.verified, t.score_physical, t.score_analytic).astype(np.float32)
+    return dataclasses.replace(t, score=score, score_source="hybrid")
+
+
+def _checked_scene(dataset: str | Path, corruption: str, scene_id: int, check: bool) -> dict[str, Any]:
+    """meta.json of overlay `corruption`, after checking it covers the scene and (with `check`) that the
+    scene's clean labels.npz is still the file the overlay was made from."""
     meta = read_overlay_meta(dataset, corruption)
     rec = meta.get("scenes", {}).get(str(int(scene_id)))
     if rec is None:
@@ -243,12 +324,49 @@ def observed_labels(dataset: str | Path, scene_id: int, corruption: str, check: 
                            f"(it covers {len(meta.get('scenes', {}))} scenes)")
     if check and scene_labels_sha256(dataset, scene_id) != rec["labels_sha256"]:
         raise DatasetError(f"{dataset}: the clean labels of scene {scene_id} changed after overlay {corruption!r} "
-                           f"was made; recreate it with `simgrasp corrupt ... --name {corruption} --force`")
-    clean = label_table(dataset, scene_id, score=meta["config"]["score_source"])
+                           f"was made; rewrite it with `{rerun_command(dataset, corruption, meta)}`")
+    return meta
+
+
+@dataclass(frozen=True, eq=False)
+class UnitMasks:
+    """One scene's unit overlay: (P, V) `hidden` and `scaled` masks over (grasp point, view) units, and
+    the factor the scaled units' rotation and width are multiplied by (1.0 when nothing is scaled)."""
+
+    hidden: np.ndarray
+    scaled: np.ndarray
+    factor: float
+    corruption: str
+    model: str
+
+
+def unit_masks(dataset: str | Path, scene_id: int, corruption: str, check: bool = True) -> UnitMasks:
+    """The (point, view) masks of unit overlay `corruption` for one scene (see the module docstring)."""
+    meta = _checked_scene(dataset, corruption, scene_id, check)
+    if overlay_unit(meta) != UNIT_POINT_VIEW:
+        raise DatasetError(f"overlay {corruption!r} holds label-table rows, not unit masks; read it with "
+                           "`observed_labels`")
+    arr = read_overlay_scene(dataset, corruption, scene_id)
+    factor = float(meta["config"]["params"].get("factor", 1.0))
+    return UnitMasks(hidden=arr["hidden"], scaled=arr["scaled"], factor=factor, corruption=corruption,
+                     model=meta["config"]["model"])
+
+
+def observed_labels(dataset: str | Path, scene_id: int, corruption: str, check: bool = True) -> ObservedLabels:
+    """Observed (row overlay NAME = `corruption`) and clean labels of one scene, side by side.
+
+    With `check` the scene's clean labels.npz must still be the file the overlay was made from (else a
+    DatasetError naming the command that rewrites the overlay).
+    """
+    meta = _checked_scene(dataset, corruption, scene_id, check)
+    if overlay_unit(meta) != UNIT_ROW:
+        raise DatasetError(f"overlay {corruption!r} holds (point, view) unit masks, not label rows; read it "
+                           "with `unit_masks`")
+    clean = scored_label_table(load_scene_labels(dataset, scene_id), meta["config"]["score_source"])
     arr = read_overlay_scene(dataset, corruption, scene_id)
     if len(arr["observed"]) != len(clean):
         raise DatasetError(f"overlay {corruption!r} scene {scene_id}: {len(arr['observed'])} rows but the label "
-                           f"table has {len(clean)}; recreate the overlay")
+                           f"table has {len(clean)}; rewrite it with `{rerun_command(dataset, corruption, meta)}`")
     offset = arr.get("center_offset")
     if offset is None:
         offset = np.zeros((len(clean), 3), dtype=np.float32)

@@ -4,7 +4,8 @@ and reference baselines (pure torch, on logits; never imports mujoco).
 Paper losses (`robust`): `soft_pseudo_targets` (Eq. 1), `missing_label_loss` (L_m = λ1·L_w + λ2·L_u,
 L_u = Eq. 2), `label_smoothing_targets` and `noisy_label_loss` (Eq. 3). Baselines (`baselines`):
 cross entropy, hard pseudo-labels / FixMatch, symmetric CE, generalized CE, label smoothing.
-`EMATeacher` serves the "teacher" target variant; `LOSSES` maps names to one calling convention.
+`EMATeacher` serves the "teacher" target variant; `LOSSES` maps names to one calling convention and
+`resolve_loss` turns a name (``robust`` -> the chosen variant) into the record a run writes.
 """
 
 from simgrasp.losses.baselines import (
@@ -14,10 +15,20 @@ from simgrasp.losses.baselines import (
     label_smoothing_cross_entropy,
     symmetric_cross_entropy,
 )
-from simgrasp.losses.registry import LOSSES, fixmatch_loss, get_loss, robust_loss
+from simgrasp.losses.registry import (
+    DEFAULT_ROBUST,
+    LOSSES,
+    ROBUST_VARIANTS,
+    ResolvedLoss,
+    fixmatch_loss,
+    get_loss,
+    resolve_loss,
+    robust_loss,
+)
 from simgrasp.losses.robust import (
     PSEUDO_TARGETS,
     MissingLabelComponents,
+    confident_rows,
     label_smoothing_targets,
     missing_label_loss,
     noisy_label_loss,
@@ -28,7 +39,12 @@ from simgrasp.losses.robust import (
 from simgrasp.losses.teacher import EMATeacher
 
 __all__ = [
+    "DEFAULT_ROBUST",
     "LOSSES",
+    "ROBUST_VARIANTS",
+    "ResolvedLoss",
+    "confident_rows",
+    "resolve_loss",
     "PSEUDO_TARGETS",
     "EMATeacher",
     "MissingLabelComponents",

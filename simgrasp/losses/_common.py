@@ -73,14 +73,26 @@ def check_unit_interval(value: float, name: str, *, open_low: bool = False, open
     return v
 
 
+def masked_logits(logits: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """`logits` with the rows outside `mask` replaced by zeros (their gradient is exactly zero).
+
+    Every loss applies this to its inputs before computing per-sample terms. Zeroing only the per-sample
+    losses (`reduce`) keeps an inf/NaN of an excluded row out of the value, but not out of the gradient:
+    the chain rule multiplies the zero upstream gradient by that row's non-finite local derivative
+    (0 * NaN = NaN), and the NaN reaches every shared weight of the network.
+    """
+    return torch.where(mask[:, None], logits, torch.zeros((), dtype=logits.dtype, device=logits.device))
+
+
 def reduce(per_sample: torch.Tensor, mask: torch.Tensor, reduction: str,
            denominator: torch.Tensor | float | None = None) -> torch.Tensor:
     """Reduce per-sample losses over the masked samples.
 
     Excluded samples are zeroed with `torch.where` (not multiplied), so an inf/NaN in an excluded
-    sample never leaks into the result or its gradient. `denominator` overrides the count used by
-    ``"mean"`` (FixMatch-style means divide by all unlabeled samples, not just the confident ones).
-    An empty selection gives 0 (still attached to the graph) rather than NaN.
+    sample never leaks into the result. Its gradient is kept finite only if the inputs of excluded rows
+    were made finite first (`masked_logits`, which every loss here applies). `denominator` overrides the
+    count used by ``"mean"`` (FixMatch-style means divide by all unlabeled samples, not just the confident
+    ones). An empty selection gives 0 (still attached to the graph) rather than NaN.
     """
     check_reduction(reduction)
     zero = torch.zeros((), dtype=per_sample.dtype, device=per_sample.device)

@@ -2,7 +2,7 @@
 
 Owns: plain cross entropy, the paper's preliminary hard pseudo-label loss L_p (= FixMatch's
 unlabeled term, γ = 0.95), symmetric cross entropy (Wang et al., ICCV 2019: α·CE + β·RCE with
-log 0 clamped to A = −4; CIFAR-10 defaults α = 0.1, β = 1.0), generalized cross entropy (Zhang &
+log 0 clamped to A = ln 1e-4 ≈ −9.21, see `SCE_LOG_CLAMP`; CIFAR-10 defaults α = 0.1, β = 1.0), generalized cross entropy (Zhang &
 Sabuncu, NeurIPS 2018: (1 − p_y^q)/q, q = 0.7) and plain label-smoothing cross entropy. All take
 (N, C) logits, an optional (N,) boolean mask and a reduction ("mean" over the masked samples by
 default).
@@ -10,12 +10,20 @@ default).
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 
 from simgrasp.core.errors import InputError
-from simgrasp.losses._common import check_labels, check_logits, check_mask, check_unit_interval, reduce
+from simgrasp.losses._common import check_labels, check_logits, check_mask, check_unit_interval, masked_logits, reduce
 from simgrasp.losses.robust import label_smoothing_targets, unlabeled_loss
+
+# SCE's A (the value of log 0 in RCE). The paper's text says "A = -4"; its reference implementation
+# (SCELoss-Reproduce) clamps the one-hot label to [1e-4, 1] before the natural log, i.e. A = ln 1e-4 =
+# -9.21 (the -4 is the base-10 exponent). The published alpha = 0.1, beta = 1.0 were tuned with that
+# code, so the default follows the code; pass log_clamp=-4.0 for the text's value.
+SCE_LOG_CLAMP = math.log(1e-4)
 
 
 def cross_entropy(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor | None = None,
@@ -24,6 +32,7 @@ def cross_entropy(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
     c = check_logits(logits)
     check_labels(labels, logits.shape[0], c)
     m = check_mask(mask, logits.shape[0], logits.device)
+    logits = masked_logits(logits, m)
     return reduce(F.cross_entropy(logits, labels.long(), reduction="none"), m, reduction)
 
 
@@ -41,18 +50,20 @@ def hard_pseudo_label_loss(logits_unlabeled: torch.Tensor, gamma: float = 0.95,
 
 
 def symmetric_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, alpha: float = 0.1,
-                            beta: float = 1.0, log_clamp: float = -4.0, mask: torch.Tensor | None = None,
+                            beta: float = 1.0, log_clamp: float = SCE_LOG_CLAMP, mask: torch.Tensor | None = None,
                             reduction: str = "mean") -> torch.Tensor:
     """Symmetric cross entropy (Wang et al. 2019): α·CE + β·RCE, RCE = −Σ p log q with the one-hot q's
-    log 0 clamped to A (`log_clamp`, the paper's A = −4), i.e. RCE = −A·(1 − p_y).
+    log 0 clamped to A (`log_clamp`, default ln 1e-4 as in the reference code, see `SCE_LOG_CLAMP`),
+    i.e. RCE = −A·(1 − p_y).
 
     Defaults α = 0.1, β = 1.0 are that paper's CIFAR-10 values.
     """
     c = check_logits(logits)
     check_labels(labels, logits.shape[0], c)
     m = check_mask(mask, logits.shape[0], logits.device)
+    logits = masked_logits(logits, m)
     if log_clamp >= 0:
-        raise InputError(f"log_clamp={log_clamp}; A must be negative (Wang et al. use A = -4)")
+        raise InputError(f"log_clamp={log_clamp}; A must be negative (the reference code uses A = ln 1e-4 = -9.21)")
     ce = F.cross_entropy(logits, labels.long(), reduction="none")
     p_y = torch.softmax(logits, dim=1).gather(1, labels.long()[:, None])[:, 0]
     rce = -log_clamp * (1.0 - p_y)
@@ -66,6 +77,7 @@ def generalized_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, q: flo
     c = check_logits(logits)
     check_labels(labels, logits.shape[0], c)
     m = check_mask(mask, logits.shape[0], logits.device)
+    logits = masked_logits(logits, m)
     q = check_unit_interval(q, "q", open_low=True)
     log_py = F.log_softmax(logits, dim=1).gather(1, labels.long()[:, None])[:, 0]
     return reduce((1.0 - torch.exp(q * log_py)) / q, m, reduction)
@@ -78,5 +90,6 @@ def label_smoothing_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, de
     c = check_logits(logits)
     check_labels(labels, logits.shape[0], c)
     m = check_mask(mask, logits.shape[0], logits.device)
+    logits = masked_logits(logits, m)
     s = label_smoothing_targets(labels, c, delta, dtype=logits.dtype)
     return reduce(-(s * F.log_softmax(logits, dim=1)).sum(dim=1), m, reduction)

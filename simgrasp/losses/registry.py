@@ -1,4 +1,4 @@
-"""Named losses with one calling convention, for a training loop that swaps losses by name.
+"""Named losses with one calling convention, and the resolution of a loss name to its full record.
 
 Owns `LOSSES`: name → callable ``loss(logits (N, C), labels (N,) long, **params) -> scalar`` where a
 label of −1 marks a missing label. Every entry also accepts ``mask`` ((N,) bool, False = padding or
@@ -7,28 +7,40 @@ label of −1 marks a missing label. Every entry also accepts ``mask`` ((N,) boo
 
 * ``baseline``: cross entropy on labeled rows; missing rows are masked out (GraspNet's loss with the
   missing label simply absent).
-* ``robust``: the paper. Missing rows go through `missing_label_loss` (L_u, Eq. (2), with params
-  gamma, xi, lambda1, lambda2, target, teacher_logits ((N, C), rows aligned with `logits`)).
-  The labeled rows use CE (L_w), or with ``delta=`` given the noisy-label loss L_n of Eq. (3)
-  (params delta, alpha1, alpha2) — the paper applies L_n to OperationNet under noisy labels.
+* ``robust-paper``, ``robust-hard``, ``robust-teacher``: the paper's L_m = λ1·L_w + λ2·L_u (Eq. (2))
+  with the three readings of its soft pseudo-target ŝ (DESIGN section 8): ŝ from the student's
+  detached prediction (the paper, literally: a confidence penalty toward uniform), ŝ on the one-hot
+  argmax (a smoothed hard pseudo-label) and ŝ from an EMA teacher's prediction (``teacher_logits``).
+  Params gamma, xi, lambda1, lambda2; with ``delta=`` the labeled rows use the noisy-label loss L_n of
+  Eq. (3) (params delta, alpha1, alpha2) instead of CE, as the paper applies it to OperationNet.
+  ``robust`` is the name of the variant chosen from measurements, `DEFAULT_ROBUST`
+  (docs/benchmarks.md, "Robust-loss variant"); it always resolves to that explicit name.
 * ``fixmatch``: CE on labeled rows + lambda_u·L_p (hard pseudo-labels, γ = 0.95) on missing rows.
-* ``sce``, ``gce``, ``ls``: symmetric CE (α = 0.1, β = 1, A = −4), generalized CE (q = 0.7), label
+* ``sce``, ``gce``, ``ls``: symmetric CE (α = 0.1, β = 1, A = ln 1e-4), generalized CE (q = 0.7), label
   smoothing (δ = 0.9) on labeled rows; missing rows are masked out like ``baseline``.
 
 Means: the labeled term is averaged over the labeled rows and the unlabeled term over all missing
 rows (FixMatch-style), then the terms are added with their weights.
+
+`resolve_loss(name, params, noisy_delta)` returns a `ResolvedLoss`: the registry entry that runs, what
+was asked for, and every parameter with its default filled in (target variant, γ, ξ, λ1, λ2, δ, α1,
+α2, and the baselines' own); training writes its `as_dict()` into RUN/config.json and results tables
+print it (`ResolvedLoss.label`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Protocol
+import functools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any, Protocol
 
 import torch
 
 from simgrasp.core.errors import InputError
 from simgrasp.losses._common import check_labels, check_logits, check_mask, check_reduction
 from simgrasp.losses.baselines import (
+    SCE_LOG_CLAMP,
     cross_entropy,
     generalized_cross_entropy,
     hard_pseudo_label_loss,
@@ -78,7 +90,7 @@ def robust_loss(
     xi: float = 0.9,
     lambda1: float = 1.0,
     lambda2: float = 1.0,
-    target: str = "paper",
+    target: str = "hard",
     teacher_logits: torch.Tensor | None = None,
     delta: float | None = None,
     alpha1: float = 1.0,
@@ -109,14 +121,108 @@ def fixmatch_loss(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
     return _combine(lab, unl, 1.0, lambda_u, reduction)
 
 
+ROBUST_VARIANTS = {"robust-paper": "paper", "robust-hard": "hard", "robust-teacher": "teacher"}
+# Chosen from measurements (docs/benchmarks.md, "Robust-loss variant"); `--loss robust` resolves to it.
+DEFAULT_ROBUST = "robust-hard"
+
+
+def _robust_variant(target: str) -> HeadLoss:
+    fn = functools.partial(robust_loss, target=target)
+    fn.__doc__ = f"robust_loss with target={target!r} (DESIGN section 8)."  # type: ignore[attr-defined]
+    return fn  # type: ignore[return-value]
+
+
 LOSSES: dict[str, HeadLoss] = {
     "baseline": _labeled_only(cross_entropy),
-    "robust": robust_loss,
+    "robust": _robust_variant(ROBUST_VARIANTS[DEFAULT_ROBUST]),
+    **{name: _robust_variant(t) for name, t in ROBUST_VARIANTS.items()},
     "fixmatch": fixmatch_loss,
     "sce": _labeled_only(symmetric_cross_entropy),
     "gce": _labeled_only(generalized_cross_entropy),
     "ls": _labeled_only(label_smoothing_cross_entropy),
 }
+
+# Every parameter each loss family takes, with its default (the record lists all of them).
+ROBUST_DEFAULTS = {"gamma": 0.95, "xi": 0.9, "lambda1": 1.0, "lambda2": 1.0, "alpha1": 1.0, "alpha2": 1.0}
+PARAM_DEFAULTS: dict[str, dict[str, Any]] = {
+    "baseline": {},
+    "fixmatch": {"gamma": 0.95, "lambda_u": 1.0},
+    "sce": {"alpha": 0.1, "beta": 1.0, "log_clamp": SCE_LOG_CLAMP},
+    "gce": {"q": 0.7},
+    "ls": {"delta": 0.9},
+    **{name: dict(ROBUST_DEFAULTS) for name in ROBUST_VARIANTS},
+}
+RECORD_FIELDS = ("target", "gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2")
+
+
+@dataclass(frozen=True)
+class ResolvedLoss:
+    """A loss name resolved: `name` is the registry entry that runs, `requested` what was asked for,
+    `params` every parameter passed to every head (defaults filled, sorted), `delta` the noisy-label δ
+    applied to the OperationNet heads (robust variants only; None: L_n off)."""
+
+    name: str
+    requested: str
+    params: tuple[tuple[str, Any], ...]
+    delta: float | None = None
+
+    @property
+    def family(self) -> str:
+        return "robust" if self.name in ROBUST_VARIANTS else self.name
+
+    @property
+    def target(self) -> str | None:
+        return ROBUST_VARIANTS.get(self.name)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The record written with a run: loss, family, requested, target variant, γ, ξ, λ1, λ2, δ, α1, α2
+        (None where the loss has no such parameter) and every parameter ("params")."""
+        p = dict(self.params)
+        rec: dict[str, Any] = {"loss": self.name, "family": self.family, "requested": self.requested}
+        for k in RECORD_FIELDS:
+            rec[k] = self.target if k == "target" else (self.delta if k == "delta" and self.family == "robust"
+                                                        else p.get(k))
+        rec["params"] = p
+        return rec
+
+    def label(self) -> str:
+        """One line for results tables, e.g. "robust-hard (gamma 0.95, xi 0.9, lambda 1/1, delta -, alpha 1/1)"."""
+        r = self.as_dict()
+        if self.family != "robust":
+            inner = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in r["params"].items())
+            return f"{self.name} ({inner})" if inner else self.name
+        d = "-" if self.delta is None else f"{self.delta:g}"
+        return (f"{self.name} (gamma {r['gamma']:g}, xi {r['xi']:g}, lambda {r['lambda1']:g}/{r['lambda2']:g}, "
+                f"delta {d}, alpha {r['alpha1']:g}/{r['alpha2']:g})")
+
+
+def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta: float | None = None
+                 ) -> ResolvedLoss:
+    """The `ResolvedLoss` of loss `name` with `params` (defaults filled in; an InputError names a bad name
+    or parameter). "robust" resolves to `DEFAULT_ROBUST`, or with params target=T to "robust-T".
+    `noisy_delta` (the paper's L_n on OperationNet) is allowed for the robust variants only."""
+    params = dict(params or {})
+    requested = name
+    if name == "robust":
+        name = f"robust-{params.pop('target')}" if "target" in params else DEFAULT_ROBUST
+    elif name in ROBUST_VARIANTS and "target" in params:
+        if params.pop("target") != ROBUST_VARIANTS[name]:
+            raise InputError(f"loss {name!r} fixes target={ROBUST_VARIANTS[name]!r}; drop the target parameter or "
+                             f"use loss robust-<target>")
+    if name not in PARAM_DEFAULTS:
+        raise InputError(f"unknown loss {requested!r}; choose one of {sorted(LOSSES)} "
+                         f"(robust targets: {', '.join(ROBUST_VARIANTS.values())})")
+    defaults = PARAM_DEFAULTS[name]
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise InputError(f"loss {name!r} has no parameter {unknown[0]!r}; its parameters: "
+                         f"{', '.join(defaults) or 'none'}")
+    if noisy_delta is not None and name not in ROBUST_VARIANTS:
+        raise InputError(f"noisy_delta applies the paper's L_n, which belongs to the robust losses; got {name!r}")
+    full = {k: (float(params[k]) if isinstance(defaults[k], float) else params[k]) if k in params else v
+            for k, v in defaults.items()}
+    return ResolvedLoss(name=name, requested=requested, params=tuple(sorted(full.items())),
+                        delta=None if noisy_delta is None else float(noisy_delta))
 
 
 def get_loss(name: str) -> HeadLoss:

@@ -34,6 +34,7 @@ from simgrasp.losses._common import (
     check_mask,
     check_reduction,
     check_unit_interval,
+    masked_logits,
     reduce,
 )
 
@@ -85,10 +86,10 @@ class MissingLabelComponents:
     target: str
 
 
-def _pseudo_source(
-    logits_unlabeled: torch.Tensor, target: str, teacher_logits: torch.Tensor | None
-) -> torch.Tensor:
-    """Detached probabilities that define both the γ mask and ŝ for the chosen target variant."""
+def pseudo_source(logits_unlabeled: torch.Tensor, target: str, teacher_logits: torch.Tensor | None
+                  ) -> torch.Tensor:
+    """Detached probabilities that define both the γ mask and ŝ for the chosen target variant (the
+    student's own prediction for "paper" and "hard", the teacher's for "teacher")."""
     if target not in PSEUDO_TARGETS:
         raise InputError(f"target={target!r}; choose one of {PSEUDO_TARGETS} (DESIGN section 8)")
     if target == "teacher":
@@ -100,6 +101,19 @@ def _pseudo_source(
                              f"{tuple(logits_unlabeled.shape)} like logits_unlabeled")
         return torch.softmax(teacher_logits.detach().to(logits_unlabeled.dtype), dim=1)
     return torch.softmax(logits_unlabeled.detach(), dim=1)
+
+
+def confident_rows(logits_unlabeled: torch.Tensor, gamma: float, target: str = "paper",
+                   teacher_logits: torch.Tensor | None = None, unlabeled_mask: torch.Tensor | None = None
+                   ) -> torch.Tensor:
+    """(N,) bool: the rows whose L_u term the γ mask keeps, μ(max p̂ > γ), among the valid unlabeled rows
+    (what `unlabeled_loss` uses; training reports the fraction per head)."""
+    n = logits_unlabeled.shape[0]
+    valid = check_mask(unlabeled_mask, n, logits_unlabeled.device, "unlabeled_mask")
+    z = masked_logits(logits_unlabeled.detach(), valid)
+    t = None if teacher_logits is None else masked_logits(teacher_logits.detach(), valid)
+    conf = pseudo_source(z, target, t).max(dim=1).values
+    return (conf > check_unit_interval(gamma, "gamma")) & valid
 
 
 def unlabeled_loss(
@@ -121,7 +135,10 @@ def unlabeled_loss(
     n = logits_unlabeled.shape[0]
     valid = check_mask(unlabeled_mask, n, logits_unlabeled.device, "unlabeled_mask")
     gamma = check_unit_interval(gamma, "gamma")
-    src = _pseudo_source(logits_unlabeled, target, teacher_logits)
+    logits_unlabeled = masked_logits(logits_unlabeled, valid)
+    if teacher_logits is not None and teacher_logits.shape == logits_unlabeled.shape:
+        teacher_logits = masked_logits(teacher_logits, valid)
+    src = pseudo_source(logits_unlabeled, target, teacher_logits)
     conf, arg = src.max(dim=1)
     confident = (conf > gamma) & valid
     base = F.one_hot(arg, c).to(src.dtype) if target == "hard" else src
@@ -172,7 +189,7 @@ def missing_label_loss(
         raise InputError(f"logits_labeled has C={c} but logits_unlabeled has C={cu}; they must match")
     check_labels(labels, logits_labeled.shape[0], c)
     lmask = check_mask(labeled_mask, logits_labeled.shape[0], logits_labeled.device, "labeled_mask")
-    ce = F.cross_entropy(logits_labeled, labels.long(), reduction="none")
+    ce = F.cross_entropy(masked_logits(logits_labeled, lmask), labels.long(), reduction="none")
     l_w = reduce(ce, lmask, reduction)
     l_u, confident = unlabeled_loss(logits_unlabeled, gamma, xi, target, teacher_logits, unlabeled_mask,
                                     reduction)
@@ -240,6 +257,7 @@ def noisy_label_loss(
     c = check_logits(logits)
     check_labels(labels, logits.shape[0], c)
     m = check_mask(mask, logits.shape[0], logits.device)
+    logits = masked_logits(logits, m)
     delta = _check_delta_for_rce(delta, alpha2)
     s = label_smoothing_targets(labels, c, delta, dtype=logits.dtype)
     l_ce = -(s * F.log_softmax(logits, dim=1)).sum(dim=1)

@@ -7,12 +7,12 @@ world-frame GraspSets for evaluation).
 """
 
 from simgrasp.train.checkpoint import dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
-from simgrasp.train.config import TrainConfig
+from simgrasp.train.config import TrainConfig, loss_label, loss_record
 from simgrasp.train.loop import data_config, train
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
 from simgrasp.train.planner import NetworkPlanner
 
 __all__ = [
     "EpochMetrics", "NetworkPlanner", "TrainConfig", "data_config", "dataset_hash", "graspnet_loss",
-    "load_checkpoint", "overlay_hash", "save_checkpoint", "train",
+    "load_checkpoint", "loss_label", "loss_record", "overlay_hash", "save_checkpoint", "train",
 ]

@@ -21,24 +21,38 @@ The robust paper itself states no schedule, so it trains GraspNet as GraspNet do
 
 Loss: L = L_obj + L_view + head_weight·(L_score + L_angle + L_width + L_tol), head_weight 0.2, every
 head a classification through `simgrasp.losses.LOSSES[loss]` with `loss_params`; `noisy_delta` (robust
-loss only) applies the noisy-label loss L_n with that δ to the angle, score and width heads, as the
-paper applies it to OperationNet.
+losses only) applies the noisy-label loss L_n with that δ to the angle, score and width heads, as the
+paper applies it to OperationNet. The loss name is resolved at construction (`simgrasp.losses.resolve_loss`):
+"robust" becomes the chosen variant's explicit name (`DEFAULT_ROBUST`), `loss_params` gets every default
+filled in, and `loss_record` holds the record (variant, γ, ξ, λ1, λ2, δ, α1, α2) that RUN/config.json
+carries and results tables print.
+
+`supervision` (`simgrasp.train.loss`): which cells the score, width and tolerance heads learn from;
+"graspnet" (default: graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (the
+same plus a 0 score at the predicted angle where nothing is graspable) or "all-cells" (every cell of the
+chosen view, simgrasp's supervision before issue 11). docs/benchmarks.md "Supervision" measures them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.core.errors import InputError
 from simgrasp.data.config import FAR_SEEDS, SCORE_SOURCES
-from simgrasp.losses import LOSSES, PSEUDO_TARGETS
+from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
+from simgrasp.losses import ResolvedLoss, resolve_loss
 from simgrasp.model.config import CONFIGS, NetConfig, get_config
 
 GRASPNET_EPOCHS = 18
 GRASPNET_LR_DECAY = (8, 12, 16)
 LR_SCHEDULES = ("graspnet", "late")  # TrainConfig.scaled_to(epochs, decay=...)
+SUPERVISIONS = ("graspnet", "best-angle", "all-cells")
+DEFAULT_SUPERVISION = "graspnet"  # chosen from measurements (docs/benchmarks.md, "Supervision")
 
 
 @dataclass(frozen=True)
@@ -64,7 +78,8 @@ class TrainConfig:
     bn_recalibrate_samples: int = 16  # BN statistics recomputed at each epoch's end (simgrasp.train.loop); 0: off
     seed: int = 0
     corruption: str | None = None
-    score: str = "physical"
+    score: str = DEFAULT_SCORE_SOURCE
+    supervision: str = DEFAULT_SUPERVISION
     augment: bool = True
     assign_radius: float = 0.01
     far_seeds: str = "missing"
@@ -75,18 +90,23 @@ class TrainConfig:
     scene_ids: tuple[int, ...] | None = None  # train on a subset of scenes (None: every labeled scene)
     views: tuple[int, ...] | None = None  # camera views per scene (None: all)
     extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)  # free-form notes
+    loss_requested: str | None = None  # the name asked for ("robust"); filled from `loss` at construction
+    loss_record: dict[str, Any] = field(init=False, compare=False, hash=False)  # resolve_loss(...).as_dict()
 
     def __post_init__(self) -> None:
         if isinstance(self.net, str) and self.net not in CONFIGS:
             raise ConfigError(f"TrainConfig.net={self.net!r}; choose one of {sorted(CONFIGS)}")
-        if self.loss not in LOSSES:
-            raise ConfigError(f"TrainConfig.loss={self.loss!r}; choose one of {sorted(LOSSES)}")
-        params = dict(self.loss_params)
-        if "target" in params and params["target"] not in PSEUDO_TARGETS:
-            raise ConfigError(f"loss_params target={params['target']!r}; choose one of {PSEUDO_TARGETS}")
-        if self.noisy_delta is not None and self.loss != "robust":
-            raise ConfigError("TrainConfig.noisy_delta applies the paper's L_n, which belongs to loss='robust'; "
-                              f"unset it or use loss='robust' (got loss={self.loss!r})")
+        try:
+            res = resolve_loss(self.loss, dict(self.loss_params), self.noisy_delta)
+        except InputError as exc:
+            raise ConfigError(f"TrainConfig: {exc}") from None
+        object.__setattr__(self, "loss", res.name)
+        object.__setattr__(self, "loss_params", res.params)
+        if self.loss_requested is None:
+            object.__setattr__(self, "loss_requested", res.requested)
+        object.__setattr__(self, "loss_record", {**res.as_dict(), "requested": self.loss_requested})
+        if self.supervision not in SUPERVISIONS:
+            raise ConfigError(f"TrainConfig.supervision={self.supervision!r}; choose one of {SUPERVISIONS}")
         if self.noisy_delta is not None and not 0.0 < self.noisy_delta < 1.0:
             raise ConfigError(f"TrainConfig.noisy_delta={self.noisy_delta} must lie in (0, 1) (robust for δ > 1/C)")
         if self.loader_workers < 0 or self.point_subsets < 0:
@@ -118,8 +138,13 @@ class TrainConfig:
         return dict(self.loss_params)
 
     @property
+    def resolved_loss(self) -> ResolvedLoss:
+        """The loss as `simgrasp.losses.resolve_loss` resolved it (name, every parameter, δ)."""
+        return resolve_loss(self.loss, self.params, self.noisy_delta)
+
+    @property
     def uses_teacher(self) -> bool:
-        return self.loss == "robust" and self.params.get("target") == "teacher"
+        return self.resolved_loss.target == "teacher"
 
     def lr_at(self, epoch: int) -> float:
         """graspnet-baseline's get_current_lr: lr times every rate whose step has been reached."""
@@ -157,3 +182,27 @@ class TrainConfig:
 
     def replace(self, **changes: Any) -> TrainConfig:
         return dataclasses.replace(self, **changes)
+
+
+def loss_record(run: str | Path | TrainConfig) -> dict[str, Any]:
+    """The resolved loss record of a run (its RUN/config.json) or a TrainConfig: loss, family, requested,
+    target variant, γ, ξ, λ1, λ2, δ, α1, α2 and every parameter, as `ResolvedLoss.as_dict` gives them,
+    plus the run's score source and supervision. Results tables print `loss_label` of it."""
+    if isinstance(run, TrainConfig):
+        return {**run.loss_record, "score": run.score, "supervision": run.supervision}
+    p = Path(run) / "config.json" if Path(run).is_dir() else Path(run)
+    try:
+        conf = json.loads(p.read_text())["config"]
+    except (OSError, KeyError, json.JSONDecodeError):
+        raise ConfigError(f"{p}: no training config.json with a 'config' block; pass a run directory") from None
+    rec = conf.get("loss_record")
+    if rec is None:  # runs written before the record existed: resolve what they stored
+        rec = resolve_loss(conf["loss"], dict(conf.get("loss_params") or []), conf.get("noisy_delta")).as_dict()
+    return {**rec, "score": conf.get("score"), "supervision": conf.get("supervision", "all-cells")}
+
+
+def loss_label(record: dict[str, Any]) -> str:
+    """One line of a loss record for results tables, e.g.
+    "robust-hard (gamma 0.95, xi 0.9, lambda 1/1, delta -, alpha 1/1)"."""
+    params = tuple(sorted(dict(record.get("params") or {}).items()))
+    return ResolvedLoss(record["loss"], record.get("requested", record["loss"]), params, record.get("delta")).label()

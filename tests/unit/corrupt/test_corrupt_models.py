@@ -1,4 +1,5 @@
-"""The models beyond the paper, parameter validation, purity, the reader, statistics and the CLI."""
+"""The models beyond the paper, parameter validation, purity, the readers, old overlays refused,
+statistics and the CLI."""
 
 from __future__ import annotations
 
@@ -16,25 +17,38 @@ from simgrasp.corrupt import (
     corruption_stats,
     observed_labels,
 )
-from simgrasp.corrupt.dataset import CorruptionConfig, scene_inputs
+from simgrasp.corrupt.dataset import CorruptionConfig, scene_grid, scene_inputs
+from simgrasp.corrupt.models import UNIT, apply_unit_model
+from simgrasp.io.overlays import overlay_dir, unit_masks
 from simgrasp.corrupt.visibility import seen_by_views
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
 
 
 def _clean(root, sid, score="analytic", **kw) -> CleanLabels:
-    cfg = CorruptionConfig(model=kw.pop("model", "missing"), score_source=score, params=kw)
+    cfg = CorruptionConfig(model=kw.pop("model", "missing-valid"), score_source=score, params=kw)
     return scene_inputs(root, sid, load_scene_labels(root, sid), cfg)[1]
 
 
+def _grid(root, sid, model="missing", **kw):
+    cfg = CorruptionConfig(model=model, params=kw)
+    return scene_grid(root, sid, load_scene_labels(root, sid), cfg)
+
+
 def test_models_are_pure_and_seeded(labelled_dataset_master):
-    c = _clean(labelled_dataset_master, 1)
+    root = labelled_dataset_master
+    c = _clean(root, 1)
     copies = {k: v.copy() for k, v in vars(c).items() if isinstance(v, np.ndarray)}
-    for name in MODELS:
+    for name, spec in MODELS.items():
+        if spec.unit == UNIT:
+            g = _grid(root, 1, name)
+            a, b = (apply_unit_model(name, g, np.random.default_rng(7)) for _ in range(2))
+            for f in ("hidden", "scaled", "selected"):
+                assert np.array_equal(getattr(a, f), getattr(b, f)), (name, f)
+            assert a.hidden.shape == g.shape
+            continue
         if name == "analytic-as-truth":
-            cc = _clean(labelled_dataset_master, 1, score="physical", model=name)
-        elif name == "missing-visibility":
-            cc = _clean(labelled_dataset_master, 1, model=name)
+            cc = _clean(root, 1, score="physical", model=name)
         else:
             cc = c
         a = apply_model(name, cc, np.random.default_rng(7))
@@ -43,21 +57,23 @@ def test_models_are_pure_and_seeded(labelled_dataset_master):
             assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=f in ("width", "score")), (name, f)
     for k, v in copies.items():
         assert np.array_equal(getattr(c, k), v, equal_nan=True), f"{k} was modified"
+    with pytest.raises(InputError, match="use apply_unit_model"):
+        apply_model("missing", c, np.random.default_rng(0))
 
 
-def test_missing_visibility_drops_invisible_first(labelled_dataset_master):
+def test_missing_visibility_hides_invisible_points_first(labelled_dataset_master):
     root = labelled_dataset_master
     for sid in labeled_scene_ids(root):
-        c = _clean(root, sid, model="missing-visibility", kappa=None)
-        inv = ~c.visible
-        o = apply_model("missing-visibility", c, np.random.default_rng(0), {"kappa": None})
-        assert np.array_equal(~o.observed, inv)
+        g = _grid(root, sid, "missing-visibility", kappa=None)
+        inv = np.repeat(~g.visible[:, None], g.n_views, axis=1)
+        o = apply_unit_model("missing-visibility", g, np.random.default_rng(0), {"kappa": None})
+        assert np.array_equal(o.hidden, inv) and inv.any() and not inv.all()
         k = int(inv.sum()) + 50
-        kappa = k / len(c)
-        o = apply_model("missing-visibility", c, np.random.default_rng(0), {"kappa": kappa})
-        assert (~o.observed).sum() == k and np.all(~o.observed[inv])
-        o = apply_model("missing-visibility", c, np.random.default_rng(0), {"kappa": 0.5 * inv.mean()})
-        assert np.all(o.observed[~inv]) and (~o.observed).sum() == int(np.rint(0.5 * inv.mean() * len(c)))
+        o = apply_unit_model("missing-visibility", g, np.random.default_rng(0), {"kappa": k / g.n_units})
+        assert o.hidden.sum() == k and np.all(o.hidden[inv])
+        kappa = 0.5 * inv.mean()
+        o = apply_unit_model("missing-visibility", g, np.random.default_rng(0), {"kappa": kappa})
+        assert not o.hidden[~inv].any() and o.hidden.sum() == int(np.rint(kappa * g.n_units))
 
 
 def test_visibility_geometry_on_real_views(labelled_dataset_master):
@@ -81,13 +97,16 @@ def test_visibility_geometry_on_real_views(labelled_dataset_master):
 
 
 def test_missing_object_and_missing_best(labelled_dataset_master):
-    c = _clean(labelled_dataset_master, 1)
-    o = apply_model("missing-object", c, np.random.default_rng(1), {"kappa": 0.5})
-    objs = np.unique(c.object_id)
-    dropped = [i for i in objs if not o.observed[c.object_id == i].any()]
+    g = _grid(labelled_dataset_master, 1, "missing-object")
+    o = apply_unit_model("missing-object", g, np.random.default_rng(1), {"kappa": 0.5})
+    objs = np.unique(g.point_object_id)
     for i in objs:  # all or nothing per object
-        assert o.observed[c.object_id == i].all() or not o.observed[c.object_id == i].any()
+        h = o.hidden[g.point_object_id == i]
+        assert h.all() or not h.any()
+    dropped = [i for i in objs if o.hidden[g.point_object_id == i].all()]
     assert len(dropped) == int(np.rint(0.5 * len(objs)))
+    c = _clean(labelled_dataset_master, 1)
+    objs = np.unique(c.object_id)
     o = apply_model("missing-best", c, np.random.default_rng(1), {"kappa": 0.6})
     key = np.where(np.isfinite(c.score), c.score, np.inf)
     for i in objs:
@@ -157,6 +176,7 @@ def test_analytic_as_truth_on_disk(labelled_dataset):
     ("noisy", {"kappa": "abc", "factor": 0.5}, r"'kappa' = 'abc' is not a number"),
     ("missing", {"kappa": float("nan")}, r"'kappa'"),
     ("missing", {"kapa": 0.5}, r"unknown parameter 'kapa'; its parameters: kappa, selection"),
+    ("missing-valid", {"factor": 0.5}, r"unknown parameter 'factor'"),
     ("missing", {"selection": "some"}, r"'selection' = 'some'; allowed: exact, bernoulli"),
     ("gaussian", {"sigma_angle": 4}, r"'sigma_angle' = 4 is outside the allowed range \[0, 3.14159\]"),
     ("nope", {}, r"unknown corruption model 'nope'; known models: missing, noisy"),
@@ -176,32 +196,73 @@ def test_bad_names_existing_overlays_and_stale_labels(labelled_dataset):
     with pytest.raises(DatasetError, match="already exists"):
         corrupt_dataset(root, "m", "missing", {"kappa": 0.6})
     with pytest.raises(DatasetError, match="no corruption overlay 'zzz'"):
-        observed_labels(root, 0, "zzz")
+        unit_masks(root, 0, "zzz")
+    with pytest.raises(DatasetError, match="read it with `unit_masks`"):
+        observed_labels(root, 0, "m")
     # The clean labels change after corrupting: the reader refuses the stale overlay.
     p = root / "scenes" / "scene_00000" / "labels.npz"
     p.write_bytes(p.read_bytes())  # same bytes: still fine
-    observed_labels(root, 0, "m")
+    unit_masks(root, 0, "m")
     with np.load(p) as z:
         arrays = {k: z[k] for k in z.files}
     arrays["width"] = arrays["width"] * 1.01
     np.savez_compressed(p, **arrays)
-    with pytest.raises(DatasetError, match="changed after overlay 'm'"):
-        observed_labels(root, 0, "m")
+    with pytest.raises(DatasetError, match=r"changed after overlay 'm'.*simgrasp corrupt .* --name m --missing 0.5"):
+        unit_masks(root, 0, "m")
+
+
+def _make_old(root, name, model, params):
+    """An overlay as schema 1 wrote it (rows of valid cells; that meta.json's kind and config)."""
+    d = overlay_dir(root, name)
+    meta = json.loads((d / "meta.json").read_text())
+    meta["overlay_schema_version"] = 1
+    meta.pop("unit")
+    meta["config"] = {"model": model, "params": params, "score_source": "physical", "max_width": 0.1}
+    (d / "meta.json").write_text(json.dumps(meta))
+
+
+def test_old_overlays_are_refused_with_the_rerun_command(labelled_dataset, capsys, tmp_path):
+    from simgrasp.cli import main
+    from simgrasp.data import DatasetLabels
+
+    root = labelled_dataset
+    corrupt_dataset(root, "old-m", "missing", {"kappa": 0.5}, seed=4)
+    _make_old(root, "old-m", "missing", {"kappa": 0.5, "selection": "exact"})
+    corrupt_dataset(root, "old-n", "noisy", {"kappa": 0.5, "factor": 0.6})
+    _make_old(root, "old-n", "noisy", {"kappa": 0.5, "factor": 0.6, "selection": "exact"})
+    want_m = f"simgrasp corrupt {root} --name old-m --missing 0.5 --seed 4 --force"
+    want_n = f"simgrasp corrupt {root} --name old-n --noisy 0.5 --factor 0.6 --force"
+    for name, want in (("old-m", want_m), ("old-n", want_n)):
+        for read in (lambda: unit_masks(root, 0, name), lambda: observed_labels(root, 0, name),
+                     lambda: corruption_stats(root, name), lambda: DatasetLabels(root, corruption=name)):
+            with pytest.raises(DatasetError, match="old corruption models") as e:
+                read()
+            assert want in str(e.value) and "\n" not in str(e.value)
+    assert main(["stats", str(root), "--corruption", "old-m", "--no-targets"]) == 2
+    assert want_m in capsys.readouterr().err
+    assert main(["train", str(root), "--corruption", "old-n", "--loss", "baseline", "--out", str(tmp_path / "r"),
+                 "--epochs", "1", "--no-progress"]) == 2
+    assert want_n in capsys.readouterr().err
+    # The named rerun command works and the overlay reads again.
+    assert main(want_m.split()[1:]) == 0
+    assert unit_masks(root, 0, "old-m").hidden.any()
 
 
 def test_stats_match_meta_and_cli(labelled_dataset, capsys):
     from simgrasp.cli import main
 
     root = labelled_dataset
-    assert main(["corrupt", str(root), "--name", "n", "--noisy", "0.6", "--factor", "0.5", "--seed", "9"]) == 0
+    assert main(["corrupt", str(root), "--name", "n", "--model", "noisy-cells", "--param", "kappa=0.6",
+                 "--param", "factor=0.5", "--seed", "9"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["model"] == "noisy" and out["params"] == {"kappa": 0.6, "factor": 0.5, "selection": "exact"}
+    assert out["model"] == "noisy-cells" and out["params"] == {"kappa": 0.6, "factor": 0.5, "selection": "exact"}
     st = corruption_stats(root, "n")
     for k in ("missing", "changed", "selected"):
         if k in st["ratios"]:
             assert st["ratios"][k] == st["recorded"][k]
     for f in ("angle", "width", "score", "center"):
         assert st["ratios"][f] == st["recorded"][f]
+    # noisy-cells moves rows to the scaled angle's cell: scores stay per row, the paper's noisy does not move.
     assert st["ratios"]["width"]["mean_abs_change"] > 0 and st["ratios"]["score"]["changed"] == 0
     assert [r["field"] for r in st["rows"]] == ["all", "angle", "width", "score", "center"]
     st_n_changed = st["ratios"]["changed"]
@@ -218,11 +279,12 @@ def test_stats_match_meta_and_cli(labelled_dataset, capsys):
     assert "--factor" in capsys.readouterr().err
     assert main(["corrupt", str(root), "--name", "x", "--model", "missing", "--param", "kappa"]) == 2
     assert main(["corrupt", "--list-models"]) == 0
-    assert "missing-visibility" in capsys.readouterr().out
-    # `simgrasp stats DATASET --corruption NAME` (the labels engineer's command) prints the table.
+    listing = capsys.readouterr().out
+    assert "missing-visibility" in listing and "missing-valid" in listing and "per (point, view) unit" in listing
     assert main(["stats", str(root), "--corruption", "n"]) == 0
     text = capsys.readouterr().out
     assert "corruption overlay 'n'" in text and "fraction missing" in text and "width" in text
+    assert "score sources over every cell" in text and "hybrid" in text
     assert main(["stats", str(root), "--corruption", "n", "--json", str(root / "q.json")]) == 0
     assert json.loads((root / "q.json").read_text())["corruption"]["ratios"]["changed"] == st_n_changed
 

@@ -181,4 +181,7 @@ def test_overlay_missing_rows_are_masked(synth_dataset):
     known = miss["score_obs"] >= 0
     assert torch.equal(miss["score_obs"][known], clean["score_obs"][known])
     noisy = GraspDataset(synth_dataset, TINY, cfg, corruption="noisy-0.5")[0]
-    assert not torch.equal(noisy["width_obs"], noisy["width_clean"])
+    # The paper's noisy changes the best-angle rotation / width targets only, never a cell's score.
+    assert not torch.equal(noisy["best_width_obs"], noisy["best_width_clean"])
+    for k in ("score", "width", "tol", "view", "best_score", "best_cell", "best_tol"):
+        assert torch.equal(noisy[f"{k}_obs"], noisy[f"{k}_clean"]), k

@@ -59,6 +59,19 @@ def test_round_trip_dtypes_and_listing(fake_dataset):
         ov.read_overlay_scene(fake_dataset, "m", 1)
 
 
+def test_unit_masks_round_trip(fake_dataset):
+    hidden = np.random.default_rng(0).random((7, 5)) < 0.5
+    with ov.overlay_writer(fake_dataset, "u") as w:
+        w.write_scene(0, {"hidden": hidden, "scaled": np.zeros((7, 5))})
+        w.write_meta(_meta(scenes={}, unit=ov.UNIT_POINT_VIEW))
+    a = ov.read_overlay_scene(fake_dataset, "u", 0)
+    assert sorted(a) == ["hidden", "scaled"] and a["hidden"].dtype == bool and np.array_equal(a["hidden"], hidden)
+    with pytest.raises(InputError, match="exactly"):
+        ov.overlay_scene_bytes({"hidden": hidden})
+    with pytest.raises(InputError, match=r"\(P, V\) alike"):
+        ov.overlay_scene_bytes({"hidden": hidden, "scaled": np.zeros((7, 4))})
+
+
 def test_bytes_are_deterministic():
     assert ov.overlay_scene_bytes(_arrays()) == ov.overlay_scene_bytes(_arrays())
     other = _arrays()
@@ -109,7 +122,7 @@ def test_meta_kind_and_schema_checked(fake_dataset):
     d = ov.overlay_dir(fake_dataset, "x")
     d.mkdir(parents=True)
     (d / "meta.json").write_text(json.dumps({"kind": "labels"}))
-    with pytest.raises(DatasetError, match="recreate it"):
+    with pytest.raises(DatasetError, match="rewrite it with `simgrasp corrupt"):
         ov.read_overlay_meta(fake_dataset, "x")
     with pytest.raises(DatasetError, match="no corruption overlay 'y'"):
         ov.read_overlay_meta(fake_dataset, "y")

@@ -8,7 +8,7 @@ from simgrasp.losses import LOSSES, EMATeacher, missing_label_loss, noisy_label_
 
 torch.set_num_threads(1)
 
-NAMES = ["baseline", "robust", "fixmatch", "sce", "gce", "ls"]
+NAMES = ["baseline", "robust", "robust-paper", "robust-teacher", "fixmatch", "sce", "gce", "ls"]
 
 
 def test_paper_variant_gradient_is_the_confidence_penalty():
@@ -47,8 +47,10 @@ def test_extreme_logits_give_finite_values_and_gradients(name):
     z = torch.tensor([[1e4, -1e4, 0.0], [-1e4, 1e4, -1e4], [1e4, 1e4, -1e4], [-1e4, -1e4, 1e4],
                       [1e4, -1e4, 1e4]], dtype=torch.float32, requires_grad=True)
     y = torch.tensor([1, 1, 2, -1, -1])  # wrong-and-certain, right-and-certain, missing
-    kw = {"gamma": 0.5} if name in ("robust", "fixmatch") else {}
-    for extra in ({}, {"delta": 0.9}) if name == "robust" else ({},):
+    kw = {"gamma": 0.5} if name.startswith("robust") or name == "fixmatch" else {}
+    if name == "robust-teacher":
+        kw["teacher_logits"] = -z.detach()
+    for extra in ({}, {"delta": 0.9}) if name.startswith("robust") else ({},):
         loss = LOSSES[name](z, y, **kw, **extra)
         (grad,) = torch.autograd.grad(loss, z)
         assert torch.isfinite(loss) and torch.isfinite(grad).all(), (name, extra, loss, grad)
@@ -73,9 +75,9 @@ def test_masked_rows_contribute_nothing(name):
     z[2] = torch.tensor([9.0, 0, 0, 0])  # a confident unlabeled row that would count if unmasked
     y = torch.tensor([0, 1, -1, 3, -1, 2, 2, -1, 0, 1])
     mask = torch.tensor([True, True, False, True, True, False, True, True, False, True])
-    kw = {"gamma": 0.5} if name in ("robust", "fixmatch") else {}
-    if name == "robust":
-        kw["teacher_logits"] = None
+    kw = {"gamma": 0.5} if name.startswith("robust") or name == "fixmatch" else {}
+    if name == "robust-teacher":
+        kw["teacher_logits"] = z.flip(1) * 2  # rows aligned with the logits; masked rows never read
 
     def run(z_in, y_in):
         z_in = z_in.clone().requires_grad_()
@@ -121,3 +123,28 @@ def test_ema_teacher_update():
     assert out.shape == (4, 2) and not out.requires_grad
     teacher.train()
     assert not teacher.module.training
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_nan_in_an_excluded_row_never_reaches_the_gradient(name):
+    """reduce() zeroes excluded rows' losses; the losses also zero excluded rows' logits first, since an
+    overflowed row (inf / NaN logits) would otherwise come back through the chain rule (0 * NaN) into
+    every shared weight."""
+    g = torch.Generator().manual_seed(2)
+    w = (torch.randn(5, 4, generator=g) * 100).requires_grad_()
+    x = torch.randn(6, 5, generator=g)
+    x[2] = 1e38  # a padded row: its logits overflow to +-inf and NaN (inf - inf) in float32
+    y = torch.tensor([0, 1, 2, -1, 3, -1])
+    mask = torch.tensor([True, True, False, True, True, True])
+    kw = {"gamma": 0.0} if name.startswith("robust") or name == "fixmatch" else {}
+    if name == "robust-teacher":
+        kw["teacher_logits"] = (x @ w).detach()
+    assert not torch.isfinite(x @ w)[2].all()
+    for extra in ({}, {"delta": 0.9}) if name.startswith("robust") else ({},):
+        z = x @ w
+        z.retain_grad()
+        loss = LOSSES[name](z, y, mask=mask, **kw, **extra)
+        loss.backward()
+        assert torch.isfinite(loss) and torch.isfinite(w.grad).all(), (name, extra)
+        assert torch.all(z.grad[2] == 0) and w.grad.abs().sum() > 0
+        w.grad = None

@@ -8,7 +8,9 @@ import torch
 
 from simgrasp.core.errors import InputError
 from simgrasp.losses import (
+    DEFAULT_ROBUST,
     LOSSES,
+    ROBUST_VARIANTS,
     cross_entropy,
     generalized_cross_entropy,
     hard_pseudo_label_loss,
@@ -16,6 +18,7 @@ from simgrasp.losses import (
     label_smoothing_targets,
     missing_label_loss,
     noisy_label_loss,
+    resolve_loss,
     soft_pseudo_targets,
     symmetric_cross_entropy,
 )
@@ -151,8 +154,14 @@ def test_baselines_hand_values():
     p_y = p[np.arange(2), Y_LAB]
     ce = -np.log(p_y)
     assert cross_entropy(z, y).item() == pytest.approx(ce.mean())
-    # SCE: α CE + β (−A)(1 − p_y), A = −4
-    assert symmetric_cross_entropy(z, y).item() == pytest.approx(np.mean(0.1 * ce + 1.0 * 4 * (1 - p_y)))
+    # SCE: α CE + β RCE with the reference code's clamp of the one-hot label to [1e-4, 1]:
+    # RCE = −Σ p ln clamp(q) = −ln(1e-4)·(1 − p_y), i.e. A = ln 1e-4 = −9.21.
+    q = np.clip(np.eye(3)[Y_LAB], 1e-4, 1.0)
+    rce_ref = -(p * np.log(q)).sum(1)
+    assert rce_ref == pytest.approx(-math.log(1e-4) * (1 - p_y))
+    assert symmetric_cross_entropy(z, y).item() == pytest.approx(np.mean(0.1 * ce + rce_ref))
+    # The text's A = −4 stays available.
+    assert symmetric_cross_entropy(z, y, log_clamp=-4.0).item() == pytest.approx(np.mean(0.1 * ce + 4 * (1 - p_y)))
     assert generalized_cross_entropy(z, y).item() == pytest.approx(np.mean((1 - p_y ** 0.7) / 0.7))
     # label smoothing with δ equals torch's label_smoothing ε where δ = 1 − ε + ε/C
     eps = 0.3
@@ -171,15 +180,17 @@ def test_baselines_hand_values():
 def test_registry_values_and_missing_label_semantics():
     z = t(np.concatenate([Z_LAB, Z_UNL]))
     y = torch.tensor([0, 2, -1, -1, -1])
-    assert set(LOSSES) >= {"baseline", "robust", "fixmatch", "sce", "gce", "ls"}
+    assert set(LOSSES) >= {"baseline", "robust", "robust-paper", "robust-hard", "robust-teacher", "fixmatch", "sce",
+                           "gce", "ls"}
     ce = cross_entropy(t(Z_LAB), torch.tensor(Y_LAB)).item()
     assert LOSSES["baseline"](z, y).item() == pytest.approx(ce)
-    ref = missing_label_loss(t(Z_LAB), torch.tensor(Y_LAB), t(Z_UNL), 0.6, 0.8, 0.7, 0.4).item()
-    got = LOSSES["robust"](z, y, gamma=0.6, xi=0.8, lambda1=0.7, lambda2=0.4).item()
-    assert got == pytest.approx(ref)
+    for name, target in (("robust-paper", "paper"), ("robust-hard", "hard"), ("robust", "hard")):
+        ref = missing_label_loss(t(Z_LAB), torch.tensor(Y_LAB), t(Z_UNL), 0.6, 0.8, 0.7, 0.4, target=target).item()
+        got = LOSSES[name](z, y, gamma=0.6, xi=0.8, lambda1=0.7, lambda2=0.4).item()
+        assert got == pytest.approx(ref), name
     ref_n = 0.7 * noisy_label_loss(t(Z_LAB), torch.tensor(Y_LAB), 0.8).item() + 0.4 * missing_label_loss(
-        t(Z_LAB), torch.tensor(Y_LAB), t(Z_UNL), 0.6, 0.8, 0.0, 1.0).item()
-    got_n = LOSSES["robust"](z, y, gamma=0.6, xi=0.8, lambda1=0.7, lambda2=0.4, delta=0.8).item()
+        t(Z_LAB), torch.tensor(Y_LAB), t(Z_UNL), 0.6, 0.8, 0.0, 1.0, target="paper").item()
+    got_n = LOSSES["robust-paper"](z, y, gamma=0.6, xi=0.8, lambda1=0.7, lambda2=0.4, delta=0.8).item()
     assert got_n == pytest.approx(ref_n)
     lp = hard_pseudo_label_loss(t(Z_UNL)).item()
     assert LOSSES["fixmatch"](z, y).item() == pytest.approx(ce + lp)
@@ -217,3 +228,25 @@ def test_missing_label_loss_reduction_none_layout():
     mean = missing_label_loss(t(Z_LAB), torch.tensor(Y_LAB), t(Z_UNL), 0.6, 0.8, 0.7, 0.4)
     assert (per[:2].sum() / 2 + per[2:].sum() / 3).item() == pytest.approx(mean.item())
     assert per[3].item() == 0.0  # the unconfident unlabeled row
+
+
+def test_resolve_loss_names_every_parameter():
+    r = resolve_loss("robust")
+    assert r.name == DEFAULT_ROBUST and r.requested == "robust" and r.target == ROBUST_VARIANTS[DEFAULT_ROBUST]
+    rec = r.as_dict()
+    for k in ("loss", "target", "gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2"):
+        assert k in rec
+    assert rec["gamma"] == 0.95 and rec["xi"] == 0.9 and rec["delta"] is None
+    # target=... picks the variant by name; a contradicting target on a named variant is refused.
+    assert resolve_loss("robust", {"target": "paper", "gamma": "0.9"}).name == "robust-paper"
+    assert resolve_loss("robust", {"target": "paper", "gamma": 0.9}).as_dict()["gamma"] == 0.9
+    with pytest.raises(InputError, match="fixes target"):
+        resolve_loss("robust-hard", {"target": "teacher"})
+    with pytest.raises(InputError, match="no parameter 'q'"):
+        resolve_loss("robust-hard", {"q": 0.7})
+    with pytest.raises(InputError, match="noisy_delta"):
+        resolve_loss("sce", noisy_delta=0.9)
+    n = resolve_loss("robust-teacher", noisy_delta=0.8)
+    assert n.as_dict()["delta"] == 0.8 and "delta 0.8" in n.label()
+    s = resolve_loss("sce").as_dict()
+    assert s["target"] is None and s["params"]["log_clamp"] == pytest.approx(math.log(1e-4))
