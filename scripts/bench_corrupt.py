@@ -6,7 +6,8 @@ candidate grid, 10 objects x 48 points x 60 views x 6 angles x 4 depths = 691 20
 --valid of them valid label rows, --physics verified rows) or a real labelled scene (--source DATASET
 --scene I). Then times `corrupt_dataset` for several models (each overlay written from scratch) and
 prints a JSON summary. Models that need the scene's views (missing-visibility) are left out, since the
-synthetic dataset has no views.
+synthetic dataset has no views. Unit models (missing, noisy) also compute the invariants' counts over
+every cell for the three score sources.
 
     .venv/bin/python scripts/bench_corrupt.py --scenes 100 --repeat 3
 """
@@ -33,6 +34,7 @@ from simgrasp.io.meta import artifact_meta
 MODELS = [
     ("missing", {"kappa": 0.5}),
     ("noisy", {"kappa": 0.5, "factor": 0.5}),
+    ("missing-valid", {"kappa": 0.5}),
     ("missing-best", {"kappa": 0.5}),
     ("flip-symmetric", {"kappa": 0.2}),
     ("gaussian", {"kappa": 1.0, "sigma_center": 0.003}),
@@ -131,8 +133,12 @@ def main() -> None:
             results[model] = {"params": params, "wall_s_median": round(statistics.median(walls), 3),
                               "wall_s_all": [round(w, 3) for w in walls], "cpu_s_median": round(statistics.median(cpus), 3),
                               "rows_per_s": round(info["rows_total"] / statistics.median(walls)),
-                              "overlay_mb": round(size / 1e6, 2), "missing": meta["ratios"]["missing"],
-                              "changed": meta["ratios"]["changed"]}
+                              "overlay_mb": round(size / 1e6, 3), "unit": meta["unit"]}
+            r = meta["ratios"]
+            if meta["unit"] == "point-view":  # unit models: hidden / scaled (point, view) units
+                results[model].update(hidden=r["hidden"], scaled=r["scaled"])
+            else:
+                results[model].update(missing=r["missing"], changed=r["changed"])
             shutil.rmtree(root / "corruptions" / "bench")
         summary = {"scenes": args.scenes, **info, "models": results,
                    "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),

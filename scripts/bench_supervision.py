@@ -99,11 +99,11 @@ def evaluate(model: torch.nn.Module, ds: GraspDataset) -> dict[str, Any]:
         acc["phys_p"].append(decode_bins(out2["score_logits"], net.score_bins)[sel].numpy())
         acc["phys_y"].append((t2["score_clean"][sel] > 0).numpy())
     cat = {k: np.concatenate(v) if v else np.zeros(0) for k, v in acc.items()}
-    return {"auc_all": auc(cat["all_p"], cat["all_y"].astype(bool)), "cells_all": int(len(cat["all_y"])),
+    return {"auc_all": auc(cat["all_p"], cat["all_y"].astype(bool)), "cells_all": len(cat["all_y"]),
             "positives_all": int(cat["all_y"].sum()),
-            "auc_decoded": auc(cat["dec_p"], cat["dec_y"].astype(bool)), "cells_decoded": int(len(cat["dec_y"])),
-            "angle_acc": float(cat["ang"].mean()) if len(cat["ang"]) else None, "angle_targets": int(len(cat["ang"])),
-            "auc_physics": auc(cat["phys_p"], cat["phys_y"].astype(bool)), "cells_physics": int(len(cat["phys_y"])),
+            "auc_decoded": auc(cat["dec_p"], cat["dec_y"].astype(bool)), "cells_decoded": len(cat["dec_y"]),
+            "angle_acc": float(cat["ang"].mean()) if len(cat["ang"]) else None, "angle_targets": len(cat["ang"]),
+            "auc_physics": auc(cat["phys_p"], cat["phys_y"].astype(bool)), "cells_physics": len(cat["phys_y"]),
             "positives_physics": int(cat["phys_y"].sum())}
 
 

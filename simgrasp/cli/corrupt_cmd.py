@@ -81,7 +81,6 @@ def _run(args: argparse.Namespace) -> int:
 
     from simgrasp.corrupt.dataset import corrupt_dataset
     from simgrasp.corrupt.models import get_model
-
     from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
 
     spec = get_model(model)

@@ -41,9 +41,9 @@ from simgrasp.corrupt.visibility import point_visibility
 from simgrasp.io.labels import SceneLabels, labeled_scene_ids, load_scene_labels
 from simgrasp.io.meta import artifact_meta
 from simgrasp.io.overlays import (
+    DEFAULT_SCORE_SOURCE,
     OVERLAY_KIND,
     OVERLAY_SCHEMA_VERSION,
-    DEFAULT_SCORE_SOURCE,
     SCORE_SOURCES,
     UNIT_POINT_VIEW,
     UNIT_ROW,
@@ -233,5 +233,5 @@ def _selection_note(config: CorruptionConfig, unit: str) -> str:
     if sel == "exact":
         return f"exact count per scene: round(kappa * N) of the N {what} drawn uniformly without replacement"
     if sel == "bernoulli":
-        return f"Bernoulli per {what[:-1] if what.endswith('s') else what} with probability kappa"
+        return f"Bernoulli per {what.removesuffix('s')} with probability kappa"
     return "deterministic given the clean labels and the scene seed (see the model's docstring)"

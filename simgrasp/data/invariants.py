@@ -84,8 +84,8 @@ def format_target_invariants(inv: dict[str, Any], model: str) -> list[str]:
     """The target-level lines of `simgrasp stats --corruption NAME`."""
     h = inv["heads"]
     parts = ", ".join(f"{k} {v['changed']}/{v['n']} changed {v['missing']} missing" for k, v in h.items())
-    lines = [f"  targets ({inv['samples']} network samples, {inv['score']} scores): {parts}; "
-             f"objectness {inv['objectness']} (read from the cloud, no overlay input)"]
+    lines = [(f"  targets ({inv['samples']} network samples, {inv['score']} scores): {parts}; "
+              f"objectness {inv['objectness']} (read from the cloud, no overlay input)")]
     clean = "ok" if inv["clean_matches_unoverlaid"] else "FAILED"
     lines.append(f"  invariant clean targets under the overlay = targets without it: {clean}")
     if model == "noisy":

@@ -46,7 +46,13 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
-from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_write_json, is_temporary, npz_bytes
+from simgrasp.io.atomic import (
+    atomic_directory,
+    atomic_write_bytes,
+    atomic_write_json,
+    is_temporary,
+    npz_bytes,
+)
 from simgrasp.io.hashing import sha256_bytes, sha256_file, sha256_json
 from simgrasp.io.labels import (
     LABELS_META,

@@ -16,7 +16,14 @@ import torch
 import torch.nn.functional as F
 
 from simgrasp.core.errors import InputError
-from simgrasp.losses._common import check_labels, check_logits, check_mask, check_unit_interval, masked_logits, reduce
+from simgrasp.losses._common import (
+    check_labels,
+    check_logits,
+    check_mask,
+    check_unit_interval,
+    masked_logits,
+    reduce,
+)
 from simgrasp.losses.robust import label_smoothing_targets, unlabeled_loss
 
 # SCE's A (the value of log 0 in RCE). The paper's text says "A = -4"; its reference implementation

@@ -205,10 +205,9 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
     requested = name
     if name == "robust":
         name = f"robust-{params.pop('target')}" if "target" in params else DEFAULT_ROBUST
-    elif name in ROBUST_VARIANTS and "target" in params:
-        if params.pop("target") != ROBUST_VARIANTS[name]:
-            raise InputError(f"loss {name!r} fixes target={ROBUST_VARIANTS[name]!r}; drop the target parameter or "
-                             f"use loss robust-<target>")
+    elif name in ROBUST_VARIANTS and "target" in params and params.pop("target") != ROBUST_VARIANTS[name]:
+        raise InputError(f"loss {name!r} fixes target={ROBUST_VARIANTS[name]!r}; drop the target parameter or "
+                         f"use loss robust-<target>")
     if name not in PARAM_DEFAULTS:
         raise InputError(f"unknown loss {requested!r}; choose one of {sorted(LOSSES)} "
                          f"(robust targets: {', '.join(ROBUST_VARIANTS.values())})")
@@ -219,7 +218,7 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
                          f"{', '.join(defaults) or 'none'}")
     if noisy_delta is not None and name not in ROBUST_VARIANTS:
         raise InputError(f"noisy_delta applies the paper's L_n, which belongs to the robust losses; got {name!r}")
-    full = {k: (float(params[k]) if isinstance(defaults[k], float) else params[k]) if k in params else v
+    full = {k: (float(params[k]) if isinstance(v, float) else params[k]) if k in params else v
             for k, v in defaults.items()}
     return ResolvedLoss(name=name, requested=requested, params=tuple(sorted(full.items())),
                         delta=None if noisy_delta is None else float(noisy_delta))

@@ -41,8 +41,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from simgrasp.core.errors import ConfigError
-from simgrasp.core.errors import InputError
+from simgrasp.core.errors import ConfigError, InputError
 from simgrasp.data.config import FAR_SEEDS, SCORE_SOURCES
 from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
 from simgrasp.losses import ResolvedLoss, resolve_loss

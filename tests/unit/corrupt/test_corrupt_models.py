@@ -19,10 +19,10 @@ from simgrasp.corrupt import (
 )
 from simgrasp.corrupt.dataset import CorruptionConfig, scene_grid, scene_inputs
 from simgrasp.corrupt.models import UNIT, apply_unit_model
-from simgrasp.io.overlays import overlay_dir, unit_masks
 from simgrasp.corrupt.visibility import seen_by_views
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
+from simgrasp.io.overlays import overlay_dir, unit_masks
 
 
 def _clean(root, sid, score="analytic", **kw) -> CleanLabels:
@@ -233,10 +233,10 @@ def test_old_overlays_are_refused_with_the_rerun_command(labelled_dataset, capsy
     want_m = f"simgrasp corrupt {root} --name old-m --missing 0.5 --seed 4 --force"
     want_n = f"simgrasp corrupt {root} --name old-n --noisy 0.5 --factor 0.6 --force"
     for name, want in (("old-m", want_m), ("old-n", want_n)):
-        for read in (lambda: unit_masks(root, 0, name), lambda: observed_labels(root, 0, name),
-                     lambda: corruption_stats(root, name), lambda: DatasetLabels(root, corruption=name)):
+        for read in (lambda n: unit_masks(root, 0, n), lambda n: observed_labels(root, 0, n),
+                     lambda n: corruption_stats(root, n), lambda n: DatasetLabels(root, corruption=n)):
             with pytest.raises(DatasetError, match="old corruption models") as e:
-                read()
+                read(name)
             assert want in str(e.value) and "\n" not in str(e.value)
     assert main(["stats", str(root), "--corruption", "old-m", "--no-targets"]) == 2
     assert want_m in capsys.readouterr().err

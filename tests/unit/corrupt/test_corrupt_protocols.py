@@ -47,8 +47,8 @@ def _pooled_units(root: Path, name: str, which: str = "hidden"):
     for sid in labeled_scene_ids(root):
         m = getattr(unit_masks(root, sid, name), which)
         L = load_scene_labels(root, sid)
-        p, v = m.shape
-        known, mu = cell_scores(L, "analytic")
+        v = m.shape[1]
+        _, mu = cell_scores(L, "analytic")
         mask.append(m.reshape(-1))
         obj.append(np.repeat(L.point_object_id + 100 * sid, v))
         x.append(np.repeat(L.points_world[:, 0], v))

@@ -10,7 +10,17 @@ import torch
 from simgrasp.core.errors import DatasetError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
 from simgrasp.model import CPU, BinSpec, build_model
-from simgrasp.train import NetworkPlanner, TrainConfig, data_config, graspnet_loss, load_checkpoint, train
+from simgrasp.losses import DEFAULT_ROBUST
+from simgrasp.train import (
+    NetworkPlanner,
+    TrainConfig,
+    data_config,
+    graspnet_loss,
+    load_checkpoint,
+    loss_label,
+    loss_record,
+    train,
+)
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
@@ -90,7 +100,19 @@ def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
     s = train(synth_dataset, cfg, tmp_path / "run", progress=False)
     last = s["last"]
     assert last["score_changed_rows"] > 0 and 0.0 <= last["score_clean_acc_changed"] <= 1.0
-    assert json.loads((tmp_path / "run" / "config.json").read_text())["overlay_hash"]
+    doc = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert doc["overlay_hash"]
+    # The run records the resolved loss (never a bare "robust"), its every parameter, score source and
+    # supervision; the metrics record the supervised score rows by source and each head's L_u coverage.
+    rec = doc["config"]["loss_record"]
+    assert rec["loss"] == DEFAULT_ROBUST and rec["requested"] == "robust" and rec["target"] == "hard"
+    assert {k: rec[k] for k in ("gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2")} == {
+        "gamma": 0.95, "xi": 0.9, "lambda1": 1.0, "lambda2": 1.0, "delta": None, "alpha1": 1.0, "alpha2": 1.0}
+    assert loss_record(tmp_path / "run") == {**rec, "score": cfg.score, "supervision": cfg.supervision}
+    assert loss_label(rec).startswith(f"{DEFAULT_ROBUST} (gamma 0.95")
+    assert last["sup_analytic"] + last["sup_physics"] > 0 and last["sup_geometry"] == 0
+    for head in ("view", "score", "angle", "width", "tol"):
+        assert last[f"lu_rows_{head}"] > 0 and 0.0 <= last[f"lu_cover_{head}"] <= 1.0, head
 
 
 def test_overfits_two_scenes(synth_dataset, tmp_path):
