@@ -50,6 +50,9 @@ STUDIES: dict[str, list[dict[str, Any]]] = {
     "score": [{"score": s} for s in ("analytic", "physical", "hybrid")],
     "robust": [{"loss": name, "corruption": "OVERLAY"}
                for name in ("baseline", "robust-paper", "robust-hard", "robust-teacher")],
+    # xi above gamma: the smoothed hard pseudo-label's top probability (xi) no longer sits below the
+    # gamma mask (xi 0.9 < gamma 0.95 pulls confident rows out of their own mask).
+    "robust-xi": [{"loss": "robust-hard", "loss_params": (("xi", 0.99),), "corruption": "OVERLAY"}],
 }
 
 
@@ -149,7 +152,8 @@ def main() -> None:
             spec = {k: (args.overlay if v == "OVERLAY" else v) for k, v in spec.items()}
             if args.only and not any(str(v) in args.only for v in spec.values()):
                 continue
-            tag = "_".join(f"{v}" for v in spec.values())
+            tag = "_".join(f"{v}" for v in spec.values()).replace("(", "").replace(")", "").replace("'", "")
+            tag = tag.replace(", ", "-").replace(",", "")
             out = args.runs / f"{study}_{tag}_s{args.seed}"
             if out.exists():
                 import shutil

@@ -1,15 +1,27 @@
 """Layer 5: corruption overlays of a labelled dataset (missing and noisy ground truth, DESIGN section 7).
 
-`models` holds the pure corruption functions and their registry `MODELS`; `dataset.corrupt_dataset`
-writes an overlay (format: `simgrasp.io.overlays`); `stats.corruption_stats` measures an overlay
-against its clean labels. Generation side: never imports torch (or mujoco).
+`models` holds the registry `MODELS` of pure corruption functions: unit models over (grasp point, view)
+ground-truth units (`unit_models`: the paper's missing and noisy, MAR by object / visibility) and row
+models over label-table rows (`row_models`); `dataset.corrupt_dataset` writes an overlay (format:
+`simgrasp.io.overlays`); `stats.corruption_stats` measures an overlay against its clean labels and
+`unit_stats` checks the invariants. Generation side: never imports torch (or mujoco).
 """
 
 from simgrasp.corrupt.dataset import CorruptionConfig, corrupt_dataset
-from simgrasp.corrupt.models import MODELS, CleanLabels, Observed, apply_model, get_model, resolve_params
+from simgrasp.corrupt.models import (
+    MODELS,
+    CleanGrid,
+    CleanLabels,
+    Observed,
+    UnitObserved,
+    apply_model,
+    apply_unit_model,
+    get_model,
+    resolve_params,
+)
 from simgrasp.corrupt.stats import corruption_stats, format_corruption_stats
-from simgrasp.io.overlays import ObservedLabels, observed_labels
+from simgrasp.io.overlays import ObservedLabels, UnitMasks, observed_labels, unit_masks
 
-__all__ = ["MODELS", "CleanLabels", "CorruptionConfig", "Observed", "ObservedLabels", "apply_model",
-           "corrupt_dataset", "corruption_stats", "format_corruption_stats", "get_model", "observed_labels",
-           "resolve_params"]
+__all__ = ["MODELS", "CleanGrid", "CleanLabels", "CorruptionConfig", "Observed", "ObservedLabels", "UnitMasks",
+           "UnitObserved", "apply_model", "apply_unit_model", "corrupt_dataset", "corruption_stats",
+           "format_corruption_stats", "get_model", "observed_labels", "resolve_params", "unit_masks"]

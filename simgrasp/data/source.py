@@ -102,9 +102,12 @@ class LabelRows:
 
     @property
     def changed(self) -> np.ndarray:
-        """Rows the overlay hid or changed (where observed and clean labels differ)."""
+        """Rows the overlay hid or changed: hidden rows, rows of hidden or scaled units, rows whose observed
+        values differ from the clean ones."""
         same_score = (self.score_obs == self.score_clean) | (np.isnan(self.score_obs) & np.isnan(self.score_clean))
-        return ~self.observed | (self.angle_obs != self.angle_clean) | (self.width_obs != self.width_clean) | ~same_score
+        units = (self.hidden_units | self.scaled_units)[self.point_index, self.view_index]
+        return (~self.observed | units | (self.angle_obs != self.angle_clean) | (self.width_obs != self.width_clean)
+                | ~same_score)
 
     @staticmethod
     def clean(**arrays: np.ndarray) -> LabelRows:

@@ -142,7 +142,11 @@ LOSSES: dict[str, HeadLoss] = {
     "ls": _labeled_only(label_smoothing_cross_entropy),
 }
 
-# Every parameter each loss family takes, with its default (the record lists all of them).
+# Every parameter each loss family takes, with its default (the record lists all of them). γ = 0.95 is
+# FixMatch's (the paper gives none). ξ: 0.9 for the paper and teacher readings; 0.99 for the smoothed
+# hard pseudo-label, whose target puts ξ on the argmax: with ξ < γ it pulls every confident row below its
+# own γ mask (measured: the view head's L_u coverage 0.042 at ξ 0.9 against 0.110 at ξ 0.99,
+# docs/benchmarks.md "Robust-loss variant").
 ROBUST_DEFAULTS = {"gamma": 0.95, "xi": 0.9, "lambda1": 1.0, "lambda2": 1.0, "alpha1": 1.0, "alpha2": 1.0}
 PARAM_DEFAULTS: dict[str, dict[str, Any]] = {
     "baseline": {},
@@ -150,7 +154,9 @@ PARAM_DEFAULTS: dict[str, dict[str, Any]] = {
     "sce": {"alpha": 0.1, "beta": 1.0, "log_clamp": SCE_LOG_CLAMP},
     "gce": {"q": 0.7},
     "ls": {"delta": 0.9},
-    **{name: dict(ROBUST_DEFAULTS) for name in ROBUST_VARIANTS},
+    "robust-paper": dict(ROBUST_DEFAULTS),
+    "robust-hard": {**ROBUST_DEFAULTS, "xi": 0.99},
+    "robust-teacher": dict(ROBUST_DEFAULTS),
 }
 RECORD_FIELDS = ("target", "gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2")
 
@@ -186,7 +192,7 @@ class ResolvedLoss:
         return rec
 
     def label(self) -> str:
-        """One line for results tables, e.g. "robust-hard (gamma 0.95, xi 0.9, lambda 1/1, delta -, alpha 1/1)"."""
+        """One line for results tables, e.g. "robust-hard (gamma 0.95, xi 0.99, lambda 1/1, delta -, alpha 1/1)"."""
         r = self.as_dict()
         if self.family != "robust":
             inner = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in r["params"].items())

@@ -172,7 +172,8 @@ def missing_label_loss(
         logits_labeled: (N_l, C) logits of samples with a label. `labels`: (N_l,) long in [0, C).
         logits_unlabeled: (N_u, C) logits of samples whose label is missing.
         gamma: confidence threshold γ of the mask μ(max p̂ > γ). The paper gives no value; 0.95 is
-            FixMatch's. xi: ξ of Eq. (1) (no value in the paper; 0.9 is this package's default).
+            FixMatch's. xi: ξ of Eq. (1) (no value in the paper; the registry's defaults are 0.9, and
+            0.99 for robust-hard).
         lambda1, lambda2: the weights λ1, λ2 (paper: "weights"; default 1, 1).
         target: "paper" | "hard" | "teacher" (DESIGN §8); "teacher" needs `teacher_logits` (N_u, C).
         labeled_mask, unlabeled_mask: optional (N,) booleans marking valid rows (padding = False);

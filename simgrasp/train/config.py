@@ -202,6 +202,6 @@ def loss_record(run: str | Path | TrainConfig) -> dict[str, Any]:
 
 def loss_label(record: dict[str, Any]) -> str:
     """One line of a loss record for results tables, e.g.
-    "robust-hard (gamma 0.95, xi 0.9, lambda 1/1, delta -, alpha 1/1)"."""
+    "robust-hard (gamma 0.95, xi 0.99, lambda 1/1, delta -, alpha 1/1)"."""
     params = tuple(sorted(dict(record.get("params") or {}).items()))
     return ResolvedLoss(record["loss"], record.get("requested", record["loss"]), params, record.get("delta")).label()

@@ -236,7 +236,9 @@ def test_resolve_loss_names_every_parameter():
     rec = r.as_dict()
     for k in ("loss", "target", "gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2"):
         assert k in rec
-    assert rec["gamma"] == 0.95 and rec["xi"] == 0.9 and rec["delta"] is None
+    assert rec["gamma"] == 0.95 and rec["delta"] is None
+    assert rec["xi"] == (0.99 if r.name == "robust-hard" else 0.9)  # the hard target's ξ sits above γ
+    assert resolve_loss("robust-paper").as_dict()["xi"] == 0.9
     # target=... picks the variant by name; a contradicting target on a named variant is refused.
     assert resolve_loss("robust", {"target": "paper", "gamma": "0.9"}).name == "robust-paper"
     assert resolve_loss("robust", {"target": "paper", "gamma": 0.9}).as_dict()["gamma"] == 0.9

@@ -107,7 +107,7 @@ def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
     rec = doc["config"]["loss_record"]
     assert rec["loss"] == DEFAULT_ROBUST and rec["requested"] == "robust" and rec["target"] == "hard"
     assert {k: rec[k] for k in ("gamma", "xi", "lambda1", "lambda2", "delta", "alpha1", "alpha2")} == {
-        "gamma": 0.95, "xi": 0.9, "lambda1": 1.0, "lambda2": 1.0, "delta": None, "alpha1": 1.0, "alpha2": 1.0}
+        "gamma": 0.95, "xi": 0.99, "lambda1": 1.0, "lambda2": 1.0, "delta": None, "alpha1": 1.0, "alpha2": 1.0}
     assert loss_record(tmp_path / "run") == {**rec, "score": cfg.score, "supervision": cfg.supervision}
     assert loss_label(rec).startswith(f"{DEFAULT_ROBUST} (gamma 0.95")
     assert last["sup_analytic"] + last["sup_physics"] > 0 and last["sup_geometry"] == 0
