@@ -91,13 +91,20 @@ def clean_grid(labels: SceneLabels, score: str = "analytic") -> GridLabels:
 def overlay_grid(dataset: str | Path, scene_id: int, overlay: str, labels: SceneLabels) -> GridLabels:
     """A corruption overlay of a scene over its grid: what the corrupted annotator recorded.
 
-    Today's overlays (`simgrasp.io.overlays`) hold one row per *valid* cell of the scene's label table;
-    the other cells are certain failures, recorded as such. Rows the overlay hides are unobserved; rows it
-    keeps carry its observed score, angle index and width. Under a physical score source, a row without a
-    physics trial stays unobserved whatever the overlay says (its clean value is unknown too).
+    Unit overlays (overlay schema 2: `missing`, `noisy`, ... over (point, view) units): the cells of a
+    hidden unit are unobserved; a scaled unit keeps its scores and records every cell's in-plane angle
+    index a as round(factor * a) and its width as factor * width (the paper multiplies the rotation and
+    width of a grasp); the clean scores are those of the overlay's recorded score source. Row overlays
+    hold one row per *valid* cell of the scene's label table; the other cells are certain failures,
+    recorded as such. Rows the overlay hides are unobserved; rows it keeps carry its observed score,
+    angle index and width. Under a physical score source, a row without a physics trial stays unobserved
+    whatever the overlay says (its clean value is unknown too).
     """
-    from simgrasp.io.overlays import observed_labels
+    from simgrasp.io.overlays import UNIT_POINT_VIEW, observed_labels, overlay_unit, read_overlay_meta
 
+    meta = read_overlay_meta(dataset, overlay)
+    if overlay_unit(meta) == UNIT_POINT_VIEW:
+        return _unit_overlay_grid(dataset, scene_id, overlay, labels, meta["config"]["score_source"])
     ob = observed_labels(dataset, scene_id, overlay)
     if np.any(ob.center_offset != 0):
         raise InputError(f"overlay {overlay!r} moves grasp centres ({ob.model}); GraspNet-1Billion's layout keeps "
@@ -114,6 +121,23 @@ def overlay_grid(dataset: str | Path, scene_id: int, overlay: str, labels: Scene
     width.reshape(-1)[cells] = ob.width
     return GridLabels(observed=observed, score=score, angle_index=angle, width=width,
                       source=f"overlay {overlay} ({ob.clean.score_source})")
+
+
+def _unit_overlay_grid(dataset: str | Path, scene_id: int, overlay: str, labels: SceneLabels, score: str
+                       ) -> GridLabels:
+    """`overlay_grid` of a unit overlay (see there)."""
+    from simgrasp.corrupt.spec import scaled_angle_index, scaled_width
+    from simgrasp.io.overlays import unit_masks
+
+    m = unit_masks(dataset, scene_id, overlay)
+    grid = clean_grid(labels, score)
+    observed = grid.observed & ~m.hidden[:, :, None, None]
+    scaled = np.broadcast_to(m.scaled[:, :, None, None], grid.angle_index.shape)
+    angle = np.where(scaled, scaled_angle_index(grid.angle_index, m.factor, labels.grid_shape[2]),
+                     grid.angle_index).astype(np.int16)
+    width = np.where(scaled, scaled_width(grid.width, m.factor), grid.width).astype(np.float32)
+    return GridLabels(observed=observed, score=grid.score, angle_index=angle, width=width,
+                      source=f"overlay {overlay} ({score})")
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,7 +28,6 @@ from PIL import Image
 from simgrasp.core.transforms import invert_T, quat_to_mat
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.labels import load_scene_labels
-from simgrasp.io.overlays import observed_labels
 from simgrasp.scenes.spec import SceneSpec
 
 CAMERA = "realsense"
@@ -275,29 +274,35 @@ def test_reexport_is_byte_identical_and_ids_are_stable(gn_export, gn_dataset, tm
 
 def test_overlay_export_keeps_missing_labels_missing(gn_dataset, tmp_path):
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
+    from simgrasp.io.overlays import read_overlay_meta, scored_label_table, unit_masks
 
     out = tmp_path / "overlay"
     export_graspnet1b(gn_dataset, out, GraspNet1BConfig(overlay="missing-0.5", rgb=False))
+    source = read_overlay_meta(gn_dataset, "missing-0.5")["config"]["score_source"]
     hidden_seen = 0
     for scene, sid in _scenes(out):
         L = load_scene_labels(gn_dataset, sid)
-        ob = observed_labels(gn_dataset, sid, "missing-0.5")
+        # The paper's missing hides whole (point, view) units: every (angle, depth) cell of them.
+        hidden = np.broadcast_to(unit_masks(gn_dataset, sid, "missing-0.5").hidden[:, :, None, None],
+                                 L.grid_shape).reshape(-1)
+        table = scored_label_table(L, source)
         z = np.load(out / "scene_label" / scene / "labels.npz")
         coll = load_collision(out, scene)
         scores = np.concatenate([z[f"scores_{i}"] for i in range(L.n_objects)]).reshape(-1)
         observed = np.concatenate([z[f"observed_{i}"] for i in range(L.n_objects)]).reshape(-1)
         collision = np.concatenate([coll[i] for i in range(L.n_objects)]).reshape(-1)
         widths = np.concatenate([z[f"offsets_{i}"][..., 2] for i in range(L.n_objects)]).reshape(-1)
-        rows = ob.clean.cell
-        hid = rows[~ob.observed]
-        hidden_seen += len(hid)
+        hid = np.flatnonzero(hidden)
+        hidden_seen += int(hidden[table.cell].sum())
         assert np.all(np.isnan(scores[hid])) and not observed[hid].any() and not collision[hid].any()
         assert np.all(np.isnan(widths[hid]))
-        kept = rows[ob.observed]
-        want = np.where(np.isfinite(ob.score[ob.observed]), ob.score[ob.observed], -1.0)
+        rows = table.cell
+        keep = ~hidden[rows]
+        kept = rows[keep]
+        want = np.where(np.isfinite(table.score[keep]), table.score[keep], -1.0)
         np.testing.assert_array_equal(scores[kept], want.astype(np.float32))
-        np.testing.assert_array_equal(widths[kept], ob.width[ob.observed])
-        other = np.setdiff1d(np.arange(L.n_cells), rows)  # invalid cells: certain failures, always observed
+        np.testing.assert_array_equal(widths[kept], table.width[keep])
+        other = np.setdiff1d(np.flatnonzero(~hidden), rows)  # observed invalid cells: certain failures
         assert observed[other].all() and np.all((scores[other] == -1) | collision[other])
         # the object files hold points only: graspnet-baseline unmodified stops instead of training on clean labels
         ids = [int(x) for x in (out / "scenes" / scene / "object_id_list.txt").read_text().split()]
