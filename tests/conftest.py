@@ -19,6 +19,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
 
 def make_small_library(root: Path) -> Path:
@@ -74,43 +75,13 @@ def synth_dataset(tmp_path_factory):
     return root
 
 
-TINY = """
-family = "pile"
-split = "all"
-n_objects = [3, 4]
-unique_objects = false
-[views]
-count = 3
-[camera]
-width = 160
-height = 120
-fx = 150.0
-fy = 150.0
-[output]
-ply = false
-"""
-
 PHYSICS_BUDGET = 24
 
 
 @pytest.fixture(scope="session")
 def labelled_dataset_master(small_library_dir, small_library, tmp_path_factory) -> Path:
-    from simgrasp.candidates import CandidateConfig
-    from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
-
-    d = tmp_path_factory.mktemp("corrupt_ds")
-    toml = d / "tiny.toml"
-    toml.write_text(TINY)
-    root = d / "dataset"
-    run_scenes(load_stage_config(toml, count=2, seed=3, library=str(small_library_dir)), root, workers=1,
-               progress=False)
-    cand = CandidateConfig(n_points=48, n_views=48, n_angles=6, cache_dir=str(d / "cand_cache"))
-    meta = run_labels(root, LabelConfig(candidates=cand, physics_budget=PHYSICS_BUDGET), workers=1, threads=1,
-                      progress=False)
-    assert meta["status"] == "complete"
-    return root
+    return generate_tiny_dataset(tmp_path_factory.mktemp("corrupt_ds"), small_library_dir, tiny_scene_toml(), count=2,
+                                 seed=3, n_points=48, n_views=48, physics_budget=PHYSICS_BUDGET)
 
 
 @pytest.fixture

@@ -12,39 +12,15 @@ from pathlib import Path
 
 import pytest
 
-TINY = """
-family = "pile"
-split = "seen"
-n_objects = [3, 4]
-unique_objects = true
-[views]
-count = 3
-[camera]
-width = 160
-height = 120
-fx = 150.0
-fy = 150.0
-[output]
-ply = false
-"""
-
 
 @pytest.fixture(scope="session")
 def gn_dataset(small_library_dir, tmp_path_factory) -> Path:
-    from simgrasp.candidates import CandidateConfig
-    from simgrasp.corrupt import corrupt_dataset
-    from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
-    d = tmp_path_factory.mktemp("gn_ds")
-    toml = d / "tiny.toml"
-    toml.write_text(TINY)
-    root = d / "dataset"
-    run_scenes(load_stage_config(toml, count=2, seed=5, library=str(small_library_dir)), root, workers=1,
-               progress=False)
-    cand = CandidateConfig(n_points=24, n_views=32, n_angles=6, cache_dir=str(d / "cand_cache"))
-    meta = run_labels(root, LabelConfig(candidates=cand, physics_budget=4), workers=1, threads=1, progress=False)
-    assert meta["status"] == "complete" and meta["scenes_labeled"] == 2
+    from simgrasp.corrupt import corrupt_dataset
+
+    root = generate_tiny_dataset(tmp_path_factory.mktemp("gn_ds"), small_library_dir,
+                                 tiny_scene_toml(split="seen", unique_objects=True), count=2, seed=5, n_points=24,
+                                 n_views=32, physics_budget=4)
     corrupt_dataset(root, "missing-0.5", "missing", {"kappa": 0.5}, seed=0, score_source="analytic")
     return root

@@ -130,21 +130,10 @@ def test_stats_prints_the_invariant_lines(corrupted, capsys):
 @pytest.mark.parametrize("family", ["packed", "bin"])
 def test_invariants_hold_in_the_other_scene_families(family, small_library_dir, small_library, tmp_path):
     """The same invariants on a freshly generated packed / bin scene (the pile family is the fixture's)."""
-    from simgrasp.candidates import CandidateConfig
-    from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
-    toml = tmp_path / f"{family}.toml"
-    toml.write_text(f'family = "{family}"\nsplit = "all"\nn_objects = [3, 4]\nunique_objects = false\n'
-                    "[views]\ncount = 2\n[camera]\nwidth = 160\nheight = 120\nfx = 150.0\nfy = 150.0\n"
-                    "[output]\nply = false\n")
-    root = tmp_path / "ds"
-    run_scenes(load_stage_config(toml, count=1, seed=5, library=str(small_library_dir)), root, workers=1,
-               progress=False)
-    cand = CandidateConfig(n_points=32, n_views=32, n_angles=6, cache_dir=str(tmp_path / "cc"))
-    assert run_labels(root, LabelConfig(candidates=cand, physics_budget=16), workers=1, threads=1,
-                      progress=False)["status"] == "complete"
+    root = generate_tiny_dataset(tmp_path, small_library_dir, tiny_scene_toml(family, views=2), count=1, seed=5,
+                                 n_points=32, n_views=32, physics_budget=16)
     m = corrupt_dataset(root, "m", "missing", {"kappa": 0.5}, seed=2)["ratios"]
     n = corrupt_dataset(root, "n", "noisy", {"kappa": 0.5, "factor": 0.5}, seed=2)["ratios"]
     assert m["kappa_check"]["ok"] and n["kappa_check"]["ok"]

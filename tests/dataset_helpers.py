@@ -1,0 +1,32 @@
+"""Helpers that generate the tiny, really generated, labelled test datasets (scenes stage, then labels)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def tiny_scene_toml(family: str = "pile", split: str = "all", unique_objects: bool = False, views: int = 3) -> str:
+    """A scene-family TOML of 3-4 objects, `views` rendered views of 160x120 (the generated test datasets)."""
+    return (f'family = "{family}"\nsplit = "{split}"\nn_objects = [3, 4]\n'
+            f"unique_objects = {str(unique_objects).lower()}\n[views]\ncount = {views}\n"
+            "[camera]\nwidth = 160\nheight = 120\nfx = 150.0\nfy = 150.0\n[output]\nply = false\n")
+
+
+def generate_tiny_dataset(work: Path, library_dir: Path, toml_text: str, count: int, seed: int, n_points: int,
+                          n_views: int, physics_budget: int) -> Path:
+    """The scenes stage then the labels stage (6 angles x 4 depths, one worker) into `work`/dataset."""
+    from simgrasp.candidates import CandidateConfig
+    from simgrasp.labels.config import LabelConfig
+    from simgrasp.labels.stage import run_labels
+    from simgrasp.sensing.stage import load_stage_config, run_scenes
+
+    toml = Path(work) / "tiny.toml"
+    toml.write_text(toml_text)
+    root = Path(work) / "dataset"
+    run_scenes(load_stage_config(toml, count=count, seed=seed, library=str(library_dir)), root, workers=1,
+               progress=False)
+    cand = CandidateConfig(n_points=n_points, n_views=n_views, n_angles=6, cache_dir=str(Path(work) / "cand_cache"))
+    meta = run_labels(root, LabelConfig(candidates=cand, physics_budget=physics_budget), workers=1, threads=1,
+                      progress=False)
+    assert meta["status"] == "complete" and meta["scenes_labeled"] == count
+    return root
