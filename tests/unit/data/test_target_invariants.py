@@ -47,7 +47,9 @@ def test_missing_leaves_every_target_clean_or_missing(corrupted, score):
         assert c["identical"] + c["missing"] == c["n"]
     for head in ("view", "angle", "score", "width", "tol"):
         c = inv["heads"][head]
-        assert c["n"] > 0 and 0.35 < c["missing"] / c["n"] < 0.65, (head, c)  # kappa1 = 0.5 of every head
+        # kappa1 = 0.5 of every head's targets; targets cluster by unit (about 4 per (point, view) and
+        # depth), hence a loose tolerance that shrinks with the count (physical scores: ~70 angle targets).
+        assert c["n"] > 0 and abs(c["missing"] / c["n"] - 0.5) < 0.1 + 2 / c["n"] ** 0.5, (head, c)
 
 
 def test_noisy_changes_only_rotation_and_width(corrupted):
