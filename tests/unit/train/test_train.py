@@ -9,8 +9,8 @@ import torch
 
 from simgrasp.core.errors import DatasetError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
-from simgrasp.model import CPU, BinSpec, build_model
 from simgrasp.losses import DEFAULT_ROBUST
+from simgrasp.model import CPU, BinSpec, build_model
 from simgrasp.train import (
     NetworkPlanner,
     TrainConfig,
