@@ -1,14 +1,13 @@
 """`simgrasp trial`: run grasps from a GraspGroup file as MuJoCo trials in a dataset scene.
 
 Prints one line per grasp (outcome, reason, lift, slip), optionally writes the results (`--out`, an
-`.npz` of the TrialResults arrays plus a JSON metadata string) and pictures of one trial
-(`--png-strip` frames side by side, or `--video` mp4).
+`.npz` of the TrialResults arrays plus a JSON metadata string) and pictures of one trial exactly as it
+ran, with the same config and levers (`--png-strip` frames side by side, or `--video` mp4).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 
@@ -35,101 +34,35 @@ def _run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from simgrasp.assets.library import Library
-    from simgrasp.core.errors import DatasetError, InputError
-    from simgrasp.io.atomic import atomic_save_npz
-    from simgrasp.io.dataset import SceneDataset
+    from simgrasp.core.errors import InputError
     from simgrasp.io.grasps import load_graspgroup
-    from simgrasp.io.hashing import sha256_file
-    from simgrasp.io.meta import artifact_meta
     from simgrasp.physics.config import TrialConfig
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import OUTCOMES, REASONS, run_trials
-    from simgrasp.scenes.spec import SceneSpec
+    from simgrasp.physics.results import result_lines, write_trial_results
+    from simgrasp.physics.trials import run_trials
+    from simgrasp.sensing.pictures import load_dataset_scene
 
-    dset = SceneDataset(args.dataset)
-    spec = SceneSpec.from_json(dset.scene_json(args.scene))
-    library = Library.load(args.library or dset.meta.get("library_root"))
-    if library.hash != spec.library_hash:
-        raise DatasetError(
-            f"library {library.root} is not the one scene {args.scene} was made with; pass it with --library"
-        )
+    spec, library = load_dataset_scene(args.dataset, args.scene, args.library)
     grasps = load_graspgroup(args.grasps)
     targets = np.full(len(grasps), args.target, dtype=np.int64) if args.target is not None else grasps.object_id
-    cfg = TrialConfig.fast() if args.fast else TrialConfig.reference()
-    cfg = dataclasses.replace(cfg, threads=args.threads)
     if args.index < 0 or (len(grasps) and args.index >= len(grasps)):
         raise InputError(f"--index {args.index}: the grasp file has {len(grasps)} grasps")
+    cfg = dataclasses.replace(TrialConfig.fast() if args.fast else TrialConfig.reference(), threads=args.threads)
     tm = TrialModel(spec, library, cfg)
-    res = run_trials(spec, library, grasps, targets, cfg, args.friction, trial_model=tm)
+    res = run_trials(tm, grasps, targets, args.friction)
     scores = None
     if args.score:
         from simgrasp.physics.score import physical_scores
 
-        scores = physical_scores(spec, library, grasps, targets, cfg, trial_model=tm)
-    print(f"{'grasp':>5s} {'target':>6s} {'mu':>5s} {'outcome':8s} {'reason':22s} {'lift cm':>7s} {'slip cm':>7s} {'slip deg':>8s}"
-          + (f" {'score':>5s}" if scores is not None else ""))
-    for k in range(len(res)):
-        line = (f"{k:5d} {res.target[k]:6d} {res.friction[k]:5.2f} {OUTCOMES[res.outcome[k]]:8s} "
-                f"{REASONS[res.reason[k]]:22s} {100 * res.lifted_height[k]:7.1f} {100 * res.slip_distance[k]:7.2f} "
-                f"{np.degrees(res.slip_angle[k]):8.1f}")
-        if scores is not None:
-            line += f" {scores.score[k]:5.2f}"
-        print(line)
-    print(json.dumps(res.summary()))
+        scores = physical_scores(tm, grasps, targets)
+    print("\n".join(result_lines(res, None if scores is None else scores.score)))
     if args.out is not None:
-        meta = artifact_meta("trial-results", cfg, seed=cfg.seed, parent_hash=sha256_file(args.grasps),
-                             scene=args.scene, dataset=str(args.dataset), reasons=list(REASONS), outcomes=list(OUTCOMES))
-        arrays = res.arrays()
-        if scores is not None:
-            arrays.update(physical_score=scores.score, score_tested=scores.tested, score_frictions=scores.frictions)
-        atomic_save_npz(args.out, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+        write_trial_results(args.out, res, cfg, scores, parent=args.grasps, scene=args.scene, dataset=str(args.dataset))
         print(args.out)
     if args.png_strip is not None or args.video is not None:
-        _pictures(args, spec, tm, grasps, targets, cfg)
+        from simgrasp.physics.trajectory import trial_pictures
+
+        for path in trial_pictures(tm, grasps[[args.index]], int(targets[args.index]), args.friction,
+                                   strip=args.png_strip, video=args.video):
+            print(path)
     return 0
-
-
-def _pictures(args, spec, tm, grasps, targets, cfg) -> None:
-    """Render one trial (always the full reference protocol, plain loop) as a strip or a video."""
-    import mujoco
-    import numpy as np
-
-    from simgrasp.io.atomic import atomic_write_bytes
-    from simgrasp.physics.trials import trial_trajectory
-    from simgrasp.sensing.pictures import write_png
-
-    k = args.index
-    states, _times = trial_trajectory(tm, grasps[k], int(targets[k]), cfg, args.friction)
-    m = tm.model
-    d = mujoco.MjData(m)
-    w, h = 320, 240
-    r = mujoco.Renderer(m, h, w)
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = grasps.translation[k] + np.array([0.0, 0.0, 0.07])
-    cam.distance, cam.azimuth, cam.elevation = 0.55, -60.0, -25.0
-    opt = mujoco.MjvOption()
-    opt.geomgroup[3] = 1  # show the convex hulls the trial collides
-
-    def frame(s: np.ndarray) -> np.ndarray:
-        mujoco.mj_setState(m, d, s, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-        mujoco.mj_forward(m, d)
-        r.update_scene(d, camera=cam, scene_option=opt)
-        return r.render().copy()
-
-    if args.png_strip is not None:
-        idx = np.linspace(0, len(states) - 1, 8).round().astype(int)
-        write_png(args.png_strip, np.concatenate([frame(states[i]) for i in idx], axis=1))
-        print(args.png_strip)
-    if args.video is not None:
-        import io
-
-        import imageio.v3 as iio
-
-        step = max(1, round(1 / 30 / cfg.timestep))
-        frames = np.stack([frame(states[i]) for i in range(0, len(states), step)])
-        buf = io.BytesIO()
-        iio.imwrite(buf, frames, extension=".mp4", fps=30)
-        atomic_write_bytes(args.video, buf.getvalue())
-        print(args.video)
-    r.close()

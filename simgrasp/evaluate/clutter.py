@@ -4,7 +4,7 @@ A round samples a fresh scene of `n_objects` objects of the split (pile or packe
 settles it, then repeats: render one depth view (`simgrasp.sensing`) -> planner -> the highest-scoring
 grasp is executed as a MuJoCo trial (`simgrasp.physics`) aimed at the object nearest its centre -> the
 next scene is the trial's physical end state: every object at its pose in the trial's last simulated
-state (`run_trials(..., return_final_poses=True)`), the object held up by the gripper removed on a
+state (`TrialResults.final_pose` of `run_trials`), the object held up by the gripper removed on a
 success, the gripper removed, the rest re-settled (`simgrasp.scenes.settle.settle_scene`) -> observe
 again. A failed grasp therefore disturbs the pile (pushes, tips or knocks objects) and the next view
 differs, as in VGN/GIGA where grasps run in the one simulated scene. Objects that end below the table
@@ -153,7 +153,9 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
     """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays)."""
     from simgrasp.evaluate.ap import SceneGeometry
     from simgrasp.evaluate.config import APConfig
-    from simgrasp.physics.trials import INVALID, REASONS, SUCCESS, run_trials
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.results import INVALID, REASONS, SUCCESS
+    from simgrasp.physics.trials import run_trials
     from simgrasp.scenes.config import SceneConfig
     from simgrasp.scenes.settle import make_scene
 
@@ -184,7 +186,8 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
         before = spec_poses(cur)
         best = grasps[[int(np.argmax(grasps.score))]]
         target = int(SceneGeometry(cur, library, APConfig(collision="none")).assign(best.translation)[0])
-        res, end = run_trials(cur, library, best, np.array([target]), tc, None, return_final_poses=True)
+        res = run_trials(TrialModel(cur, library, tc), best, np.array([target]))
+        end = res.final_pose
         reason = REASONS[int(res.reason[0])]
         lifted = int(res.lifted_object[0])
         ok = bool(res.outcome[0] == SUCCESS) or (reason == "wrong_object" and lifted >= 0)

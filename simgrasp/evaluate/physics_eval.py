@@ -31,12 +31,14 @@ def evaluate_view_physics(view: ViewAP, spec: SceneSpec, library: Library, confi
                           trial_model: Any = None) -> dict[str, Any]:
     """Trials of the top `config.top_k` grasps of one view; returns the per-view record (JSON-ready).
 
-    `trial_model` reuses a compiled `TrialModel` of this scene (one per scene, shared by its views).
+    `trial_model` reuses a compiled `TrialModel` of this scene and `config.trial_config()` (one per
+    scene, shared by its views).
     """
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.results import REASONS, SUCCESS
     from simgrasp.physics.score import physical_scores
-    from simgrasp.physics.trials import REASONS, SUCCESS, run_trials
+    from simgrasp.physics.trials import run_trials
 
-    tc = config.trial_config()
     k = min(config.top_k, len(view.grasps))
     fr = tuple(config.friction)
     if k == 0:
@@ -45,11 +47,12 @@ def evaluate_view_physics(view: ViewAP, spec: SceneSpec, library: Library, confi
                 "analytic_precision": np.zeros((config.top_k, len(fr))).tolist(), "trials": 0}
     g = view.grasps[np.arange(k)]
     targets = g.object_id
-    res = run_trials(spec, library, g, targets, tc, None, trial_model=trial_model)
+    tm = trial_model if trial_model is not None else TrialModel(spec, library, config.trial_config())
+    res = run_trials(tm, g, targets)
     success = res.outcome == SUCCESS
     trials = len(res)
     if config.physics_ap:
-        ps = physical_scores(spec, library, g, targets, tc, trial_model=trial_model)
+        ps = physical_scores(tm, g, targets)
         phys = np.where(np.isfinite(ps.score), ps.score, -1.0)
         trials += ps.total_trials
     else:

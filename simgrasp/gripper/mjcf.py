@@ -1,14 +1,18 @@
 """The gripper as MuJoCo bodies, joints, actuators and contacts, added to a scene's MjSpec.
 
-Structure (every name starts with `gripper_`):
+Structure (every name starts with `gripper_`); the numbers come from `simgrasp.gripper.dynamics`:
 
-* `gripper_mocap`: a mocap body (no geoms) whose pose the trial commands every step;
-* `gripper_hand`: the hand body on a free joint `gripper_free`, welded to the mocap body by the
-  equality `gripper_weld`. Its frame is the tip frame of `simgrasp.gripper.geometry` (fingertips at
-  x = 0). A weld to a mocap body follows any SE(3) path without the gimbal singularities of a chain of
-  three hinges, its pose is part of `mujoco.rollout`'s control vector (mjSTATE_MOCAP_POS|QUAT), and its
-  compliance is that of a stiff position-controlled arm; gravity compensation on the hand and fingers
-  keeps the weld from sagging under the gripper's own weight (held objects do load it, as on a robot);
+* `gripper_base`: a mocap body (no geoms). A trial places it at the grasp's tip frame and leaves it
+  there (its pose is part of `mujoco.rollout`'s control vector, mjSTATE_MOCAP_POS|QUAT, constant over
+  a trial), so the same compiled model serves every grasp;
+* `gripper_hand`: child of the base on four joints, in this order: slides `gripper_arm_x`, `_y`, `_z`
+  along the base's (= the grasp frame's) axes and a hinge `gripper_arm_pitch` about its y axis (the
+  closing direction) through the fingertips' midpoint. Joint values are the hand's displacement from
+  the grasp pose in the grasp frame: the pre-grasp is x = -pregrasp_offset, the lift a combination of
+  the three slides. Its frame is the tip frame of `simgrasp.gripper.geometry` (fingertips at x = 0).
+  Each arm joint has a force-limited position servo `gripper_arm_<j>_pos` and velocity servo
+  `gripper_arm_<j>_vel`; gravity compensation on the hand and fingers (held objects do load the
+  servos, as on a robot);
 * `gripper_finger_left` / `gripper_finger_right`: children of the hand on slide joints
   `gripper_finger_left_joint` / `..._right_joint` whose value is half the opening (0 closed,
   max_width/2 open), coupled by the joint equality `gripper_finger_coupling`;
@@ -24,6 +28,9 @@ Structure (every name starts with `gripper_`):
 * contact sensors (data "found", the number of contacts): `gripper_sens_left_obj{i}`,
   `gripper_sens_right_obj{i}` (each pad with object body `obj_{i}`), `gripper_sens_hand_obj{i}`
   (the whole gripper with `obj_{i}`) and `gripper_sens_table` (the gripper with geom `table`).
+
+Actuator order (= the control vector's first entries): left finger, right finger, the four arm position
+servos (x, y, z, pitch), the four arm velocity servos (x, y, z, pitch).
 """
 
 from __future__ import annotations
@@ -34,47 +41,22 @@ import mujoco
 import numpy as np
 
 from simgrasp.core.errors import InputError
+from simgrasp.gripper.dynamics import GripperDynamics
 from simgrasp.gripper.geometry import GripperGeometry
 
 PREFIX = "gripper_"
-
-
-@dataclass(frozen=True)
-class GripperDynamics:
-    """Actuation and contact settings of the MuJoCo gripper (DESIGN section 6's measured settings)."""
-
-    grip_force: float = 20.0  # N per finger at saturation (VGN uses 20 N per finger)
-    finger_kp: float = 2000.0  # N/m position gain; saturates at grip_force for errors > 1 cm
-    finger_damping: float = 100.0  # N s/m per finger: free closing speed 0.2 m/s at 20 N
-    close_target: float = -0.05  # m, half-opening commanded to close: 5 cm past the closed limit
-    weld_solref: tuple[float, float] = (0.004, 1.0)  # hand-to-mocap weld: 2 x timestep; 0.01 sags 13 mm under 0.2 kg
-    weld_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    pad_friction: float = 0.5  # sliding; the trial overwrites it with its mu
-    pad_torsional: float = 0.005  # m, torsional friction of the pads (condim 4)
-    pad_solref: tuple[float, float] = (0.004, 1.0)  # stiff pads: 2 x timestep, measured to hold
-    pad_solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
-    pad_condim: int = 4
-    palm_friction: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not (self.grip_force > 0 and np.isfinite(self.grip_force)):
-            raise InputError(f"GripperDynamics.grip_force = {self.grip_force}: must be positive (N)")
-        if self.close_target >= 0:
-            raise InputError("GripperDynamics.close_target must be negative (past the closed limit)")
-        if self.finger_kp * (-self.close_target) < self.grip_force:
-            raise InputError(
-                "GripperDynamics: finger_kp * |close_target| must exceed grip_force so the grip saturates"
-            )
+ARM_AXES = ("x", "y", "z", "pitch")
 
 
 @dataclass(frozen=True)
 class GripperNames:
     """Names of the gripper's MuJoCo elements (as added by `add_gripper`)."""
 
-    mocap: str = PREFIX + "mocap"
+    base: str = PREFIX + "base"
     hand: str = PREFIX + "hand"
-    free_joint: str = PREFIX + "free"
-    weld: str = PREFIX + "weld"
+    arm_joints: tuple[str, ...] = tuple(f"{PREFIX}arm_{a}" for a in ARM_AXES)
+    arm_pos_actuators: tuple[str, ...] = tuple(f"{PREFIX}arm_{a}_pos" for a in ARM_AXES)
+    arm_vel_actuators: tuple[str, ...] = tuple(f"{PREFIX}arm_{a}_vel" for a in ARM_AXES)
     finger_bodies: tuple[str, str] = (PREFIX + "finger_left", PREFIX + "finger_right")
     finger_joints: tuple[str, str] = (PREFIX + "finger_left_joint", PREFIX + "finger_right_joint")
     finger_actuators: tuple[str, str] = (PREFIX + "finger_left_act", PREFIX + "finger_right_act")
@@ -106,6 +88,36 @@ class GripperNames:
 PARK_POS = (0.0, 0.0, 0.6)
 
 
+def _box_inertia(mass: float, full: np.ndarray) -> list[float]:
+    return [mass / 12 * (full[1] ** 2 + full[2] ** 2), mass / 12 * (full[0] ** 2 + full[2] ** 2),
+            mass / 12 * (full[0] ** 2 + full[1] ** 2)]
+
+
+def _add_arm(spec: mujoco.MjSpec, hand: mujoco.MjsBody, names: GripperNames, dyn: GripperDynamics) -> None:
+    """The hand's four joints (slides x, y, z and hinge about y, in the base frame) and their servos."""
+    axes = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
+    for k, (jname, axis) in enumerate(zip(names.arm_joints, axes)):
+        hinge = k == 3
+        hand.add_joint(
+            name=jname, type=mujoco.mjtJoint.mjJNT_HINGE if hinge else mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=axis, armature=dyn.arm_armature, limited=mujoco.mjtLimited.mjLIMITED_FALSE,
+        )
+    for k, (jname, pname) in enumerate(zip(names.arm_joints, names.arm_pos_actuators)):
+        hinge = k == 3
+        limit = dyn.arm_torque if hinge else dyn.arm_force
+        act = spec.add_actuator(name=pname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=dyn.arm_rot_kp if hinge else dyn.arm_kp)
+        act.forcerange = [-limit, limit]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    for k, (jname, vname) in enumerate(zip(names.arm_joints, names.arm_vel_actuators)):
+        hinge = k == 3
+        limit = dyn.arm_torque if hinge else dyn.arm_force
+        act = spec.add_actuator(name=vname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_velocity(kv=dyn.arm_rot_kv if hinge else dyn.arm_kv)
+        act.forcerange = [-limit, limit]
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
 def add_gripper(
     spec: mujoco.MjSpec,
     geometry: GripperGeometry | None = None,
@@ -120,19 +132,37 @@ def add_gripper(
     geometry = GripperGeometry() if geometry is None else geometry
     dynamics = GripperDynamics() if dynamics is None else dynamics
     names = GripperNames()
-    if spec.worldbody.find_child(names.hand) is not None or any(b.name == names.hand for b in spec.bodies):
+    if any(b.name == names.hand for b in spec.bodies):
         raise InputError("add_gripper: the spec already has a gripper")
-    wb = spec.worldbody
-    wb.add_body(name=names.mocap, mocap=True, pos=list(PARK_POS))
+    base = spec.worldbody.add_body(name=names.base, mocap=True, pos=list(PARK_POS))
+    hand = base.add_body(name=names.hand, gravcomp=1.0)
+    _add_hand_and_fingers(spec, hand, names, geometry, dynamics)
+    _add_arm(spec, hand, names, dynamics)
+    spec.add_exclude(bodyname1=names.finger_bodies[0], bodyname2=names.finger_bodies[1])
+    spec.add_equality(
+        name=names.coupling,
+        type=mujoco.mjtEq.mjEQ_JOINT,
+        name1=names.finger_joints[0],
+        name2=names.finger_joints[1],
+        data=[0.0, 1.0, 0.0, 0.0, 0.0] + [0.0] * 7,
+        solref=[0.005, 1.0],
+    )
+    if n_objects is None:
+        body_names = {b.name for b in spec.bodies}
+        n_objects = 0
+        while f"obj_{n_objects}" in body_names:
+            n_objects += 1
+    _add_sensors(spec, names, n_objects, has_table)
+    return names
 
-    hand = wb.add_body(name=names.hand, pos=list(PARK_POS), gravcomp=1.0)
-    hand.add_freejoint(name=names.free_joint)
+
+def _add_hand_and_fingers(spec: mujoco.MjSpec, hand: mujoco.MjsBody, names: GripperNames,
+                               geometry: GripperGeometry, dynamics: GripperDynamics) -> None:
+    """Palm geom and inertia of the hand, the two fingers with their pads, joints and servos."""
     hand.explicitinertial = True
     hand.mass = geometry.hand_mass
     hand.ipos = [float(x) for x in geometry.palm_center_tip()]
-    ph = 2 * geometry.palm_half_extents()
-    m = geometry.hand_mass
-    hand.inertia = [m / 12 * (ph[1] ** 2 + ph[2] ** 2), m / 12 * (ph[0] ** 2 + ph[2] ** 2), m / 12 * (ph[0] ** 2 + ph[1] ** 2)]
+    hand.inertia = _box_inertia(geometry.hand_mass, 2 * geometry.palm_half_extents())
     hand.add_geom(
         name=names.palm,
         type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -152,9 +182,7 @@ def add_gripper(
         finger.mass = geometry.finger_mass
         # Body origin on the finger's inner face at zero opening; the joint moves it outward by q.
         finger.ipos = [-float(fh[0]), side * float(fh[1]), 0.0]
-        mf = geometry.finger_mass
-        fs = 2 * fh
-        finger.inertia = [mf / 12 * (fs[1] ** 2 + fs[2] ** 2), mf / 12 * (fs[0] ** 2 + fs[2] ** 2), mf / 12 * (fs[0] ** 2 + fs[1] ** 2)]
+        finger.inertia = _box_inertia(geometry.finger_mass, 2 * fh)
         finger.add_joint(
             name=joint_name,
             type=mujoco.mjtJoint.mjJNT_SLIDE,
@@ -184,30 +212,8 @@ def add_gripper(
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
-    spec.add_exclude(bodyname1=names.finger_bodies[0], bodyname2=names.finger_bodies[1])
-    spec.add_equality(
-        name=names.coupling,
-        type=mujoco.mjtEq.mjEQ_JOINT,
-        name1=names.finger_joints[0],
-        name2=names.finger_joints[1],
-        data=[0.0, 1.0, 0.0, 0.0, 0.0] + [0.0] * 7,
-        solref=[0.005, 1.0],
-    )
-    spec.add_equality(
-        name=names.weld,
-        type=mujoco.mjtEq.mjEQ_WELD,
-        objtype=mujoco.mjtObj.mjOBJ_BODY,
-        name1=names.mocap,
-        name2=names.hand,
-        solref=list(dynamics.weld_solref),
-        solimp=list(dynamics.weld_solimp),
-    )
 
-    if n_objects is None:
-        body_names = {b.name for b in spec.bodies}
-        n_objects = 0
-        while f"obj_{n_objects}" in body_names:
-            n_objects += 1
+def _add_sensors(spec: mujoco.MjSpec, names: GripperNames, n_objects: int, has_table: bool) -> None:
     for i in range(n_objects):
         for sname, geom in ((names.sensor_left(i), names.pads[0]), (names.sensor_right(i), names.pads[1])):
             s = spec.add_sensor(name=sname, type=mujoco.mjtSensor.mjSENS_CONTACT)
@@ -223,4 +229,3 @@ def add_gripper(
         s.objtype, s.objname = mujoco.mjtObj.mjOBJ_XBODY, names.hand
         s.reftype, s.refname = mujoco.mjtObj.mjOBJ_GEOM, "table"
         s.intprm = [1, 0, 1]
-    return names

@@ -72,10 +72,10 @@ FLAG_NAMES = {FLAG_COLLIDES: "collides", FLAG_COLLIDES_PATH: "collides_path", FL
               FLAG_TOO_WIDE: "too_wide", FLAG_NO_CONTACT: "no_contact"}
 INVALID_FLAGS = FLAG_COLLIDES | FLAG_COLLIDES_PATH | FLAG_EMPTY | FLAG_TOO_WIDE | FLAG_NO_CONTACT
 
-# Copies of simgrasp.physics.trials.REASONS / OUTCOMES (io is below physics and must not import
-# mujoco); tests/unit/io/test_labels.py checks they stay equal, and labels_meta.json stores them.
+# Copies of simgrasp.physics.results.REASONS / OUTCOMES (io is below physics); tests/unit/io/test_labels.py
+# checks they stay equal, and labels_meta.json stores them. docs/dataset-format.md documents each reason.
 REASONS = ("success", "collision_at_pregrasp", "collision_on_approach", "closed_on_air", "dropped", "slipped",
-           "wrong_object", "invalid")
+           "wrong_object", "invalid", "gripper_in_table", "lifted_after_blocked_approach")
 OUTCOMES = ("success", "fail", "invalid")
 SUCCESS, FAIL, INVALID = 0, 1, 2
 UNTESTED = -1

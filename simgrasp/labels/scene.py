@@ -4,9 +4,9 @@
 scene and its stats. Analytic: `simgrasp.candidates.label_scene_analytic` on each object's canonical
 (cached) grid. Physics: the valid candidates (collision-free, not empty, in contact, not too wide; the
 others are certain failures) or a budgeted stratified sample of them (`simgrasp.labels.sampling`) run as
-MuJoCo trials. Each verified cell first runs at the largest mu of the physics list (its outcome,
-reason and diagnostics are stored); those that succeed get their physical score by bisection over the
-rest of the list (the search of `simgrasp.physics.score.physical_scores`, started from that success). Cells not sampled are absent from the
+MuJoCo trials through `simgrasp.physics.score.physical_scores`: each verified cell first runs at the
+largest mu of the physics list (its outcome, reason and diagnostics are stored); those that succeed get
+their physical score by bisection over the rest of the list. Cells not sampled are absent from the
 physics rows, never guessed.
 """
 
@@ -78,53 +78,29 @@ def empty_physics(n_friction: int) -> dict[str, np.ndarray]:
 
 def physics_stage(spec: SceneSpec, library: Library, al: AnalyticLabels, cells: np.ndarray, weights: np.ndarray,
                   config: LabelConfig, threads: int = 1) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Trials of the given flat cells (ascending); returns the physics arrays and stats."""
-    from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import OUTCOMES, REASONS, SUCCESS, run_trials
+    """Trials of the given flat cells (ascending); returns the physics arrays and stats.
 
-    # The format keeps its own copy of the names (io cannot import mujoco): fail loudly if they drift.
-    if tuple(REASONS) != fmt.REASONS or tuple(OUTCOMES) != fmt.OUTCOMES:
-        raise SimulationError("simgrasp.physics.trials REASONS/OUTCOMES changed: update simgrasp.io.labels and "
-                              "bump LABELS_SCHEMA_VERSION")
-    mus = np.asarray(config.physics_friction, dtype=np.float64)
-    F = len(mus)
+    `simgrasp.physics.score.physical_scores` runs every cell at the largest mu of the list (its outcome,
+    reason and diagnostics are the stored ones) and bisects the score of those that hold there.
+    """
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.score import physical_scores
+
+    F = len(config.physics_friction)
     if len(cells) == 0:
         return empty_physics(F), {"verified": 0, "trials": 0}
-    tcfg = config.trial_config(threads)
-    tm = TrialModel(spec, library, tcfg)
+    tm = TrialModel(spec, library, config.trial_config(threads))
     grasps = al.to_graspset(score=np.zeros(len(al)), mask=cells)
-    targets = grasps.object_id
-    r = run_trials(spec, library, grasps, targets, tcfg, mus[-1], trial_model=tm)
-    tested = np.full((len(cells), F), fmt.UNTESTED, dtype=np.int8)
-    tested[:, -1] = r.outcome
-    score = np.where(r.outcome == SUCCESS, mus[-1], np.nan)
-    n_trials = np.ones(len(cells), dtype=np.int64)
-    ok = np.flatnonzero(r.outcome == SUCCESS)
-    # Bisection below the largest mu for the grasps that hold there. It is physical_scores' search
-    # (simgrasp.physics.score) started from the known success at the top of the list, which saves the
-    # trial physical_scores would spend re-probing near the top: about one trial per positive.
-    lo = np.full(len(cells), -1)  # largest index known to fail
-    hi = np.full(len(cells), F - 1)  # smallest index known to succeed
-    while True:
-        idx = ok[hi[ok] - lo[ok] > 1]
-        if len(idx) == 0:
-            break
-        probe = (lo[idx] + hi[idx]) // 2
-        rb = run_trials(spec, library, grasps[idx], targets[idx], tcfg, mus[probe], trial_model=tm)
-        tested[idx, probe] = rb.outcome
-        n_trials[idx] += 1
-        good = rb.outcome == SUCCESS
-        hi[idx[good]] = probe[good]
-        lo[idx[~good]] = probe[~good]
-    score[ok] = mus[hi[ok]]
+    ps = physical_scores(tm, grasps, grasps.object_id)
+    r = ps.at_max
     arrays = {
-        "phys_cell": cells, "phys_outcome": r.outcome, "phys_reason": r.reason, "phys_score": score,
-        "phys_tested": tested, "phys_trials": n_trials, "phys_lifted_height": r.lifted_height,
+        "phys_cell": cells, "phys_outcome": r.outcome, "phys_reason": r.reason, "phys_score": ps.score,
+        "phys_tested": ps.tested, "phys_trials": ps.n_trials, "phys_lifted_height": r.lifted_height,
         "phys_slip_distance": r.slip_distance, "phys_slip_angle": r.slip_angle,
         "phys_lifted_object": r.lifted_object, "phys_seed": r.seed, "phys_weight": weights,
     }
-    stats = {"verified": len(cells), "trials": int(n_trials.sum()),
-             "success_at_max_mu": len(ok), "reasons": r.summary()}
+    stats = {"verified": len(cells), "trials": ps.total_trials,
+             "success_at_max_mu": int(np.sum(r.success)), "reasons": r.summary()}
     return arrays, stats
 
 

@@ -24,10 +24,9 @@ import numpy as np
 
 from simgrasp.core.errors import ConfigError
 from simgrasp.gripper.geometry import GripperGeometry
-from simgrasp.gripper.mjcf import GripperDynamics
+from simgrasp.gripper.dynamics import GripperDynamics
 
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-CROP_MODES = ("off", "freeze", "remove")
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,14 @@ class TrialConfig:
     pregrasp_offset: float = 0.05  # m back along the approach axis
     pregrasp_penetration: float = 0.0005  # m; deeper gripper contact at the pre-grasp = collision
     open_margin: float = 0.01  # m; the fingers open to label width + margin (clipped to max_width)
-    approach_tolerance: float = 0.01  # m; hand farther than this from the grasp pose after approach = blocked
+    # Penetration allowance of the table rule: gripper geometry at the grasp pose deeper than this below
+    # the table top is `gripper_in_table` (simgrasp.physics.checks).
+    table_allowance: float = 0.001  # m
+    # The approach rule (simgrasp.physics.classify; decided from data, docs/benchmarks.md "Blocked
+    # approaches"): hand farther than `approach_tolerance` from the grasp pose after the approach =
+    # blocked (never a success); farther than `approach_stop` = decided there.
+    approach_tolerance: float = 0.005  # m
+    approach_stop: float = 0.02  # m
     phases: PhaseTimes = field(default_factory=PhaseTimes)
     lift_height: float = 0.15  # m, straight up in the world frame
     shake_amplitude: float = 0.02  # m, peak vertical translation
@@ -85,15 +91,16 @@ class TrialConfig:
     # neighbour that blocks an approach in the reference (2 of 500 outcomes changed).
     sleep_settle_steps: int = 50
     sleep_tolerance: float | None = None  # velocity below which a tree may sleep (None: MuJoCo's 1e-3)
-    crop: str = "off"  # "off" | "freeze" (untouchable objects: neighbours static, rest disabled) | "remove"
+    # Objects the gripper cannot reach (and that no reached object touches) are taken out of the trial:
+    # no collision, no gravity, held still (simgrasp.physics.crop).
+    crop: bool = False
     crop_margin: float = 0.02  # m added around the gripper's swept volume when cropping
-    neighbour_margin: float = 0.005  # m; objects this close to an active one stay collidable (static)
-    static_damping: float = 1000.0  # dof damping that holds frozen-but-collidable objects still
+    neighbour_margin: float = 0.005  # m; objects this close to a reached one stay in the trial (the ring)
+    static_damping: float = 1000.0  # dof damping that holds disabled objects still
     # After closing (lift, shake, hold: most of a held grasp's steps) keep only the target, what touches
-    # the gripper or the target, and what touches those; the rest stops colliding and is held still.
+    # the gripper or the target, and what touches those; the rest is disabled like the crop's.
     crop_after_close: bool = False
-    early_exit: bool = False  # stop trials decided at a phase boundary (only ever to a failure)
-    early_exit_slip: float = 0.05  # m; target this far from its grip after lifting = dropped (early exit)
+    early_exit: bool = False  # stop simulating trials once decided (decisions are the same without it)
     short_protocol: bool = False  # use SHORT_PHASES instead of `phases`
     hull_budget: int | None = None  # max convex pieces per mesh object (None: the library's hulls)
     # --- robustness trials ---
@@ -104,8 +111,13 @@ class TrialConfig:
     seed: int = 0  # base seed of the robustness perturbations
 
     def __post_init__(self) -> None:
-        if self.crop not in CROP_MODES:
-            raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use one of {CROP_MODES}")
+        if not isinstance(self.crop, bool):
+            raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use True or False")
+        if not 0 < self.approach_tolerance <= self.approach_stop:
+            raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}, approach_stop = "
+                              f"{self.approach_stop}: use 0 < tolerance <= stop (m)")
+        if not self.table_allowance >= 0:
+            raise ConfigError(f"TrialConfig.table_allowance = {self.table_allowance}: use >= 0 (m)")
         if not (0 < self.timestep <= 0.01):
             raise ConfigError(f"TrialConfig.timestep = {self.timestep}: use a value in (0, 0.01] s")
         fr = np.asarray(self.frictions, dtype=np.float64)
@@ -142,13 +154,7 @@ class TrialConfig:
         """The levers that kept outcomes in the fidelity check (docs/benchmarks.md, "Grasp trials"):
         sleep with the sleep state carried across segments, crop (freeze) before and after closing,
         early exit."""
-        return TrialConfig(sleep=True, sleep_carry=True, crop="freeze", crop_after_close=True, early_exit=True)
-
-    @staticmethod
-    def fast_v1() -> TrialConfig:
-        """The first `fast()` (sleep reset at every segment, crop before closing only, early exit):
-        kept for the benchmark's before/after comparison."""
-        return TrialConfig(sleep=True, crop="freeze", early_exit=True)
+        return TrialConfig(sleep=True, sleep_carry=True, crop=True, crop_after_close=True, early_exit=True)
 
     @staticmethod
     def fastest() -> TrialConfig:

@@ -1,15 +1,21 @@
-"""The compiled trial model of one scene: scene + gripper, the index maps trials read, and model variants.
+"""The compiled trial model of one scene: scene + gripper + trial config, its index maps, and variants.
 
-One `TrialModel` per scene. Trials of that scene run on copies of one compiled MjModel that differ only
-in parameters (pad friction, and for the crop levers which objects collide, feel gravity or are held
-still; for `sleep_carry` which objects start asleep), so they share one state size and batch together
-in `mujoco.rollout` (DESIGN section 6: a crop compiled as its own model could not share a batch).
+One `TrialModel` per scene and trial config: it holds the scene, the library and the `TrialConfig` it
+was compiled with, and is the only thing the trial entry points (`simgrasp.physics.trials.run_trials`,
+`simgrasp.physics.score`) take, so a trial can never run a model with another config than its own
+(timestep, sleep flag and hull budget are compiled in). `with_execution` changes threads / batch size,
+which change speed, never results.
+
+Trials of that scene run on copies of one compiled MjModel that differ only in parameters (pad
+friction; for the crop levers which objects are disabled; for `sleep_carry` which objects start
+asleep), so they share one state size and batch together in `mujoco.rollout` (DESIGN section 6: a crop
+compiled as its own model could not share a batch).
 """
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -20,10 +26,6 @@ from simgrasp.gripper.mjcf import GripperNames, add_gripper
 from simgrasp.physics.config import TrialConfig
 from simgrasp.scenes.spec import SceneSpec
 
-# Collision bits of the crop lever (contype / conaffinity): active objects, gripper and table use bit 1;
-# frozen-but-collidable ("static") objects use bit 2 and only meet active objects and the gripper.
-_BIT_ACTIVE = 1
-_BIT_STATIC = 2
 # The model fields a variant changes (pad friction, crop); `TrialModel.load_variant` copies exactly these.
 VARIANT_FIELDS = ("geom_friction", "geom_contype", "geom_conaffinity", "body_gravcomp", "dof_damping")
 _SLEEP_INIT = int(mujoco.mjtSleepPolicy.mjSLEEP_INIT)
@@ -102,12 +104,13 @@ def _apply_hull_budget(ms: mujoco.MjSpec, scene: SceneSpec, library: Library, bu
 
 
 class TrialModel:
-    """A scene compiled with the gripper, plus everything trials index into."""
+    """A scene compiled with the gripper for one `TrialConfig`, plus everything trials index into."""
 
-    def __init__(self, scene: SceneSpec, library: Library, config: TrialConfig):
+    def __init__(self, scene: SceneSpec, library: Library, config: TrialConfig | None = None):
         self.scene = scene
-        self.config = config
-        ms, self.names = build_scene_spec(scene, library, config)
+        self.library = library
+        self.config = TrialConfig() if config is None else config
+        ms, self.names = build_scene_spec(scene, library, self.config)
         try:
             self.model = ms.compile()
         except Exception as exc:
@@ -117,15 +120,11 @@ class TrialModel:
         self._rest_islands: np.ndarray | None = None
         self._resting: tuple[int, np.ndarray] | None = None
 
-    @staticmethod
-    def from_model(model: mujoco.MjModel, scene: SceneSpec, config: TrialConfig) -> TrialModel:
-        """Wrap an already compiled model (built by `build_scene_spec`)."""
-        tm = TrialModel.__new__(TrialModel)
-        tm.scene, tm.config, tm.names, tm.model = scene, config, GripperNames(), model
-        tm._init_indices()
-        tm._variants = {}
-        tm._rest_islands = None
-        tm._resting = None
+    def with_execution(self, threads: int | None = None, batch_size: int | None = None) -> TrialModel:
+        """The same compiled model and caches with other execution settings (speed only, same results)."""
+        tm = copy.copy(self)
+        changes = {k: v for k, v in (("threads", threads), ("batch_size", batch_size)) if v is not None}
+        tm.config = replace(self.config, **changes)
         return tm
 
     def _init_indices(self) -> None:
@@ -142,12 +141,12 @@ class TrialModel:
         self.obj_qpos = np.array([m.jnt_qposadr[jid(f"obj_{i}_free")] for i in range(self.n_objects)], dtype=np.int64)
         self.obj_dof = np.array([m.jnt_dofadr[jid(f"obj_{i}_free")] for i in range(self.n_objects)], dtype=np.int64)
         self.hand_body = bid(n.hand)
-        self.hand_qpos = int(m.jnt_qposadr[jid(n.free_joint)])
-        self.hand_dof = int(m.jnt_dofadr[jid(n.free_joint)])
+        self.arm_qpos = np.array([m.jnt_qposadr[jid(j)] for j in n.arm_joints], dtype=np.int64)
+        self.arm_dof = np.array([m.jnt_dofadr[jid(j)] for j in n.arm_joints], dtype=np.int64)
         self.finger_qpos = np.array([m.jnt_qposadr[jid(j)] for j in n.finger_joints], dtype=np.int64)
         self.pad_geoms = np.array([gid(g) for g in n.pads], dtype=np.int64)
         self.gripper_geoms = np.array([gid(g) for g in n.geoms], dtype=np.int64)
-        self.mocap_id = int(m.body_mocapid[bid(n.mocap)])
+        self.mocap_id = int(m.body_mocapid[bid(n.base)])
         self.table_geom = gid("table")
         body_obj = np.full(m.nbody, -1, dtype=np.int64)
         body_obj[self.obj_body] = np.arange(self.n_objects)
@@ -160,23 +159,40 @@ class TrialModel:
         self.sens_right = np.array([sid(n.sensor_right(i)) for i in range(self.n_objects)], dtype=np.int64)
         self.sens_hand = np.array([sid(n.sensor_hand(i)) for i in range(self.n_objects)], dtype=np.int64)
         self.sens_table = int(sid(n.sensor_table)) if self.table_geom >= 0 else -1
-        self.gripper_bodies = np.array([bid(n.hand)] + [bid(b) for b in n.finger_bodies], dtype=np.int64)
         node = np.where(self.geom_object >= 0, self.geom_object, -1)
         node[self.gripper_geoms] = self.n_objects
         self.geom_node = node  # (ngeom,) contact-graph node: object index, n_objects = gripper, -1 other
         self.obj_tree = np.asarray(m.body_treeid[self.obj_body], dtype=np.int64)  # kinematic tree of each object
         self.base_sleep_policy = np.array(m.tree_sleep_policy, dtype=np.int32)
 
-    # --- initial state ---------------------------------------------------------------------------
+    # --- states ----------------------------------------------------------------------------------
 
     def initial_qpos(self) -> np.ndarray:
-        """qpos with the objects at their scene poses (the gripper parked)."""
+        """qpos with the objects at their scene poses (the hand at its base, fingers closed)."""
         return np.array(self.model.qpos0, dtype=np.float64)
+
+    def rest_poses(self) -> np.ndarray:
+        """(n_objects, 7) pos + quat wxyz of the objects at the scene's rest poses."""
+        q0 = self.initial_qpos()
+        return q0[self.obj_qpos[:, None] + np.arange(7)[None, :]]
 
     def full_state(self, data: mujoco.MjData) -> np.ndarray:
         s = np.empty(self.layout.size)
         mujoco.mj_getState(self.model, data, s, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
         return s
+
+    def arm_q(self, states: np.ndarray) -> np.ndarray:
+        """(..., 4) arm joint values (x, y, z, pitch) from full-physics states (..., nstate)."""
+        return states[..., self.layout.qpos + self.arm_qpos]
+
+    def object_pose(self, states: np.ndarray) -> np.ndarray:
+        """(..., n_objects, 7) object poses from full-physics states (..., nstate)."""
+        return states[..., self.layout.qpos + self.obj_qpos[:, None] + np.arange(7)[None, :]]
+
+    def set_base(self, data: mujoco.MjData, p_grasp: np.ndarray, quat: np.ndarray) -> None:
+        """Place the gripper's base (the arm's origin) at a grasp's tip frame."""
+        data.mocap_pos[self.mocap_id] = p_grasp
+        data.mocap_quat[self.mocap_id] = quat
 
     def load_variant(self, dst: mujoco.MjModel, src: mujoco.MjModel, asleep: np.ndarray | None) -> mujoco.MjModel:
         """Make the scratch model `dst` (a copy of `self.model`) act as variant `src`; returns `dst`.
@@ -201,12 +217,12 @@ class TrialModel:
         """(n_objects,) bool: objects MuJoCo puts to sleep within `steps` steps of the scene left alone.
 
         A settled pile is not perfectly still: a few objects creep by tenths of a millimetre, and a
-        grasp's outcome can depend on it (a creeping neighbour that blocks the approach). Only objects
-        that fall asleep on their own may start a trial asleep (sleep_carry); the others start awake.
+        grasp's outcome can depend on it. Only objects that fall asleep on their own may start a trial
+        asleep (sleep_carry); the others start awake.
         """
         if steps <= 0:  # no settling run: every object counts as resting
             return np.ones(self.n_objects, dtype=bool)
-        if getattr(self, "_resting", None) is None or self._resting[0] != steps:
+        if self._resting is None or self._resting[0] != steps:
             m = copy.copy(self.model)
             m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP.value
             d = mujoco.MjData(m)
@@ -218,7 +234,7 @@ class TrialModel:
 
     def rest_islands(self) -> np.ndarray:
         """(n_objects,) label of each object's sleeping island at the scene's rest poses."""
-        if getattr(self, "_rest_islands", None) is None:
+        if self._rest_islands is None:
             m = copy.copy(self.model)
             m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP.value
             m.tree_sleep_policy[self.obj_tree] = _SLEEP_INIT
@@ -238,42 +254,28 @@ class TrialModel:
 
     # --- variants --------------------------------------------------------------------------------
 
-    def variant(self, mu: float, active: frozenset[int] | None = None, static: frozenset[int] | None = None) -> mujoco.MjModel:
-        """A model copy with pad friction `mu` and, when `active` is given, the crop applied.
+    def variant(self, mu: float, disabled: frozenset[int] = frozenset()) -> mujoco.MjModel:
+        """A model copy with pad friction `mu` and the objects in `disabled` taken out of the trial.
 
-        Objects in `active` behave normally; those in `static` keep colliding with active objects and
-        the gripper but feel no gravity and are held still by heavy damping; all others neither collide
-        nor feel gravity and are damped the same way, so they stay where they are (the scene's rest pose
-        before closing; wherever closing left them for `crop_after_close`).
+        Disabled objects (crop levers) neither collide nor feel gravity and are held still by heavy
+        damping, so they stay where they are (the scene's rest pose before closing; wherever closing
+        left them for `crop_after_close`). Every other object is simulated exactly as in the reference.
         """
-        key = (float(mu), active, static)
+        key = (float(mu), disabled)
         m = self._variants.get(key)
         if m is not None:
             return m
         m = copy.copy(self.model)
         m.geom_friction[self.pad_geoms, 0] = float(mu)
-        if active is not None:
-            static = static or frozenset()
-            m.geom_conaffinity[self.gripper_geoms] = _BIT_ACTIVE | _BIT_STATIC
-            for i in range(self.n_objects):
-                g = self.object_geoms[i]
-                b = self.obj_body[i]
-                d = self.obj_dof[i]
-                if i in active:
-                    m.geom_contype[g] = _BIT_ACTIVE
-                    m.geom_conaffinity[g] = _BIT_ACTIVE | _BIT_STATIC
-                elif i in static:
-                    m.geom_contype[g] = _BIT_STATIC
-                    m.geom_conaffinity[g] = 0
-                    m.body_gravcomp[b] = 1.0
-                    m.dof_damping[d : d + 6] = self.config.static_damping
-                else:
-                    m.geom_contype[g] = 0
-                    m.geom_conaffinity[g] = 0
-                    m.body_gravcomp[b] = 1.0
-                    # Held still too: an object disabled after closing may still be moving (at rest,
-                    # as before the crop lever disabled objects, damping exerts no force).
-                    m.dof_damping[d : d + 6] = self.config.static_damping
+        for i in disabled:
+            g = self.object_geoms[i]
+            d = self.obj_dof[i]
+            m.geom_contype[g] = 0
+            m.geom_conaffinity[g] = 0
+            m.body_gravcomp[self.obj_body[i]] = 1.0
+            # Held still too: an object disabled after closing may still be moving (at rest, damping
+            # exerts no force).
+            m.dof_damping[d : d + 6] = self.config.static_damping
         if len(self._variants) > 4096:  # bound memory on long runs; variants are cheap to rebuild
             self._variants.clear()
         self._variants[key] = m

@@ -104,20 +104,28 @@ class RenderRequest:
     library: Path | None = None
 
 
+def load_dataset_scene(dataset: str | Path, scene_id: int, library: str | Path | None = None) -> tuple[SceneSpec, Library]:
+    """A dataset scene and its object library (default: the dataset's), checked to belong together."""
+    from simgrasp.io.dataset import SceneDataset
+
+    dset = SceneDataset(dataset)
+    spec = SceneSpec.from_json(dset.scene_json(scene_id))
+    lib = Library.load(library or dset.meta.get("library_root"))
+    if lib.hash != spec.library_hash:
+        raise DatasetError(
+            f"library {lib.root} is not the one scene {scene_id} was made with (hash differs); "
+            "pass the dataset's library with --library"
+        )
+    return spec, lib
+
+
 def render_dataset_scene(dataset: str | Path, req: RenderRequest, out: str | Path) -> Path:
     """Render scene `req.scene` of a dataset to the PNG `out`."""
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.io.grasps import load_graspgroup
 
     dset = SceneDataset(dataset)
-    spec = SceneSpec.from_json(dset.scene_json(req.scene))
-    lib_root = req.library or dset.meta.get("library_root")
-    library = Library.load(lib_root)
-    if library.hash != spec.library_hash:
-        raise DatasetError(
-            f"library {library.root} is not the one scene {req.scene} was made with (hash differs); "
-            "pass the dataset's library with --library"
-        )
+    spec, library = load_dataset_scene(dataset, req.scene, req.library)
     cam_cfg = dset.meta.get("config", {}).get("camera", {})
     base = CameraConfig(**{k: v for k, v in cam_cfg.items()}) if cam_cfg else CameraConfig()
     if req.view is not None:
@@ -165,3 +173,60 @@ def random_grasps_near_objects(spec: SceneSpec, library: Library, rng: np.random
         rotation=np.stack([r[4] for r in rows]), translation=np.stack([r[5] for r in rows]),
         object_id=np.array([r[6] for r in rows]),
     )
+
+
+# --- pictures of one grasp trial -----------------------------------------------------------------------
+
+
+def _caption(image: np.ndarray, text: str) -> np.ndarray:
+    """The image with `text` written in its top-left corner (white on a dark band)."""
+    from PIL import Image, ImageDraw
+
+    im = Image.fromarray(np.asarray(image, dtype=np.uint8))
+    draw = ImageDraw.Draw(im)
+    box = draw.textbbox((4, 3), text)
+    draw.rectangle((0, 0, box[2] + 4, box[3] + 3), fill=(20, 20, 20))
+    draw.text((4, 3), text, fill=(255, 255, 255))
+    return np.asarray(im)
+
+
+def render_trial_frames(model, apply, indices, lookat: np.ndarray, captions: list[str] | None = None,
+                        size: tuple[int, int] = (320, 240)) -> list[np.ndarray]:
+    """RGB frames (H, W, 3) of states `indices` of one trial.
+
+    `model` is the trial's compiled MjModel; `apply(data, k)` sets a MjData to the trial's state k (the
+    `TrialTrajectory.apply` of `simgrasp.physics.trajectory`, which also places the gripper's base).
+    Convex hulls are shown (what the trial collides), and `captions` are written on the frames.
+    """
+    import mujoco
+
+    d = mujoco.MjData(model)
+    w, h = size
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = np.asarray(lookat, dtype=np.float64)
+    cam.distance, cam.azimuth, cam.elevation = 0.55, -60.0, -25.0
+    opt = mujoco.MjvOption()
+    opt.geomgroup[3] = 1  # show the convex hulls the trial collides
+    frames = []
+    with mujoco.Renderer(model, h, w) as r:
+        for n, k in enumerate(indices):
+            apply(d, int(k))
+            r.update_scene(d, camera=cam, scene_option=opt)
+            img = r.render().copy()
+            frames.append(_caption(img, captions[n]) if captions else img)
+    return frames
+
+
+def write_strip(path: str | Path, frames: list[np.ndarray]) -> Path:
+    """The frames side by side as one PNG."""
+    return write_png(path, np.concatenate(frames, axis=1))
+
+
+def write_video(path: str | Path, frames: list[np.ndarray], fps: int = 30) -> Path:
+    """The frames as an mp4 (imageio-ffmpeg), written atomically."""
+    import imageio.v3 as iio
+
+    buf = io.BytesIO()
+    iio.imwrite(buf, np.stack(frames), extension=".mp4", fps=fps)
+    atomic_write_bytes(Path(path), buf.getvalue())
+    return Path(path)

@@ -9,7 +9,8 @@ import pytest
 from simgrasp.core.errors import InputError
 from simgrasp.core.transforms import axis_angle_to_quat, make_T, quat_to_mat
 from simgrasp.gripper.geometry import GripperGeometry, T_grasp_tip, fcl_gripper, fcl_shapes
-from simgrasp.gripper.mjcf import GripperDynamics, GripperNames, add_gripper
+from simgrasp.gripper.dynamics import GripperDynamics
+from simgrasp.gripper.mjcf import GripperNames, add_gripper
 
 GEO = GripperGeometry()
 
@@ -28,13 +29,12 @@ def _compiled(n_boxes: int = 0):
 
 
 def _pose(model, data, names: GripperNames, T_world_grasp, width, depth):
-    T_world_tip = T_world_grasp @ T_grasp_tip(depth)
-    j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, names.free_joint)
-    a = model.jnt_qposadr[j]
     from simgrasp.core.transforms import mat_to_quat
 
-    data.qpos[a : a + 3] = T_world_tip[:3, 3]
-    data.qpos[a + 3 : a + 7] = mat_to_quat(T_world_tip[:3, :3])
+    T_world_tip = T_world_grasp @ T_grasp_tip(depth)
+    base = model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.base)]
+    data.mocap_pos[base] = T_world_tip[:3, 3]  # the arm's base at the tip frame, its joints at zero
+    data.mocap_quat[base] = mat_to_quat(T_world_tip[:3, :3])
     for fj in names.finger_joints:
         data.qpos[model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, fj)]] = width / 2
     mujoco.mj_kinematics(model, data)
@@ -118,3 +118,30 @@ def test_grip_force_saturates_whatever_the_width_and_fingers_never_self_collide(
     j = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, f)] for f in names.finger_joints]
     assert abs(data.qpos[j[0]] - data.qpos[j[1]]) < 1e-4  # coupled
     assert data.qpos[j[0]] < 5e-4  # shut on the stop
+
+
+def test_arm_joints_move_the_hand_in_the_grasp_frame():
+    """Arm slide x moves the tip along the approach axis, the pitch hinge turns it about the closing axis."""
+    model, names = _compiled()
+    data = mujoco.MjData(model)
+    R = quat_to_mat(axis_angle_to_quat(np.array([0.3, -1.0, 0.5]), 2.1))
+    _pose(model, data, names, make_T(R, np.array([0.05, -0.02, 0.3])), 0.04, 0.0)
+    hand = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, names.hand)
+    p0 = data.xpos[hand].copy()
+    adr = [model.jnt_qposadr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in names.arm_joints]
+    data.qpos[adr] = [-0.05, 0.01, 0.0, 0.3]
+    mujoco.mj_kinematics(model, data)
+    np.testing.assert_allclose(data.xpos[hand], p0 + R @ np.array([-0.05, 0.01, 0.0]), atol=1e-12)
+    Ry = quat_to_mat(axis_angle_to_quat(np.array([0.0, 1.0, 0.0]), 0.3))
+    np.testing.assert_allclose(data.xmat[hand].reshape(3, 3), R @ Ry, atol=1e-12)
+
+
+def test_dynamics_is_a_pure_config():
+    """The dynamics config imports no MuJoCo (trial configs stay importable without it)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import simgrasp.gripper.dynamics, simgrasp.physics.config; "
+            "print('mujoco' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "False"

@@ -88,7 +88,7 @@ def test_label_table_rows():
 
 
 def test_reason_names_match_the_physics_engine():
-    from simgrasp.physics.trials import OUTCOMES, REASONS
+    from simgrasp.physics.results import OUTCOMES, REASONS
 
     assert tuple(REASONS) == fmt.REASONS and tuple(OUTCOMES) == fmt.OUTCOMES
 

@@ -127,20 +127,26 @@ def test_water_fill():
     assert water_fill(np.array([0, 0]), 5).sum() == 0
 
 
-def test_score_matches_the_engines_bisection(cube_library, label_cache):
-    """The stage's bisection (started from the largest-mu trial) gives physical_scores' answer."""
+def test_stored_rows_are_the_engines_trials(cube_library, label_cache):
+    """The stage stores the largest-mu trial's outcome and a score the tested outcomes bracket."""
     from simgrasp.candidates.scene import label_scene_analytic
     from simgrasp.labels.scene import physics_stage, select_cells
-    from simgrasp.physics.score import physical_scores
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.trials import run_trials
 
     spec = lone_box_spec(cube_library, name="bar", yaw=0.4)
     cfg = tiny_config(label_cache, budget=8)
     al = label_scene_analytic(spec, cube_library, cfg.candidates)
     cells, w = select_cells(al, cfg, 3)
     phys, _ = physics_stage(spec, cube_library, al, cells, w, cfg)
-    ref = physical_scores(spec, cube_library, al.to_graspset(score=np.zeros(len(al)), mask=cells), None,
-                          cfg.trial_config())
-    np.testing.assert_array_equal(phys["phys_score"].astype(np.float32), ref.score.astype(np.float32))
+    g = al.to_graspset(score=np.zeros(len(al)), mask=cells)
+    top = run_trials(TrialModel(spec, cube_library, cfg.trial_config()), g, None, cfg.physics_friction[-1])
+    np.testing.assert_array_equal(phys["phys_outcome"], top.outcome)
+    np.testing.assert_array_equal(phys["phys_reason"], top.reason)
     tested = phys["phys_tested"]
     assert np.all(tested[:, -1] >= 0)  # the largest mu always runs
     assert np.all((tested >= 0).sum(axis=1) == phys["phys_trials"])
+    mus = np.asarray(cfg.physics_friction)
+    for k in np.flatnonzero(np.isfinite(phys["phys_score"])):
+        i = int(np.nonzero(np.isclose(mus, phys["phys_score"][k]))[0][0])
+        assert tested[k, i] == 0 and (i == 0 or tested[k, i - 1] in (1, 2))  # the bisection's bracket

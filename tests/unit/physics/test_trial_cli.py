@@ -41,7 +41,7 @@ def test_trial_command_runs_grasps_and_writes_results(tmp_path, capsys):
     root, _rec, hz, width = _dataset(tmp_path)
     if width > 0.09:
         pytest.skip("library box too wide for the gripper")
-    g = topdown([[0, 0, hz], [0.2, 0.2, hz]], width, object_id=0)
+    g = topdown([[0, 0, hz], [0.2, 0.2, hz]], width, depth=hz - 0.002, object_id=0)  # tips 2 mm above the table
     gf = tmp_path / "g.npy"
     save_graspgroup(gf, g)
     out = tmp_path / "res.npz"
@@ -63,7 +63,7 @@ def test_trial_pictures_show_the_lift(tmp_path):
     if width > 0.09:
         pytest.skip("library box too wide for the gripper")
     gf = tmp_path / "g.npy"
-    save_graspgroup(gf, topdown([[0, 0, hz]], width, object_id=0))
+    save_graspgroup(gf, topdown([[0, 0, hz]], width, depth=hz - 0.002, object_id=0))
     strip, video = tmp_path / "strip.png", tmp_path / "trial.mp4"
     rc = main(["trial", str(root), "--scene", "0", "--grasps", str(gf), "--fast",
                "--png-strip", str(strip), "--video", str(video)])
@@ -74,3 +74,43 @@ def test_trial_pictures_show_the_lift(tmp_path):
     assert np.abs(img[:, :w].astype(int) - img[:, -w:].astype(int)).mean() > 1.0  # first != last frame
     frames = iio.imread(video)
     assert frames.shape[0] > 10
+
+
+def test_a_rejected_grasp_is_one_captioned_frame(tmp_path):
+    """A grasp rejected before simulating (fingertips in the table) is drawn as one frame, not a trial."""
+    import imageio.v3 as iio
+
+    from simgrasp.cli import main
+
+    root, _rec, hz, width = _dataset(tmp_path)
+    if width > 0.09:
+        pytest.skip("library box too wide for the gripper")
+    gf = tmp_path / "g.npy"
+    save_graspgroup(gf, topdown([[0, 0, hz]], width, depth=hz + 0.005, object_id=0))
+    strip = tmp_path / "strip.png"
+    assert main(["trial", str(root), "--scene", "0", "--grasps", str(gf), "--fast", "--png-strip", str(strip)]) == 0
+    assert iio.imread(strip).shape[:2] == (240, 320)  # one frame
+
+
+def test_pictures_show_the_trial_as_run():
+    """The trajectory behind the pictures is the trial `run_trials` ran: same levers, same end state,
+    ending where early exit stopped it."""
+    from physics_scenes import box_record, library, scene
+
+    from simgrasp.physics.config import TrialConfig
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.trajectory import picture_frames, trial_trajectory
+    from simgrasp.physics.trials import run_trials
+
+    lib = library(box_record("box5", (0.05, 0.05, 0.05), 0.2), box_record("far", (0.05, 0.05, 0.05), 0.2))
+    sc = scene([("box5", (0, 0, 0.025), (1, 0, 0, 0), 0.5, 0.2), ("far", (0.2, 0.2, 0.025), (1, 0, 0, 0), 0.5, 0.2)])
+    tm = TrialModel(sc, lib, TrialConfig.fast())
+    for g in (topdown([[0, 0, 0.025]], 0.05), topdown([[0.09, 0, 0.025]], 0.05, yaw=np.pi / 2)):
+        res = run_trials(tm, g)
+        tr = trial_trajectory(tm, g)
+        assert tr.result.equals(res) and len(tr.states) == 1 + res.steps[0]
+        end = tm.object_pose(tr.states[-1])
+        np.testing.assert_allclose(end[:, :3], res.final_pose[0, :, :3], atol=1e-12)
+        idx, caps = picture_frames(tr)
+        assert idx[-1] == len(tr.states) - 1 and caps[-1].endswith(res.reason_names[0])
+    assert res.reason_names == ["closed_on_air"] and res.decided_at[0] == 1  # stopped after closing

@@ -10,7 +10,9 @@ from physics_scenes import box_record, library, scene, topdown
 from simgrasp.core.errors import ConfigError
 from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.model import TrialModel
-from simgrasp.physics.trials import post_close_sets, run_trials
+from simgrasp.physics.crop import crop_sets, post_close_disabled
+from simgrasp.physics.protocol import trial_poses
+from simgrasp.physics.trials import run_trials
 
 LIB = library(
     box_record("box5", (0.05, 0.05, 0.05), 0.2),
@@ -34,14 +36,15 @@ MUS = np.array([0.5, 0.8, 0.5, 0.05, 0.5])
 
 
 def test_fast_levers_keep_reference_outcomes_on_a_primitive_scene():
-    ref = run_trials(SCENE, LIB, GRASPS, config=CFG, frictions=MUS)
+    ref = run_trials(TrialModel(SCENE, LIB, CFG), GRASPS, None, MUS)
     assert set(ref.reason_names) >= {"success", "closed_on_air"}  # the set exercises several outcomes
     for cfg in (
         TrialConfig.fast(),
         dataclasses.replace(CFG, crop_after_close=True),
+        dataclasses.replace(CFG, crop=True),
         dataclasses.replace(CFG, sleep=True, sleep_carry=True),
     ):
-        fast = run_trials(SCENE, LIB, GRASPS, config=cfg, frictions=MUS)
+        fast = run_trials(TrialModel(SCENE, LIB, cfg), GRASPS, None, MUS)
         np.testing.assert_array_equal(ref.outcome, fast.outcome)
         np.testing.assert_array_equal(ref.reason, fast.reason)
         np.testing.assert_array_equal(ref.lifted_object, fast.lifted_object)
@@ -52,11 +55,11 @@ def test_fast_levers_keep_reference_outcomes_on_a_primitive_scene():
 def test_fast_levers_are_deterministic_batched_threaded_and_looped():
     cfg = TrialConfig.fast()
     tm = TrialModel(SCENE, LIB, cfg)
-    a = run_trials(SCENE, LIB, GRASPS, config=cfg, frictions=MUS, trial_model=tm)
-    single = run_trials(SCENE, LIB, GRASPS, config=dataclasses.replace(cfg, threads=1, batch_size=1), frictions=MUS, trial_model=tm)
-    loop = run_trials(SCENE, LIB, GRASPS, config=cfg, frictions=MUS, trial_model=tm, backend="loop")
+    a = run_trials(tm, GRASPS, None, MUS)
+    single = run_trials(tm.with_execution(threads=1, batch_size=1), GRASPS, None, MUS)
+    loop = run_trials(tm, GRASPS, None, MUS, backend="loop")
     rev = np.arange(len(GRASPS))[::-1]
-    reordered = run_trials(SCENE, LIB, GRASPS[rev], config=cfg, frictions=MUS[rev], trial_model=tm)[rev]
+    reordered = run_trials(tm, GRASPS[rev], None, MUS[rev])[rev]
     assert a.equals(single) and a.equals(loop) and a.equals(reordered)
 
 
@@ -69,19 +72,29 @@ def test_resting_objects_start_asleep_and_islands_are_whole():
     assert tm.resting_objects(0).all()
 
 
-def test_post_close_sets_follow_the_contact_graph():
+def test_post_close_crop_follows_the_contact_graph():
     tm = TrialModel(SCENE, LIB, CFG)
     g = tm.n_objects
     touch = np.zeros((g + 1, g + 1), dtype=bool)
     for a, b in ((g, 0), (0, 1), (1, 2)):  # gripper - target - neighbour - its neighbour
         touch[a, b] = touch[b, a] = True
-    active, static = post_close_sets(tm, touch, 0)
-    assert active == {0, 1, 2} and static == frozenset()
-    active, _ = post_close_sets(tm, np.zeros_like(touch), 3)  # closed on air: only the target
-    assert active == {3}
+    assert post_close_disabled(tm, touch, 0, frozenset()) == {3}
+    assert post_close_disabled(tm, np.zeros_like(touch), 3, frozenset()) == {0, 1, 2}  # on air: only the target
+    assert post_close_disabled(tm, touch, 0, frozenset({3})) == {3}  # disabled before stays disabled
+
+
+def test_crop_keeps_what_the_gripper_reaches_and_its_neighbours():
+    cfg = dataclasses.replace(CFG, crop=True)
+    tm = TrialModel(SCENE, LIB, cfg)
+    s = crop_sets(tm, trial_poses(GRASPS[[0]], cfg), np.array([0]), cfg)[0]
+    assert 0 in s.reached and 1 in s.reached  # the target and the neighbour beside it
+    assert s.disabled == {2, 3}  # the far boxes
+    assert s.reached | s.ring | s.disabled == set(range(4)) and not (s.reached & s.disabled)
 
 
 def test_sleep_carry_needs_sleep():
+    with pytest.raises(ConfigError, match="approach_tolerance"):
+        TrialConfig(approach_tolerance=0.03, approach_stop=0.02)
     with pytest.raises(ConfigError, match="sleep_carry"):
         TrialConfig(sleep_carry=True)
     with pytest.raises(ConfigError, match="sleep_settle_steps"):

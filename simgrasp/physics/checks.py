@@ -1,0 +1,78 @@
+"""The checks a trial makes before simulating anything: gripper inside the table, pre-grasp collision.
+
+* Table: the gripper's geometry (`simgrasp.gripper.geometry`, the one geometry of MuJoCo, FCL and the
+  analytic model) at the grasp pose, open to the opening the trial commands, is compared with the table
+  top (the plane z = 0 of the scene frame, `simgrasp.scenes.spec`). `table_depth` is how far its lowest
+  box corner over the table's footprint lies below the top. Deeper than `TrialConfig.table_allowance`
+  (1 mm: about the contact penetration of a gripper resting on the table) is `gripper_in_table`: the
+  commanded grasp cannot be executed, whatever the simulation would make of it (a soft contact lets the
+  hand push a few millimetres into the table and still lift the object). Closing moves the fingers
+  inward along their closing axis, which only raises the lower finger, so the open pose is the lowest.
+* Pre-grasp: MuJoCo's collision at the pre-grasp configuration (hand `pregrasp_offset` back along the
+  approach, fingers open): any gripper geom deeper than `pregrasp_penetration` into anything (objects,
+  table, walls) is `collision_at_pregrasp`.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from simgrasp.gripper.geometry import GripperGeometry
+from simgrasp.physics.model import TrialModel
+from simgrasp.physics.protocol import TrialPoses
+
+_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+
+
+def gripper_corners(geometry: GripperGeometry, poses: TrialPoses, width: np.ndarray) -> np.ndarray:
+    """(N, 3 boxes, 8, 3) world corners of the fingers and palm at the grasp pose, open to `width` (N,)."""
+    out = np.empty((len(poses), 3, 8, 3))
+    for k in range(len(poses)):
+        boxes = geometry.finger_boxes(float(width[k]), 0.0)  # the tip frame is the grasp frame at depth 0
+        local = np.stack([c + _SIGNS * h for c, h in boxes])  # (3, 8, 3)
+        out[k] = poses.p_grasp[k] + local @ poses.R[k].T
+    return out
+
+
+def table_depth(geometry: GripperGeometry, poses: TrialPoses, table_half_xy: tuple[float, float]) -> np.ndarray:
+    """(N,) m the gripper at the grasp pose reaches below the table top (<= 0: above it).
+
+    Only boxes whose footprint overlaps the table's count (a box beyond the table's edge is not in it).
+    """
+    corners = gripper_corners(geometry, poses, 2.0 * poses.open_half)
+    lo = corners[..., :2].min(axis=2)
+    hi = corners[..., :2].max(axis=2)
+    hx, hy = table_half_xy
+    over = (lo[..., 0] <= hx) & (hi[..., 0] >= -hx) & (lo[..., 1] <= hy) & (hi[..., 1] >= -hy)  # (N, 3)
+    z_min = np.where(over, corners[..., 2].min(axis=2), np.inf).min(axis=1)
+    return -z_min
+
+
+def pregrasp_qpos(tm: TrialModel, poses: TrialPoses) -> np.ndarray:
+    """(N, nq): scene at rest, hand at the pre-grasp (arm x = -pregrasp_offset), fingers open."""
+    q = np.tile(tm.initial_qpos(), (len(poses), 1))
+    q[:, tm.arm_qpos] = 0.0
+    q[:, tm.arm_qpos[0]] = -poses.pregrasp
+    q[:, tm.finger_qpos[0]] = poses.open_half
+    q[:, tm.finger_qpos[1]] = poses.open_half
+    return q
+
+
+def pregrasp_collisions(tm: TrialModel, poses: TrialPoses, qpos: np.ndarray, penetration: float) -> np.ndarray:
+    """(N,) bool: a gripper geom penetrates anything deeper than `penetration` at these configurations."""
+    m = tm.model
+    d = mujoco.MjData(m)
+    grip = np.zeros(m.ngeom, dtype=bool)
+    grip[tm.gripper_geoms] = True
+    out = np.zeros(qpos.shape[0], dtype=bool)
+    for k in range(qpos.shape[0]):
+        d.qpos[:] = qpos[k]
+        tm.set_base(d, poses.p_grasp[k], poses.quat[k])
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        c = d.contact
+        if d.ncon:
+            involved = grip[c.geom1[: d.ncon]] | grip[c.geom2[: d.ncon]]
+            out[k] = bool(np.any(involved & (c.dist[: d.ncon] < -penetration)))
+    return out
