@@ -57,7 +57,13 @@ from simgrasp.io.atomic import atomic_write_bytes, atomic_write_json, npz_bytes
 from simgrasp.io.hashing import sha256_bytes
 
 LABELS_KIND = "labels"
-LABELS_SCHEMA_VERSION = 1
+# The label format's version: bump it when the arrays or their layout change.
+LABELS_SCHEMA_VERSION = 2
+# What stored labels mean, per producer: bump an entry when its semantics change (a new physics engine,
+# another analytic rule). Every labels.json records these; a reader refuses a label set made with other
+# values (`check_label_versions`), and the label stage's resolved config holds them, so `simgrasp label`
+# relabels. 2: the actuated hand, the table rule and the decide-once outcomes (issue 12).
+LABEL_SEMANTICS = {"physics_engine": 2, "analytic": 1}
 LABELS_META = "labels_meta.json"
 LABELS_NPZ = "labels.npz"
 LABELS_JSON = "labels.json"
@@ -300,7 +306,8 @@ def write_scene_labels(shard: Path, labels: SceneLabels, record: dict[str, Any])
     shard = Path(shard)
     data = labels_npz_bytes(labels)
     digest = sha256_bytes(data)
-    doc = {"kind": "scene-labels", "label_schema_version": LABELS_SCHEMA_VERSION, **record, "labels_npz_sha256": digest}
+    doc = {"kind": "scene-labels", "label_schema_version": LABELS_SCHEMA_VERSION, "label_semantics": dict(LABEL_SEMANTICS),
+           **record, "labels_npz_sha256": digest}
     atomic_write_json(shard / LABELS_JSON, doc)
     atomic_write_bytes(shard / LABELS_NPZ, data)
     for name in (LABELS_JSON, LABELS_NPZ):  # mkstemp makes owner-only files; datasets are shared read-only
@@ -332,15 +339,39 @@ def read_scene_record(shard: Path) -> dict[str, Any] | None:
         return None
 
 
+def label_versions_differ(doc: dict[str, Any]) -> bool:
+    """True if a labels.json record was written by a simgrasp whose label versions differ from this one's."""
+    return doc.get("label_schema_version") != LABELS_SCHEMA_VERSION or doc.get("label_semantics") != LABEL_SEMANTICS
+
+
+def check_label_versions(doc: dict[str, Any], root: Path, where: Path) -> None:
+    """Refuse a label record made by another simgrasp version, with the command that relabels."""
+    if label_versions_differ(doc):
+        raise DatasetError(
+            f"{where}: labels made by another simgrasp (label schema {doc.get('label_schema_version')}, "
+            f"{doc.get('label_semantics') or 'physics engine 1'}; this one reads schema {LABELS_SCHEMA_VERSION}, "
+            f"{LABEL_SEMANTICS}): relabel with `simgrasp label {root} --overwrite`"
+        )
+
+
 def scene_labels_complete(shard: Path, config_hash: str | None = None) -> bool:
-    """True if the shard has labels.npz and labels.json (and, if given, made with `config_hash`)."""
+    """True if the shard has labels.npz and labels.json of this simgrasp's label versions (and, if given,
+    made with `config_hash`). Labels of other versions are not complete: the label stage redoes them."""
     shard = Path(shard)
     if not (shard / LABELS_NPZ).is_file():
         return False
     rec = read_scene_record(shard)
-    if rec is None or rec.get("label_schema_version") != LABELS_SCHEMA_VERSION:
+    if rec is None or label_versions_differ(rec):
         return False
     return config_hash is None or rec.get("config_hash") == config_hash
+
+
+def _checked_complete(shard: Path, root: Path) -> bool:
+    """`scene_labels_complete`, but labels of another simgrasp version are refused (readers' check)."""
+    rec = read_scene_record(shard) if (Path(shard) / LABELS_NPZ).is_file() else None
+    if rec is not None:
+        check_label_versions(rec, root, Path(shard) / LABELS_JSON)
+    return scene_labels_complete(shard)
 
 
 def read_labels_meta(root: Path) -> dict[str, Any]:
@@ -351,7 +382,7 @@ def read_labels_meta(root: Path) -> dict[str, Any]:
     if meta.get("kind") != LABELS_KIND or meta.get("schema_version") != LABELS_SCHEMA_VERSION:
         raise DatasetError(
             f"{p}: kind {meta.get('kind')!r}, label schema {meta.get('schema_version')}; this simgrasp reads "
-            f"{LABELS_KIND!r} schema {LABELS_SCHEMA_VERSION}: relabel with `simgrasp label {root}`"
+            f"{LABELS_KIND!r} schema {LABELS_SCHEMA_VERSION}: relabel with `simgrasp label {root} --overwrite`"
         )
     return meta
 
@@ -361,14 +392,15 @@ def _shard(root: Path, scene_id: int) -> Path:
 
 
 def labeled_scene_ids(root: Path) -> list[int]:
-    """Ids of the scenes of a dataset whose labels are complete, ascending."""
+    """Ids of the scenes of a dataset whose labels are complete, ascending; labels made by another
+    simgrasp version are refused (a DatasetError naming the command that relabels)."""
     sdir = Path(root) / "scenes"
     if not sdir.is_dir():
         return []
     out = []
     for p in sdir.iterdir():
         tail = p.name[len("scene_"):]
-        if p.name.startswith("scene_") and tail.isdigit() and scene_labels_complete(p):
+        if p.name.startswith("scene_") and tail.isdigit() and _checked_complete(p, Path(root)):
             out.append(int(tail))
     return sorted(out)
 
@@ -376,7 +408,7 @@ def labeled_scene_ids(root: Path) -> list[int]:
 def load_scene_labels(dataset: str | Path, scene_id: int) -> SceneLabels:
     """The labels of scene `scene_id` of a dataset directory."""
     shard = _shard(Path(dataset), scene_id)
-    if not scene_labels_complete(shard):
+    if not _checked_complete(shard, Path(dataset)):
         raise DatasetError(
             f"{dataset}: scene {scene_id} has no complete labels (labeled: {labeled_scene_ids(Path(dataset))[:5]}...); "
             f"run `simgrasp label {dataset}`"

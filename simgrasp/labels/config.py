@@ -14,6 +14,7 @@ from typing import Any
 from simgrasp.candidates.config import GRASPNET_FRICTION, CandidateConfig
 from simgrasp.core.errors import ConfigError
 from simgrasp.io.hashing import sha256_json
+from simgrasp.io.labels import LABEL_SEMANTICS
 from simgrasp.io.meta import config_to_dict
 
 TRIAL_PRESETS = ("fast", "reference", "fastest")
@@ -86,6 +87,9 @@ class LabelConfig:
         trial.pop("threads", None)
         trial.pop("batch_size", None)
         d["trial_config"] = trial
+        # What the labels mean (physics engine, analytic rule versions): a new engine changes the config
+        # hash, so `simgrasp label` redoes every scene.
+        d["label_semantics"] = dict(LABEL_SEMANTICS)
         return d
 
     def config_hash(self) -> str:

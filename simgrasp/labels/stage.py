@@ -165,6 +165,7 @@ def run_labels(
     def meta(status: str, failed: dict[str, str], extra: dict[str, Any]) -> dict[str, Any]:
         return artifact_meta(
             fmt.LABELS_KIND, config.to_dict(), config.seed, parent, schema_version=fmt.LABELS_SCHEMA_VERSION,
+            label_semantics=dict(fmt.LABEL_SEMANTICS),
             status=status, config_hash=chash, parent_kind=ds.DATASET_KIND, scenes=len(ids),
             scenes_upstream_failed=len(dset.failed_ids), scenes_failed=len(failed), failed=failed,
             reasons=list(fmt.REASONS), outcomes=list(fmt.OUTCOMES), flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},

@@ -6,16 +6,16 @@ reason codes (`simgrasp.physics.results.REASONS`), -1 where the boundary does no
 
 * before simulation: the gripper at the grasp pose deeper than `table_allowance` into the table ->
   `gripper_in_table`; a pre-grasp collision -> `collision_at_pregrasp` (`simgrasp.physics.checks`);
-* after the approach: the hand farther than `approach_stop` from the grasp pose -> `collision_on_approach`
-  (decided: it rests on something); farther than `approach_tolerance` -> *blocked* (not decided: the
-  trial goes on, and can only end `collision_on_approach` or `lifted_after_blocked_approach`);
+* after the approach: the hand farther than `approach_tolerance` from the grasp pose is *blocked*
+  (never a success; not decided yet: what happens to the object is still to be seen);
 * after closing: neither pad touches an object, or the fingers shut -> `closed_on_air` (blocked:
   `collision_on_approach`);
-* after lifting: the target rose less than `lifted_fraction * lift_height` -> `wrong_object` when another
-  object rose, else `dropped` (blocked: `collision_on_approach`);
+* after lifting: blocked -> `lifted_after_blocked_approach` when the target rose at least
+  `lifted_fraction * lift_height` (a failure: the commanded grasp was not executed, a shallower one
+  was), else `collision_on_approach`; not blocked and the target rose less -> `wrong_object` when
+  another object rose, else `dropped`;
 * end: the target lifted and moved less than `slip_distance` / `slip_angle` in the gripper frame since
-  the end of closing -> `success` (blocked: `lifted_after_blocked_approach`, a failure: the commanded
-  grasp was not executed, another one was); lifted but moved more -> `slipped`; else as after lifting;
+  the end of closing -> `success`; lifted but moved more -> `slipped`; else as after lifting;
 * `invalid` at the first segment with a numerical failure before the decision.
 """
 
@@ -34,15 +34,14 @@ from simgrasp.physics.results import (
     R_WRONG,
 )
 
+
 UNDECIDED = -1
 _AIR_OPENING = 0.0005  # m; fingers closer than this have shut on nothing
 
 
-def after_approach(error: np.ndarray, config: TrialConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(reason codes, blocked) from the hand's distance (m) from the grasp pose after the approach."""
-    err = np.asarray(error, dtype=np.float64)
-    reason = np.where(err > config.approach_stop, R_APPROACH, UNDECIDED).astype(np.int8)
-    return reason, err > config.approach_tolerance
+def after_approach(error: np.ndarray, config: TrialConfig) -> np.ndarray:
+    """Blocked (bool) from the hand's distance (m) from the grasp pose after the approach (never decides)."""
+    return ~(np.asarray(error, dtype=np.float64) <= config.approach_tolerance)
 
 
 def after_close(touching: np.ndarray, opening: np.ndarray, blocked: np.ndarray) -> np.ndarray:
@@ -51,21 +50,18 @@ def after_close(touching: np.ndarray, opening: np.ndarray, blocked: np.ndarray) 
     return np.where(air, np.where(blocked, R_APPROACH, R_AIR), UNDECIDED).astype(np.int8)
 
 
-def _not_lifted(other_rose: np.ndarray, blocked: np.ndarray) -> np.ndarray:
-    return np.where(blocked, R_APPROACH, np.where(other_rose, R_WRONG, R_DROPPED))
-
-
 def after_lift(target_rise: np.ndarray, other_rose: np.ndarray, blocked: np.ndarray, config: TrialConfig) -> np.ndarray:
     """Reason codes from the target's rise (m) and whether another object rose, after the lift."""
     lifted = np.asarray(target_rise) >= config.lifted_fraction * config.lift_height
-    return np.where(lifted, UNDECIDED, _not_lifted(other_rose, blocked)).astype(np.int8)
+    blocked_reason = np.where(lifted, R_LIFTED_BLOCKED, R_APPROACH)
+    open_reason = np.where(lifted, UNDECIDED, np.where(other_rose, R_WRONG, R_DROPPED))
+    return np.where(blocked, blocked_reason, open_reason).astype(np.int8)
 
 
 def at_end(target_rise: np.ndarray, other_rose: np.ndarray, slip_distance: np.ndarray, slip_angle: np.ndarray,
-           blocked: np.ndarray, config: TrialConfig) -> np.ndarray:
+           config: TrialConfig) -> np.ndarray:
     """Reason codes at the end of the trial (every trial still undecided is decided here)."""
     lifted = np.asarray(target_rise) >= config.lifted_fraction * config.lift_height
     held = (np.asarray(slip_distance) <= config.slip_distance) & (np.asarray(slip_angle) <= config.slip_angle)
-    ok = np.where(blocked, R_LIFTED_BLOCKED, R_SUCCESS)
-    lifted_reason = np.where(held, ok, np.where(blocked, R_APPROACH, R_SLIPPED))
-    return np.where(lifted, lifted_reason, _not_lifted(other_rose, blocked)).astype(np.int8)
+    lifted_reason = np.where(held, R_SUCCESS, R_SLIPPED)
+    return np.where(lifted, lifted_reason, np.where(other_rose, R_WRONG, R_DROPPED)).astype(np.int8)

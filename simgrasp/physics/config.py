@@ -1,19 +1,21 @@
 """TrialConfig: every number of the grasp-trial protocol and every speed lever, in one frozen dataclass.
 
-The protocol (DESIGN section 6): the open gripper starts at a pre-grasp pose `pregrasp_offset` back along
-the approach axis (collision-free, else the trial fails `collision_at_pregrasp`), approaches, closes
-with a saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation
-and rotation about the closing axis at `shake_frequency`), and holds. Success: the target rose with the
-gripper and moved less than `slip_distance` / `slip_angle` in the gripper frame between the end of
-closing and the end of the trial.
+The protocol (DESIGN section 6): a grasp whose gripper geometry lies deeper than `table_allowance` in the
+table is not run (`gripper_in_table`); the open gripper starts at a pre-grasp pose `pregrasp_offset`
+back along the approach axis (collision-free, else `collision_at_pregrasp`), approaches, closes with a
+saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation and
+rotation about the closing axis at `shake_frequency`), and holds. Success: the hand reached the grasp
+pose (within `approach_tolerance`), the target rose with the gripper and moved less than
+`slip_distance` / `slip_angle` in the gripper frame between the end of closing and the end of the trial
+(the rules: `simgrasp.physics.classify`).
 
 Speed levers (each a switch, each checked against the full-fidelity reference by
-`scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping) and `sleep_carry` (resting objects start
-asleep, and the sleep state survives segment restarts), `crop` (objects the gripper cannot touch are
-frozen or disabled inside the same compiled model) and `crop_after_close` (for lift / shake / hold,
-only what the closed gripper and the target touch stays collidable), `early_exit` (decided trials stop
-at phase boundaries), `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per mesh
-object) and `timestep`.
+`scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping), `sleep_carry` (resting objects out of
+the gripper's reach start asleep, and the sleep state survives segment restarts), `crop` (objects the
+gripper cannot reach are taken out of the trial) and `crop_after_close` (for lift / shake / hold, only
+what the closed gripper and the target touch stays in), `early_exit` (decided trials stop), and the
+ones that change outcomes: `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per
+mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -23,9 +25,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.gripper.dynamics import GripperDynamics
+from simgrasp.gripper.geometry import GripperGeometry
+from simgrasp.io.labels import LABEL_SEMANTICS
 
+# The trial engine's version (what an outcome means); bumped in simgrasp.io.labels.LABEL_SEMANTICS, where
+# stored labels record it. 2: the actuated hand, the table rule and outcomes decided once (issue 12).
+ENGINE_VERSION = LABEL_SEMANTICS["physics_engine"]
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
@@ -59,10 +65,9 @@ class TrialConfig:
     # the table top is `gripper_in_table` (simgrasp.physics.checks).
     table_allowance: float = 0.001  # m
     # The approach rule (simgrasp.physics.classify; decided from data, docs/benchmarks.md "Blocked
-    # approaches"): hand farther than `approach_tolerance` from the grasp pose after the approach =
-    # blocked (never a success); farther than `approach_stop` = decided there.
+    # approaches"): the hand farther than this from the grasp pose after the approach is blocked (never
+    # a success: half a GraspNet depth step shallower is another grasp).
     approach_tolerance: float = 0.005  # m
-    approach_stop: float = 0.02  # m
     phases: PhaseTimes = field(default_factory=PhaseTimes)
     lift_height: float = 0.15  # m, straight up in the world frame
     shake_amplitude: float = 0.02  # m, peak vertical translation
@@ -98,8 +103,10 @@ class TrialConfig:
     neighbour_margin: float = 0.005  # m; objects this close to a reached one stay in the trial (the ring)
     static_damping: float = 1000.0  # dof damping that holds disabled objects still
     # After closing (lift, shake, hold: most of a held grasp's steps) keep only the target, what touches
-    # the gripper or the target, and what touches those; the rest is disabled like the crop's.
+    # (or is within `after_close_margin` of) the gripper or the target, and what touches those; the rest
+    # is disabled like the crop's.
     crop_after_close: bool = False
+    after_close_margin: float = 0.01  # m
     early_exit: bool = False  # stop simulating trials once decided (decisions are the same without it)
     short_protocol: bool = False  # use SHORT_PHASES instead of `phases`
     hull_budget: int | None = None  # max convex pieces per mesh object (None: the library's hulls)
@@ -113,9 +120,8 @@ class TrialConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.crop, bool):
             raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use True or False")
-        if not 0 < self.approach_tolerance <= self.approach_stop:
-            raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}, approach_stop = "
-                              f"{self.approach_stop}: use 0 < tolerance <= stop (m)")
+        if not self.approach_tolerance > 0:
+            raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}: use > 0 (m)")
         if not self.table_allowance >= 0:
             raise ConfigError(f"TrialConfig.table_allowance = {self.table_allowance}: use >= 0 (m)")
         if not (0 < self.timestep <= 0.01):
@@ -151,10 +157,10 @@ class TrialConfig:
 
     @staticmethod
     def fast() -> TrialConfig:
-        """The levers that kept outcomes in the fidelity check (docs/benchmarks.md, "Grasp trials"):
-        sleep with the sleep state carried across segments, crop (freeze) before and after closing,
-        early exit."""
-        return TrialConfig(sleep=True, sleep_carry=True, crop=True, crop_after_close=True, early_exit=True)
+        """The levers that kept outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): island
+        sleep, crop after closing, early exit. Not `crop` (no gain once far objects sleep) nor
+        `sleep_carry` (MuJoCo refuses most objects at a segment's reset, so it is slower than sleep alone)."""
+        return TrialConfig(sleep=True, crop_after_close=True, early_exit=True)
 
     @staticmethod
     def fastest() -> TrialConfig:

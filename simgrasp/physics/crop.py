@@ -5,8 +5,9 @@ and the carried target's, as AABBs) are simulated, and so is a ring of their nei
 `neighbour_margin`: they may support or be pushed by a reached object); every other object is disabled
 for the trial (`TrialModel.variant`: no collision, no gravity, held still). Reached and ring objects
 are simulated exactly as in the reference; with `sleep_carry` only ring objects may start asleep.
-After closing (`crop_after_close`): objects the contact graph at the end of closing does not connect to
-the gripper or the target within two contacts are disabled for lift, shake and hold.
+After closing (`crop_after_close`): objects the contact graph at the end of closing (contacts, and pairs
+closer than `after_close_margin`) does not connect to the gripper or the target within two links are
+disabled for lift, shake and hold.
 """
 
 from __future__ import annotations
@@ -105,7 +106,8 @@ def crop_sets(tm: TrialModel, poses: TrialPoses, targets: np.ndarray, config: Tr
 
 def post_close_disabled(tm: TrialModel, touch: np.ndarray, target: int, disabled: frozenset[int]) -> frozenset[int]:
     """Objects disabled for lift / shake / hold: `disabled` plus what the contact graph at the end of
-    closing (`touch`, (n+1, n+1) with the gripper as node n) does not connect to the gripper or the target.
+    closing (`touch`, (n+1, n+1) with the gripper as node n; contacts and near pairs) does not connect to
+    the gripper or the target.
 
     Kept: the target, every object touching the gripper or the target, and every object touching those
     (a load resting on the target or on a jammed neighbour); the lifted hand and target move up and away

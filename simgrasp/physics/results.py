@@ -156,8 +156,9 @@ def write_trial_results(path, res: TrialResults, config, scores=None, *, parent=
     from simgrasp.io.atomic import atomic_save_npz
     from simgrasp.io.hashing import sha256_file
     from simgrasp.io.meta import artifact_meta
+    from simgrasp.physics.config import ENGINE_VERSION
 
-    meta = artifact_meta("trial-results", config, seed=config.seed,
+    meta = artifact_meta("trial-results", config, seed=config.seed, engine_version=ENGINE_VERSION,
                          parent_hash=sha256_file(parent) if parent is not None else None,
                          reasons=list(REASONS), outcomes=list(OUTCOMES), **extra)
     arrays = res.arrays()

@@ -35,10 +35,16 @@ from simgrasp.core.transforms import rotation_angle
 from simgrasp.physics import classify
 from simgrasp.physics.backend import Runner
 from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth
-from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.crop import crop_sets, post_close_disabled
 from simgrasp.physics.model import TrialModel
-from simgrasp.physics.protocol import SEGMENTS, TrialPoses, segment_controls, segment_end_command, segment_steps, trial_poses
+from simgrasp.physics.protocol import (
+    SEGMENTS,
+    TrialPoses,
+    segment_controls,
+    segment_end_command,
+    segment_steps,
+    trial_poses,
+)
 from simgrasp.physics.results import (
     CAUSE_HAND,
     CAUSE_NONFINITE,
@@ -232,7 +238,8 @@ class _Batch:
         if seg == "approach":
             err = np.linalg.norm(tm.arm_q(e)[:, :3], axis=1)
             self.approach_err[rows] = err
-            reasons, self.blocked[rows] = classify.after_approach(err, self.cfg)
+            self.blocked[rows] = classify.after_approach(err, self.cfg)
+            return
         elif seg == "close":
             touching = (sd[:, tm.sens_left] + sd[:, tm.sens_right]).sum(axis=1) > 0
             q = tm.layout.qpos + tm.finger_qpos
@@ -243,7 +250,7 @@ class _Batch:
         else:
             rise, other = self._lift_observations(rows, e)
             slip_d, slip_a = self._slip(rows, e)
-            reasons = classify.at_end(rise, other, slip_d, slip_a, self.blocked[rows], self.cfg)
+            reasons = classify.at_end(rise, other, slip_d, slip_a, self.cfg)
         self._decide(rows, reasons, si, e, sd)
 
     def simulate(self, runner: Runner, record: Recorder | None) -> None:
@@ -254,8 +261,9 @@ class _Batch:
             if run.size == 0:
                 break
             ctrl = segment_controls(self.poses[run], cfg, seg)
+            near = cfg.after_close_margin if (seg == "close" and cfg.crop_after_close) else 0.0
             st, sd, warned, asleep_end, touch = runner.run(
-                [self.models[j] for j in run], self.state[run], ctrl, None if self.asleep is None else self.asleep[run])
+                [self.models[j] for j in run], self.state[run], ctrl, None if self.asleep is None else self.asleep[run], near)
             if record is not None:
                 record(run, seg, st)
             if self.asleep is not None:

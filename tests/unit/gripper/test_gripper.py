@@ -8,8 +8,8 @@ import pytest
 
 from simgrasp.core.errors import InputError
 from simgrasp.core.transforms import axis_angle_to_quat, make_T, quat_to_mat
-from simgrasp.gripper.geometry import GripperGeometry, T_grasp_tip, fcl_gripper, fcl_shapes
 from simgrasp.gripper.dynamics import GripperDynamics
+from simgrasp.gripper.geometry import GripperGeometry, T_grasp_tip, fcl_gripper, fcl_shapes
 from simgrasp.gripper.mjcf import GripperNames, add_gripper
 
 GEO = GripperGeometry()

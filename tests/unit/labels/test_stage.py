@@ -174,3 +174,43 @@ def test_export_roundtrip_and_stats(reference, tmp_path):
     assert q["scenes"] == N_SCENES and sum(r["verified"] for r in q["splits"]) == sum(len(fmt.load_scene_labels(root, i).phys_cell) for i in range(N_SCENES))
     assert {r["split"] for r in q["objects"]} == {"seen", "novel"}
     assert main(["stats", str(root), "--json", str(tmp_path / "q.json")]) == 0
+
+
+def _make_old(root: Path) -> None:
+    """Turn a label set into one written by the previous simgrasp (label schema 1, physics engine 1)."""
+    meta = json.loads((root / fmt.LABELS_META).read_text())
+    meta["schema_version"] = 1
+    meta.pop("label_semantics", None)
+    (root / fmt.LABELS_META).write_text(json.dumps(meta))
+    for shard in sorted((root / "scenes").glob("scene_*")):
+        rec = json.loads((shard / fmt.LABELS_JSON).read_text())
+        rec["label_schema_version"] = 1
+        rec.pop("label_semantics", None)
+        (shard / fmt.LABELS_JSON).write_text(json.dumps(rec))
+
+
+def test_old_label_sets_are_refused_and_relabeled_with_overwrite(reference, tmp_path, label_cache):
+    """Every label reader refuses labels of the old engine with one line naming the command; `label
+    --overwrite` redoes every scene (the engine version is in the resolved config) and gives today's bytes."""
+    from simgrasp.core.errors import DatasetError
+    from simgrasp.labels.stage import run_labels
+
+    root = tmp_path / "ds"
+    shutil.copytree(reference[0], root)
+    _make_old(root)
+    readers = [lambda: fmt.read_labels_meta(root), lambda: fmt.labeled_scene_ids(root),
+               lambda: fmt.load_scene_labels(root, 0), lambda: fmt.label_table(root, 1),
+               lambda: fmt.LabelDataset(root), lambda: run_labels(root, tiny_config(label_cache), progress=False)]
+    for read in readers:
+        with pytest.raises(DatasetError) as e:
+            read()
+        msg = str(e.value)
+        assert "\n" not in msg and f"simgrasp label {root} --overwrite" in msg
+    # Scene records alone (labels_meta.json of today) are refused too: the check is per labels.json.
+    meta = json.loads((reference[0] / fmt.LABELS_META).read_text())
+    (root / fmt.LABELS_META).write_text(json.dumps(meta))
+    with pytest.raises(DatasetError, match="physics engine 1"):
+        _ = fmt.LabelDataset(root).scene_ids
+    assert meta["config"]["label_semantics"] == fmt.LABEL_SEMANTICS  # in the resolved config: a new engine relabels
+    out = run_labels(root, tiny_config(label_cache), overwrite=True, progress=False)
+    assert out["run"]["scenes_labeled_now"] == N_SCENES and _npz_bytes(root) == _npz_bytes(reference[0])

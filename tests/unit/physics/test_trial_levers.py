@@ -9,8 +9,8 @@ from physics_scenes import box_record, library, scene, topdown
 
 from simgrasp.core.errors import ConfigError
 from simgrasp.physics.config import TrialConfig
-from simgrasp.physics.model import TrialModel
 from simgrasp.physics.crop import crop_sets, post_close_disabled
+from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import trial_poses
 from simgrasp.physics.trials import run_trials
 
@@ -94,7 +94,7 @@ def test_crop_keeps_what_the_gripper_reaches_and_its_neighbours():
 
 def test_sleep_carry_needs_sleep():
     with pytest.raises(ConfigError, match="approach_tolerance"):
-        TrialConfig(approach_tolerance=0.03, approach_stop=0.02)
+        TrialConfig(approach_tolerance=0.0)
     with pytest.raises(ConfigError, match="sleep_carry"):
         TrialConfig(sleep_carry=True)
     with pytest.raises(ConfigError, match="sleep_settle_steps"):

@@ -67,13 +67,24 @@ def test_table_allowance_is_a_config_number():
     assert r.reason_names != ["gripper_in_table"] and r.steps[0] > 0
 
 
+def test_blocked_approach_that_still_lifts_has_its_own_reason():
+    """The fingers land on a 5 cm box standing beside the target and close 2.5 cm short of the commanded
+    depth: the target is still lifted, but the commanded grasp was not executed."""
+    sc = scene([("tall", (0.0, 0.0, 0.06), UP, 0.8, 0.3), ("box5", (0.05, 0.0, 0.025), UP, 0.5, 0.2)])
+    g = topdown([[0, 0, 0.08]], 0.05, depth=0.06, yaw=0.0)  # tips would reach z = 0.02, beside the box top at 0.05
+    r = _run(sc, g, frictions=0.8)
+    assert r.reason_names == ["lifted_after_blocked_approach"] and r.outcome[0] == FAIL
+    assert r.approach_error[0] > CFG.approach_tolerance and r.lifted_height[0] > 0.5 * CFG.lift_height
+    assert r.decided_at[0] == 2
+
+
 def test_box_turned_with_12cm_side_across_fingers_fails():
     sc = _box_scene("long")
     ok = _run(sc, topdown([[0, 0, 0.025]], 0.05, yaw=0.0), frictions=0.5)
     assert ok.reason_names == ["success"]  # 5 cm side across: graspable
     r = _run(sc, topdown([[0, 0, 0.025]], 0.10, yaw=np.pi / 2), frictions=0.5)
     assert r.outcome[0] == FAIL and r.reason_names == ["collision_on_approach"]
-    assert r.approach_error[0] > CFG.approach_stop and r.decided_at[0] == 0  # resting on the box top
+    assert r.approach_error[0] > 0.04 and r.decided_at[0] == 2  # resting on the box top; not lifted
 
 
 def test_fingers_beside_the_object_close_on_air():
@@ -127,9 +138,10 @@ def test_unstable_setup_is_invalid_never_success():
 
 
 def test_early_exit_decides_once_at_the_same_point():
-    """Hand-computable decision points: blocked (resting on a box top) after the approach, closed on air
-    after closing, dropped (mu 0.02) after the lift, success at the end. With and without early exit the
-    results are the same except the steps simulated (and the final poses)."""
+    """Hand-computable decision points: closed on air after closing; dropped (mu 0.02) after the lift;
+    blocked (resting on a box top) after the lift, where it is seen that nothing rose; success at the
+    end. With and without early exit the results are the same except the steps simulated (and the final
+    poses)."""
     from simgrasp.physics.protocol import segment_steps
 
     sc = scene([("box5", (0, 0, 0.025), UP, 0.5, 0.2), ("long", (0.2, 0.0, 0.025), UP, 0.5, 0.2)])
@@ -139,11 +151,11 @@ def test_early_exit_decides_once_at_the_same_point():
     ref = _run(sc, g, CFG, frictions=mus)
     fast = _run(sc, g, dataclasses.replace(CFG, early_exit=True), frictions=mus)
     assert ref.reason_names == ["collision_on_approach", "closed_on_air", "dropped", "success"]
-    np.testing.assert_array_equal(ref.decided_at, [0, 1, 2, 3])
+    np.testing.assert_array_equal(ref.decided_at, [2, 1, 2, 3])
     assert fast.equals(ref, ignore=("steps", "final_pose"))
     n = segment_steps(CFG)
     cum = np.cumsum([n["approach"], n["close"], n["lift"], n["shake_hold"]])
-    np.testing.assert_array_equal(fast.steps, cum)
+    np.testing.assert_array_equal(fast.steps, cum[[2, 1, 2, 3]])
     np.testing.assert_array_equal(ref.steps, [cum[-1]] * 4)
 
 
