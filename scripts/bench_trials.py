@@ -157,20 +157,28 @@ def decided_counts(res: TrialResults) -> dict[str, int]:
     return {names[k + 1]: int(np.sum(res.decided_at == k)) for k in range(-1, len(SEGMENTS))}
 
 
-def approach_study(models: list[TrialModel], grasps: list[GraspSet]) -> dict:
-    """Reference with blocking off: approach error of every simulated trial against lifted-and-held."""
+def approach_study(models: list[TrialModel], grasps: list[GraspSet], ref: TrialResults) -> dict:
+    """The reference with blocking off (every approach continues to the end): approach error of every
+    simulated trial against lifted-and-held, and what the trials the rule decides after the approach
+    (blocked, target not between the fingers: `ref` decided_at 0) did when they went on."""
     cfg = dataclasses.replace(models[0].config, approach_tolerance=1.0)
     free = [TrialModel(tm.scene, tm.library, cfg) for tm in models]
     res, _w, _c = run_config(free, grasps)
     sim = res.decided_at >= 0
     err = res.approach_error[sim]
     held = res.outcome[sim] == 0
+    lifted = res.lifted_height[sim] >= cfg.lifted_fraction * cfg.lift_height
     edges = [0.0, 0.001, 0.002, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 1.0]
     bins = []
     for lo, hi in itertools.pairwise(edges):
         m = (err >= lo) & (err < hi)
-        bins.append({"from_m": lo, "to_m": hi, "trials": int(m.sum()), "lifted_and_held": int(held[m].sum())})
+        bins.append({"from_m": lo, "to_m": hi, "trials": int(m.sum()), "lifted": int(lifted[m].sum()),
+                     "lifted_and_held": int(held[m].sum())})
+    cut = ref.decided_at == 0
+    free_lift = res.lifted_height >= cfg.lifted_fraction * cfg.lift_height
     return {"n_simulated": int(sim.sum()), "bins": bins,
+            "decided_after_approach": int(cut.sum()), "of_those_lifted_when_continued": int((cut & free_lift).sum()),
+            "of_those_lifted_and_held_when_continued": int((cut & (res.outcome == 0)).sum()),
             "reasons": {REASONS[k]: int(np.sum(res.reason[sim] == k)) for k in range(len(REASONS))}}
 
 
@@ -234,8 +242,11 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
               f"{conf['fail_to_success']}; reference vs base reference: {100 * chaos['agreement']:.2f}% "
               f"({chaos['fail_to_success'] + chaos['success_to_fail']} outcomes changed)", flush=True)
     if args.approach_study:
-        out["approach_study"] = approach_study(ref_models, grasps)
-        print(f"[{family}] approach study: {out['approach_study']['bins']}", flush=True)
+        out["approach_study"] = approach_study(ref_models, grasps, ref)
+        st = out["approach_study"]
+        print(f"[{family}] approach study: {st['bins']}; decided after the approach {st['decided_after_approach']}, "
+              f"of which lifted when continued {st['of_those_lifted_when_continued']} "
+              f"(held {st['of_those_lifted_and_held_when_continued']})", flush=True)
     out["wall_s_total"] = time.perf_counter() - t0
     return out
 

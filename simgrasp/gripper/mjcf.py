@@ -24,7 +24,10 @@ Structure (every name starts with `gripper_`); the numbers come from `simgrasp.g
 * geoms `gripper_finger_left_pad`, `gripper_finger_right_pad` (the whole finger is the pad: a box with
   condim 4, a stiff solref and priority 1, so pad-object contacts take the pad's friction and
   stiffness; a trial sets its friction coefficient by editing the pads' geom_friction), and
-  `gripper_palm` (box). The fingers never collide with each other or with the hand.
+  `gripper_palm` (box). The fingers never collide with each other or with the hand. A box
+  `gripper_closing_region` (geom group 5, no collision, no mass) spans the space between the pads at the
+  largest opening: the trial sizes a copy of it to the actual opening to ask whether an object lies
+  between the fingers (`simgrasp.physics.checks.target_between_fingers`).
 * contact sensors (data "found", the number of contacts): `gripper_sens_left_obj{i}`,
   `gripper_sens_right_obj{i}` (each pad with object body `obj_{i}`), `gripper_sens_hand_obj{i}`
   (the whole gripper with `obj_{i}`) and `gripper_sens_table` (the gripper with geom `table`).
@@ -63,6 +66,7 @@ class GripperNames:
     coupling: str = PREFIX + "finger_coupling"
     pads: tuple[str, str] = (PREFIX + "finger_left_pad", PREFIX + "finger_right_pad")
     palm: str = PREFIX + "palm"
+    closing_region: str = PREFIX + "closing_region"
 
     @property
     def geoms(self) -> tuple[str, str, str]:
@@ -102,20 +106,18 @@ def _add_arm(spec: mujoco.MjSpec, hand: mujoco.MjsBody, names: GripperNames, dyn
             name=jname, type=mujoco.mjtJoint.mjJNT_HINGE if hinge else mujoco.mjtJoint.mjJNT_SLIDE,
             axis=axis, armature=dyn.arm_armature, limited=mujoco.mjtLimited.mjLIMITED_FALSE,
         )
-    for k, (jname, pname) in enumerate(zip(names.arm_joints, names.arm_pos_actuators)):
-        hinge = k == 3
-        limit = dyn.arm_torque if hinge else dyn.arm_force
-        act = spec.add_actuator(name=pname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=dyn.arm_rot_kp if hinge else dyn.arm_kp)
-        act.forcerange = [-limit, limit]
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    for k, (jname, vname) in enumerate(zip(names.arm_joints, names.arm_vel_actuators)):
-        hinge = k == 3
-        limit = dyn.arm_torque if hinge else dyn.arm_force
-        act = spec.add_actuator(name=vname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_velocity(kv=dyn.arm_rot_kv if hinge else dyn.arm_kv)
-        act.forcerange = [-limit, limit]
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    # All position servos first, then all velocity servos (the control vector's order).
+    for names_k, kind in ((names.arm_pos_actuators, "position"), (names.arm_vel_actuators, "velocity")):
+        for k, (jname, aname) in enumerate(zip(names.arm_joints, names_k)):
+            hinge = k == 3
+            act = spec.add_actuator(name=aname, target=jname, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            if kind == "position":
+                act.set_to_position(kp=dyn.arm_rot_kp if hinge else dyn.arm_kp)
+            else:
+                act.set_to_velocity(kv=dyn.arm_rot_kv if hinge else dyn.arm_kv)
+            limit = dyn.arm_torque if hinge else dyn.arm_force
+            act.forcerange = [-limit, limit]
+            act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
 
 
 def add_gripper(
@@ -172,6 +174,11 @@ def _add_hand_and_fingers(spec: mujoco.MjSpec, hand: mujoco.MjsBody, names: Grip
         condim=3,
         mass=0.0,
         rgba=[0.25, 0.25, 0.3, 1.0],
+    )
+    cc, ch = geometry.closing_region(geometry.max_width, 0.0)  # tip frame = grasp frame at depth 0
+    hand.add_geom(
+        name=names.closing_region, type=mujoco.mjtGeom.mjGEOM_BOX, size=[float(x) for x in ch],
+        pos=[float(x) for x in cc], contype=0, conaffinity=0, group=5, mass=0.0, rgba=[0.0, 0.0, 0.0, 0.0],
     )
     fh = geometry.finger_half_extents()
     for side, body_name, joint_name, act_name, pad_name in zip(

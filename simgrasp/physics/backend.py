@@ -74,14 +74,15 @@ class Runner:
 
     def run(
         self, models: list, state0: np.ndarray, ctrl: np.ndarray, asleep0: np.ndarray | None = None,
-        near: float = 0.0,
+        near: float = 0.0, targets: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(states (n, nstep, nstate), sensordata (n, nstep, ns), warned (n,), asleep (n, n_objects),
         touch (n, n_objects + 1, n_objects + 1)), the last two at the end of the rollout.
 
         `asleep0` (n, n_objects) bool (sleep_carry only): objects that start asleep. `asleep` is what a
         next segment may start asleep (see `end_analysis`); `touch` is the contact graph of the objects
-        and the gripper (node n_objects), with `near` > 0 also every pair closer than `near` (m).
+        and the gripper (node n_objects), with `near` > 0 also the pairs of the gripper or trial k's
+        target (`targets`) with anything closer than `near` (m).
         """
         n, nstep = ctrl.shape[0], ctrl.shape[1]
         tm = self.tm
@@ -113,7 +114,7 @@ class Runner:
                         initial_warmstart=warm, state=states[k : k + 1], sensordata=sens[k : k + 1],
                     )
                     warned[k] = _warning_counts([d]) > 0
-                asleep[k], touch[k] = end_analysis(tm, m, d, near)
+                asleep[k], touch[k] = end_analysis(tm, m, d, near, -1 if targets is None else int(targets[k]))
 
         if self._executor is None:
             work(0)
@@ -122,12 +123,14 @@ class Runner:
         return states, sens, warned, asleep, touch
 
 
-def end_analysis(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def end_analysis(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: float = 0.0,
+                 target: int = -1) -> tuple[np.ndarray, np.ndarray]:
     """Sleep state a next segment may start with, and the contact graph, from a rollout's final data.
 
     Contacts between two sleeping trees are not computed, so the graph holds the contacts that involve
-    at least one awake body (all of them without sleep). With `near` > 0, pairs of colliding geoms
-    closer than `near` (`mj_geomDistance`, bounding spheres first) join the graph too.
+    at least one awake body (all of them without sleep). With `near` > 0, the gripper's and the
+    target's colliding geoms closer than `near` to another node's (`mj_geomDistance`, bounding spheres
+    first) join the graph too.
     """
     ncon = int(d.ncon)
     g1 = np.asarray(d.contact.geom1[:ncon])
@@ -137,7 +140,7 @@ def end_analysis(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: floa
     touch = np.zeros((tm.n_objects + 1, tm.n_objects + 1), dtype=bool)
     touch[n1[ok], n2[ok]] = True
     if near > 0:
-        _add_near(tm, m, d, near, touch)
+        _add_near(tm, m, d, near, target, touch)
     touch |= touch.T
     # Asleep at the end may start the next segment asleep; one moved since (qpos differs from the rest
     # pose) is woken by MuJoCo when the state is set, as is any island touched by an awake body.
@@ -163,16 +166,15 @@ def python_rollout(model: mujoco.MjModel, data: mujoco.MjData, state0: np.ndarra
     return states, sens, _warning_counts([data]) > 0
 
 
-def _add_near(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: float, touch: np.ndarray) -> None:
-    """Mark node pairs (objects, gripper) whose colliding geoms are closer than `near` in `touch`."""
+def _add_near(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: float, target: int, touch: np.ndarray) -> None:
+    """Mark in `touch` the nodes whose colliding geoms are closer than `near` to the gripper or `target`."""
     geoms = np.nonzero((tm.geom_node >= 0) & ((m.geom_contype != 0) | (m.geom_conaffinity != 0)))[0]
     node = tm.geom_node[geoms]
+    src = np.isin(node, [tm.n_objects, target])
     pos = np.asarray(d.geom_xpos)[geoms]
     r = np.asarray(m.geom_rbound)[geoms]
-    gap = np.linalg.norm(pos[:, None] - pos[None], axis=2) - r[:, None] - r[None]
-    cand = np.argwhere((gap < near) & (node[:, None] < node[None]))  # distinct nodes, each pair once
-    for a, b in cand:
-        if touch[node[a], node[b]]:
-            continue
-        if mujoco.mj_geomDistance(m, d, int(geoms[a]), int(geoms[b]), near, None) < near:
-            touch[node[a], node[b]] = True
+    gap = np.linalg.norm(pos[src][:, None] - pos[None], axis=2) - r[src][:, None] - r[None]
+    for a, b in np.argwhere((gap < near) & (node[src][:, None] != node[None])):
+        na, nb = node[src][a], node[b]
+        if not touch[na, nb] and mujoco.mj_geomDistance(m, d, int(geoms[src][a]), int(geoms[b]), near, None) < near:
+            touch[na, nb] = True

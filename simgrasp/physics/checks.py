@@ -8,12 +8,17 @@
   commanded grasp cannot be executed, whatever the simulation would make of it (a soft contact lets the
   hand push a few millimetres into the table and still lift the object). Closing moves the fingers
   inward along their closing axis, which only raises the lower finger, so the open pose is the lowest.
+* Between the fingers (after a blocked approach): does any of the target's collision geoms overlap the
+  box between the pads (the gripper's closing region, `GripperGeometry.closing_region`, at the actual
+  finger opening) where the hand stopped? If not, closing cannot take hold of the target.
 * Pre-grasp: MuJoCo's collision at the pre-grasp configuration (hand `pregrasp_offset` back along the
   approach, fingers open): any gripper geom deeper than `pregrasp_penetration` into anything (objects,
   table, walls) is `collision_at_pregrasp`.
 """
 
 from __future__ import annotations
+
+import copy
 
 import mujoco
 import numpy as np
@@ -22,6 +27,7 @@ from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import TrialPoses
 
+BETWEEN_DEPTH = 0.001  # m
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
 
 
@@ -75,4 +81,28 @@ def pregrasp_collisions(tm: TrialModel, poses: TrialPoses, qpos: np.ndarray, pen
         if d.ncon:
             involved = grip[c.geom1[: d.ncon]] | grip[c.geom2[: d.ncon]]
             out[k] = bool(np.any(involved & (c.dist[: d.ncon] < -penetration)))
+    return out
+
+
+def target_between_fingers(tm: TrialModel, poses: TrialPoses, states: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """(N,) bool: a target geom overlaps the closing region at each full-physics state (N, nstate).
+
+    The region is the box between the pads at the state's finger opening; the target counts when one of
+    its collision geoms reaches more than BETWEEN_DEPTH into it (`mj_geomDistance`; fingertips pressed
+    on the target's top reach about 0.5 mm into it); a private model copy holds the per-trial box size.
+    """
+    m = copy.copy(tm.model)
+    d = mujoco.MjData(m)
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+    out = np.zeros(len(poses), dtype=bool)
+    L = tm.layout
+    for k in range(len(poses)):
+        s = states[k]
+        half_open = 0.5 * (s[L.qpos + tm.finger_qpos[0]] + s[L.qpos + tm.finger_qpos[1]])
+        m.geom_size[tm.region_geom, 1] = max(half_open, 1e-6)
+        mujoco.mj_setState(m, d, s, full)
+        tm.set_base(d, poses.p_grasp[k], poses.quat[k])
+        mujoco.mj_kinematics(m, d)
+        out[k] = any(mujoco.mj_geomDistance(m, d, int(tm.region_geom), int(g), 0.001, None) < -BETWEEN_DEPTH
+                     for g in tm.object_geoms[int(targets[k])])
     return out

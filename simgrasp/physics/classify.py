@@ -7,7 +7,9 @@ reason codes (`simgrasp.physics.results.REASONS`), -1 where the boundary does no
 * before simulation: the gripper at the grasp pose deeper than `table_allowance` into the table ->
   `gripper_in_table`; a pre-grasp collision -> `collision_at_pregrasp` (`simgrasp.physics.checks`);
 * after the approach: the hand farther than `approach_tolerance` from the grasp pose is *blocked*
-  (never a success; not decided yet: what happens to the object is still to be seen);
+  (never a success). Blocked with no part of the target between the fingers where the hand stopped ->
+  `collision_on_approach` (closing there cannot take hold of it); blocked with the target between them
+  is not decided yet: what happens to the object is still to be seen;
 * after closing: neither pad touches an object, or the fingers shut -> `closed_on_air` (blocked:
   `collision_on_approach`);
 * after lifting: blocked -> `lifted_after_blocked_approach` when the target rose at least
@@ -39,9 +41,12 @@ UNDECIDED = -1
 _AIR_OPENING = 0.0005  # m; fingers closer than this have shut on nothing
 
 
-def after_approach(error: np.ndarray, config: TrialConfig) -> np.ndarray:
-    """Blocked (bool) from the hand's distance (m) from the grasp pose after the approach (never decides)."""
-    return ~(np.asarray(error, dtype=np.float64) <= config.approach_tolerance)
+def after_approach(error: np.ndarray, between: np.ndarray, config: TrialConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(reason codes, blocked) from the hand's distance (m) from the grasp pose after the approach and
+    whether the target lies between the fingers there."""
+    blocked = ~(np.asarray(error, dtype=np.float64) <= config.approach_tolerance)
+    reason = np.where(blocked & ~np.asarray(between, dtype=bool), R_APPROACH, UNDECIDED).astype(np.int8)
+    return reason, blocked
 
 
 def after_close(touching: np.ndarray, opening: np.ndarray, blocked: np.ndarray) -> np.ndarray:

@@ -146,6 +146,7 @@ class TrialModel:
         self.finger_qpos = np.array([m.jnt_qposadr[jid(j)] for j in n.finger_joints], dtype=np.int64)
         self.pad_geoms = np.array([gid(g) for g in n.pads], dtype=np.int64)
         self.gripper_geoms = np.array([gid(g) for g in n.geoms], dtype=np.int64)
+        self.region_geom = gid(n.closing_region)
         self.mocap_id = int(m.body_mocapid[bid(n.base)])
         self.table_geom = gid("table")
         body_obj = np.full(m.nbody, -1, dtype=np.int64)

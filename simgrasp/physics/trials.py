@@ -34,7 +34,7 @@ from simgrasp.core.grasp import GraspSet
 from simgrasp.core.transforms import rotation_angle
 from simgrasp.physics import classify
 from simgrasp.physics.backend import Runner
-from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth
+from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth, target_between_fingers
 from simgrasp.physics.crop import crop_sets, post_close_disabled
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import (
@@ -238,8 +238,12 @@ class _Batch:
         if seg == "approach":
             err = np.linalg.norm(tm.arm_q(e)[:, :3], axis=1)
             self.approach_err[rows] = err
-            self.blocked[rows] = classify.after_approach(err, self.cfg)
-            return
+            blocked = ~(err <= self.cfg.approach_tolerance)
+            between = np.ones(rows.size, dtype=bool)
+            if np.any(blocked):
+                b = rows[blocked]
+                between[blocked] = target_between_fingers(tm, self.poses[b], e[blocked], self.targets[b])
+            reasons, self.blocked[rows] = classify.after_approach(err, between, self.cfg)
         elif seg == "close":
             touching = (sd[:, tm.sens_left] + sd[:, tm.sens_right]).sum(axis=1) > 0
             q = tm.layout.qpos + tm.finger_qpos
@@ -263,7 +267,8 @@ class _Batch:
             ctrl = segment_controls(self.poses[run], cfg, seg)
             near = cfg.after_close_margin if (seg == "close" and cfg.crop_after_close) else 0.0
             st, sd, warned, asleep_end, touch = runner.run(
-                [self.models[j] for j in run], self.state[run], ctrl, None if self.asleep is None else self.asleep[run], near)
+                [self.models[j] for j in run], self.state[run], ctrl, None if self.asleep is None else self.asleep[run],
+                near, self.targets[run])
             if record is not None:
                 record(run, seg, st)
             if self.asleep is not None:
