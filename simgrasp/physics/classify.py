@@ -36,7 +36,6 @@ from simgrasp.physics.results import (
     R_WRONG,
 )
 
-
 UNDECIDED = -1
 _AIR_OPENING = 0.0005  # m; fingers closer than this have shut on nothing
 
