@@ -194,9 +194,13 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
           f"{np.mean(hulls):.0f} hulls per scene (made in {time.perf_counter() - t0:.0f} s); {n} grasps", flush=True)
     ref_cfg = dataclasses.replace(TrialConfig.reference(), threads=args.threads)
     configs = {"fast": dataclasses.replace(TrialConfig.fast(), threads=args.threads)}
+    if args.sleep_variants:
+        for awake in ("target", "none"):
+            configs[f"fast, sleep_awake={awake}"] = dataclasses.replace(TrialConfig.fast(), threads=args.threads, sleep_awake=awake)
     if args.single_levers:
         configs.update({
-            "sleep": dataclasses.replace(ref_cfg, sleep=True),
+            "sleep (reached objects never sleep)": dataclasses.replace(ref_cfg, sleep=True),
+            "sleep (nothing kept awake)": dataclasses.replace(ref_cfg, sleep=True, sleep_awake="none"),
             "sleep_carry": dataclasses.replace(ref_cfg, sleep=True, sleep_carry=True),
             "crop": dataclasses.replace(ref_cfg, crop=True),
             "crop_after_close": dataclasses.replace(ref_cfg, crop_after_close=True),
@@ -263,6 +267,8 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--single-levers", action="store_true", help="also run each lever alone")
+    ap.add_argument("--sleep-variants", action="store_true",
+                    help="also run fast() with only the target kept awake, and with nothing kept awake")
     ap.add_argument("--replicas", type=int, default=0, help="perturbed replicas of every grasp (see above)")
     ap.add_argument("--replica-sigma", type=float, default=1e-6, help="m, the replicas' grasp perturbation")
     ap.add_argument("--approach-study", action="store_true", help="also run the reference with blocking off")

@@ -86,6 +86,9 @@ class TrialConfig:
     batch_size: int = 64  # trials per rollout call (memory: batch x steps x state size)
     # --- speed levers ---
     sleep: bool = False  # MuJoCo island sleeping (resting objects stop being integrated)
+    # With `sleep`, the objects that never sleep: "reached" (what the gripper's or the carried target's
+    # swept volume meets, simgrasp.physics.crop), "target", or "none".
+    sleep_awake: str = "reached"
     # With `sleep`: the scene's resting objects start the first segment asleep and each later segment
     # starts with the sleep state the previous one ended in (a segment restart would otherwise wake the
     # whole pile, and every resting object costs full steps until it falls asleep again). A touched or
@@ -131,6 +134,8 @@ class TrialConfig:
             raise ConfigError(f"TrialConfig.frictions = {self.frictions}: use a strictly increasing list of mu > 0")
         if self.threads < 1 or self.batch_size < 1:
             raise ConfigError("TrialConfig.threads and batch_size must be >= 1")
+        if self.sleep_awake not in ("reached", "target", "none"):
+            raise ConfigError(f"TrialConfig.sleep_awake = {self.sleep_awake!r}: use 'reached', 'target' or 'none'")
         if self.sleep_carry and not self.sleep:
             raise ConfigError("TrialConfig.sleep_carry needs sleep=True")
         if self.sleep_settle_steps < 0:
@@ -158,8 +163,9 @@ class TrialConfig:
     @staticmethod
     def fast() -> TrialConfig:
         """The levers that kept outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): island
-        sleep, crop after closing, early exit. Not `crop` (no gain once far objects sleep) nor
-        `sleep_carry` (MuJoCo refuses most objects at a segment's reset, so it is slower than sleep alone)."""
+        sleep with every object the gripper can reach kept awake, crop after closing, early exit. Not
+        `crop` (no gain once far objects sleep) nor `sleep_carry` (MuJoCo refuses most objects at a
+        segment's reset, so it is slower than sleep alone)."""
         return TrialConfig(sleep=True, crop_after_close=True, early_exit=True)
 
     @staticmethod

@@ -27,8 +27,10 @@ from simgrasp.physics.config import TrialConfig
 from simgrasp.scenes.spec import SceneSpec
 
 # The model fields a variant changes (pad friction, crop); `TrialModel.load_variant` copies exactly these.
-VARIANT_FIELDS = ("geom_friction", "geom_contype", "geom_conaffinity", "body_gravcomp", "dof_damping")
+VARIANT_FIELDS = ("geom_friction", "geom_contype", "geom_conaffinity", "body_gravcomp", "dof_damping",
+                  "tree_sleep_policy")
 _SLEEP_INIT = int(mujoco.mjtSleepPolicy.mjSLEEP_INIT)
+_SLEEP_NEVER = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
 
 
 @dataclass(frozen=True)
@@ -205,12 +207,11 @@ class TrialModel:
         for name in VARIANT_FIELDS:
             getattr(dst, name)[...] = getattr(src, name)
         pol = dst.tree_sleep_policy
-        pol[...] = self.base_sleep_policy
         if asleep is not None:
             # MuJoCo sleeps an "init" tree at reset only with its whole resting island (the objects in
             # contact at the scene's rest poses) and logs a warning otherwise; mark whole islands only.
             label = self.rest_islands()
-            asleep = asleep & ~np.isin(label, label[~asleep])
+            asleep = asleep & ~np.isin(label, label[~asleep]) & (pol[self.obj_tree] != _SLEEP_NEVER)
             pol[self.obj_tree[asleep]] = _SLEEP_INIT
         return dst
 
@@ -255,19 +256,22 @@ class TrialModel:
 
     # --- variants --------------------------------------------------------------------------------
 
-    def variant(self, mu: float, disabled: frozenset[int] = frozenset()) -> mujoco.MjModel:
-        """A model copy with pad friction `mu` and the objects in `disabled` taken out of the trial.
+    def variant(self, mu: float, disabled: frozenset[int] = frozenset(), awake: frozenset[int] = frozenset()) -> mujoco.MjModel:
+        """A model copy with pad friction `mu`, the objects in `disabled` taken out of the trial and those
+        in `awake` never put to sleep (with the sleep lever: what the gripper can reach stays simulated
+        exactly as in the reference).
 
         Disabled objects (crop levers) neither collide nor feel gravity and are held still by heavy
         damping, so they stay where they are (the scene's rest pose before closing; wherever closing
         left them for `crop_after_close`). Every other object is simulated exactly as in the reference.
         """
-        key = (float(mu), disabled)
+        key = (float(mu), disabled, awake)
         m = self._variants.get(key)
         if m is not None:
             return m
         m = copy.copy(self.model)
         m.geom_friction[self.pad_geoms, 0] = float(mu)
+        m.tree_sleep_policy[self.obj_tree[sorted(awake)]] = _SLEEP_NEVER
         for i in disabled:
             g = self.object_geoms[i]
             d = self.obj_dof[i]

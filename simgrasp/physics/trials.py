@@ -129,9 +129,11 @@ def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: s
     if live.size == 0:
         return res
 
-    sets = crop_sets(tm, poses[live], targets[live], config) if (config.crop or config.sleep_carry) else None
+    need_sets = config.crop or config.sleep_carry or (config.sleep and config.sleep_awake == "reached")
+    sets = crop_sets(tm, poses[live], targets[live], config) if need_sets else None
     disabled = [s.disabled if config.crop else frozenset() for s in sets] if sets else [frozenset()] * live.size
-    models = [tm.variant(mus[k], disabled[j]) for j, k in enumerate(live)]
+    awake = _awake_sets(config, sets, targets[live])
+    models = [tm.variant(mus[k], disabled[j], awake[j]) for j, k in enumerate(live)]
     asleep0 = None
     if config.sleep_carry:
         # Objects the gripper or the carried target can reach start awake, as in the reference.
@@ -149,7 +151,7 @@ def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: s
         B = config.batch_size
         for start in range(0, live.size, B):
             sl = slice(start, min(start + B, live.size))
-            batch = _Batch(tm, poses[live[sl]], targets[live[sl]], models[sl], disabled[sl], states0[sl],
+            batch = _Batch(tm, poses[live[sl]], targets[live[sl]], models[sl], disabled[sl], awake[sl], states0[sl],
                            None if asleep0 is None else asleep0[sl])
             batch.simulate(runner, record)
             batch.write(res, live[sl])
@@ -158,14 +160,23 @@ def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: s
     return res
 
 
+def _awake_sets(config: TrialConfig, sets, targets: np.ndarray) -> list[frozenset]:
+    """Per trial, the objects that never sleep (`TrialConfig.sleep_awake`)."""
+    if not config.sleep or config.sleep_awake == "none":
+        return [frozenset()] * len(targets)
+    if config.sleep_awake == "target":
+        return [frozenset({int(t)}) for t in targets]
+    return [s.reached for s in sets]
+
+
 class _Batch:
     """The trials of one batch, simulated segment by segment; decisions and diagnostics as arrays."""
 
     def __init__(self, tm: TrialModel, poses: TrialPoses, targets: np.ndarray, models: list, disabled: list,
-                 state0: np.ndarray, asleep0: np.ndarray | None):
+                 awake: list, state0: np.ndarray, asleep0: np.ndarray | None):
         n = len(poses)
         self.tm, self.cfg, self.poses, self.targets = tm, tm.config, poses, targets
-        self.models, self.disabled = list(models), list(disabled)
+        self.models, self.disabled, self.awake = list(models), list(disabled), list(awake)
         self.state = state0.copy()
         self.final_state = state0.copy()
         self.asleep = None if asleep0 is None else asleep0.copy()
@@ -288,7 +299,8 @@ class _Batch:
                     # Each trial has its own slot: swapping its variant affects only its later segments.
                     for j, k in enumerate(run):
                         self.disabled[k] = post_close_disabled(tm, touch[j], int(self.targets[k]), self.disabled[k])
-                        self.models[k] = tm.variant(float(self.models[k].geom_friction[tm.pad_geoms[0], 0]), self.disabled[k])
+                        mu = float(self.models[k].geom_friction[tm.pad_geoms[0], 0])
+                        self.models[k] = tm.variant(mu, self.disabled[k], self.awake[k] - self.disabled[k])
             self._boundary(si, seg, run, end, sens)
             self.alive[run[cause != 0]] = False  # a failed state cannot be continued
             if cfg.early_exit:

@@ -84,7 +84,7 @@ def test_box_turned_with_12cm_side_across_fingers_fails():
     assert ok.reason_names == ["success"]  # 5 cm side across: graspable
     r = _run(sc, topdown([[0, 0, 0.025]], 0.10, yaw=np.pi / 2), frictions=0.5)
     assert r.outcome[0] == FAIL and r.reason_names == ["collision_on_approach"]
-    assert r.approach_error[0] > 0.04 and r.decided_at[0] == 2  # resting on the box top; not lifted
+    assert r.approach_error[0] > 0.04 and r.decided_at[0] == 0  # resting on the box top, nothing between the fingers
 
 
 def test_fingers_beside_the_object_close_on_air():
@@ -138,10 +138,9 @@ def test_unstable_setup_is_invalid_never_success():
 
 
 def test_early_exit_decides_once_at_the_same_point():
-    """Hand-computable decision points: closed on air after closing; dropped (mu 0.02) after the lift;
-    blocked (resting on a box top) after the lift, where it is seen that nothing rose; success at the
-    end. With and without early exit the results are the same except the steps simulated (and the final
-    poses)."""
+    """Hand-computable decision points: blocked (resting on a box top, nothing between the fingers) after
+    the approach; closed on air after closing; dropped (mu 0.02) after the lift; success at the end. With
+    and without early exit the results are the same except the steps simulated (and the final poses)."""
     from simgrasp.physics.protocol import segment_steps
 
     sc = scene([("box5", (0, 0, 0.025), UP, 0.5, 0.2), ("long", (0.2, 0.0, 0.025), UP, 0.5, 0.2)])
@@ -151,11 +150,11 @@ def test_early_exit_decides_once_at_the_same_point():
     ref = _run(sc, g, CFG, frictions=mus)
     fast = _run(sc, g, dataclasses.replace(CFG, early_exit=True), frictions=mus)
     assert ref.reason_names == ["collision_on_approach", "closed_on_air", "dropped", "success"]
-    np.testing.assert_array_equal(ref.decided_at, [2, 1, 2, 3])
+    np.testing.assert_array_equal(ref.decided_at, [0, 1, 2, 3])
     assert fast.equals(ref, ignore=("steps", "final_pose"))
     n = segment_steps(CFG)
     cum = np.cumsum([n["approach"], n["close"], n["lift"], n["shake_hold"]])
-    np.testing.assert_array_equal(fast.steps, cum[[2, 1, 2, 3]])
+    np.testing.assert_array_equal(fast.steps, cum)
     np.testing.assert_array_equal(ref.steps, [cum[-1]] * 4)
 
 
