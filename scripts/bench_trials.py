@@ -13,7 +13,8 @@ scenes and the same candidate grasps:
   physical scale, so only the float bits of every trajectory change), each run with the reference and
   with fast(): how often the reference itself changes outcome under such a perturbation (chaotic trials),
   and whether fast() turns reference failures into successes on any replica (a lever that is safe only
-  for one set of float bits is not safe);
+  for one set of float bits is not safe); every trial fast() flips gets `--chaos-replicas` more
+  reference replicas, which say whether the reference outcome there is itself a coin flip;
 * `--approach-study`: the reference with blocking switched off (every approach continues to the end),
   binned by how far the hand ended from the grasp pose after the approach, with the fraction whose
   target was lifted and held: the data behind the blocked-approach rule (`approach_tolerance`).
@@ -149,7 +150,24 @@ def confusion(ref: TrialResults, other: TrialResults) -> dict:
         "reason_agreement": float(np.mean(ref.reason == other.reason)),
         "fail_to_success": int(f2s.sum()), "fail_to_success_trials": np.nonzero(f2s)[0].tolist(),
         "success_to_fail": int(np.sum((ref.outcome == 0) & (other.outcome != 0))),
+        "success_to_fail_trials": np.nonzero((ref.outcome == 0) & (other.outcome != 0))[0].tolist(),
     }
+
+
+def chaos_check(models: list[TrialModel], grasps: list[GraspSet], trials: list[int], n: int, sigma: float,
+                seed: int) -> list[dict]:
+    """For each trial index (over all scenes), the reference outcome of `n` further replicas of its grasp
+    (moved by N(0, sigma)): is the reference itself stable there?"""
+    offsets = np.cumsum([0] + [len(g) for g in grasps])
+    out = []
+    for i in trials:
+        s = int(np.searchsorted(offsets, i, side="right") - 1)
+        g = grasps[s][[int(i - offsets[s])]]
+        rng = make_rng(seed, 3, int(i))
+        reasons = [REASONS[int(run_trials(models[s], replica(g, sigma, rng)).reason[0])] for _ in range(n)]
+        out.append({"trial": int(i), "scene": s, "reference_replicas": reasons,
+                    "successes": sum(r == "success" for r in reasons)})
+    return out
 
 
 def decided_counts(res: TrialResults) -> dict[str, int]:
@@ -234,6 +252,8 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
             if not again.equals(res):
                 raise SystemExit(f"[{family}] fast: a rerun gave different results (determinism broken)")
     rrng = make_rng(args.seed, 2)
+    fast_conf = out["levers"]["fast"]
+    flipped = [("base", grasps, fast_conf)]
     for k in range(args.replicas):
         rg = [replica(g, args.replica_sigma, rrng) for g in grasps]
         r_ref, _w, _c = run_config(ref_models, rg)
@@ -242,9 +262,21 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
         chaos = confusion(ref, r_ref)
         out["replicas"].append({"replica": k, "sigma_m": args.replica_sigma, "fast_vs_reference": conf,
                                 "reference_vs_base_reference": chaos})
+        flipped.append((f"replica {k}", rg, conf))
         print(f"[{family}] replica {k}: fast agreement {100 * conf['agreement']:.2f}%, fail->success "
               f"{conf['fail_to_success']}; reference vs base reference: {100 * chaos['agreement']:.2f}% "
               f"({chaos['fail_to_success'] + chaos['success_to_fail']} outcomes changed)", flush=True)
+    if args.chaos_replicas:
+        # Every trial fast() decided otherwise than the reference: is the reference itself stable there?
+        out["chaos"] = []
+        for where, gset, conf in flipped:
+            trials = conf["fail_to_success_trials"] + conf["success_to_fail_trials"]
+            for c in chaos_check(ref_models, gset, trials, args.chaos_replicas, args.replica_sigma, args.seed):
+                c["set"] = where
+                c["direction"] = "fail->success" if c["trial"] in conf["fail_to_success_trials"] else "success->fail"
+                out["chaos"].append(c)
+                print(f"[{family}] {where} trial {c['trial']} ({c['direction']}): reference on {args.chaos_replicas} more "
+                      f"replicas {c['reference_replicas']}", flush=True)
     if args.approach_study:
         out["approach_study"] = approach_study(ref_models, grasps, ref)
         st = out["approach_study"]
@@ -271,6 +303,8 @@ def main() -> int:
                     help="also run fast() with only the target kept awake, and with nothing kept awake")
     ap.add_argument("--replicas", type=int, default=0, help="perturbed replicas of every grasp (see above)")
     ap.add_argument("--replica-sigma", type=float, default=1e-6, help="m, the replicas' grasp perturbation")
+    ap.add_argument("--chaos-replicas", type=int, default=6,
+                    help="reference replicas of every trial fast() flips (is the reference stable there?)")
     ap.add_argument("--approach-study", action="store_true", help="also run the reference with blocking off")
     ap.add_argument("--check-determinism", action="store_true", help="rerun fast() and require identical results")
     ap.add_argument("--library", type=Path, default=None)
