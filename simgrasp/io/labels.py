@@ -32,8 +32,9 @@ Physics rows (M verified cells, ascending `phys_cell`): `phys_cell` int64, `phys
 and `phys_reason` int8 (REASONS) of the trial at the largest mu of `physics_friction`, `phys_score`
 float32 (smallest mu of `physics_friction` at which the trial succeeds, bisection; NaN none),
 `phys_tested` (M,Fp) int8 (outcome at every mu the bisection ran, -1 untested), `phys_trials` int16,
-and the diagnostics of the largest-mu trial: `phys_lifted_height` float32 m, `phys_slip_distance`
-float32 m, `phys_slip_angle` float32 rad (NaN: not lifted), `phys_lifted_object` int32 (-1 none),
+and the diagnostics of the largest-mu trial where it was decided: `phys_lifted_height` float32 m,
+`phys_slip_distance` float32 m, `phys_slip_angle` float32 rad (NaN: decided before closing ended),
+`phys_lifted_object` int32 (-1 none),
 `phys_seed` int64 (trial perturbation seed, -1: unperturbed); `phys_weight` float32: inverse inclusion
 probability of the cell in the budgeted stratified sample (eligible / sampled of its stratum; 1 when every
 eligible cell was verified), for unbiased rates. Cells that were not verified are absent.
