@@ -1,19 +1,21 @@
 """TrialConfig: every number of the grasp-trial protocol and every speed lever, in one frozen dataclass.
 
-The protocol (DESIGN section 6): the open gripper starts at a pre-grasp pose `pregrasp_offset` back along
-the approach axis (collision-free, else the trial fails `collision_at_pregrasp`), approaches, closes
-with a saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation
-and rotation about the closing axis at `shake_frequency`), and holds. Success: the target rose with the
-gripper and moved less than `slip_distance` / `slip_angle` in the gripper frame between the end of
-closing and the end of the trial.
+The protocol (DESIGN section 6): a grasp whose gripper geometry lies deeper than `table_allowance` in the
+table is not run (`gripper_in_table`); the open gripper starts at a pre-grasp pose `pregrasp_offset`
+back along the approach axis (collision-free, else `collision_at_pregrasp`), approaches, closes with a
+saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation and
+rotation about the closing axis at `shake_frequency`), and holds. Success: the hand reached the grasp
+pose (within `approach_tolerance`), the target rose with the gripper and moved less than
+`slip_distance` / `slip_angle` in the gripper frame between the end of closing and the end of the trial
+(the rules: `simgrasp.physics.classify`).
 
 Speed levers (each a switch, each checked against the full-fidelity reference by
-`scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping) and `sleep_carry` (resting objects start
-asleep, and the sleep state survives segment restarts), `crop` (objects the gripper cannot touch are
-frozen or disabled inside the same compiled model) and `crop_after_close` (for lift / shake / hold,
-only what the closed gripper and the target touch stays collidable), `early_exit` (decided trials stop
-at phase boundaries), `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per mesh
-object) and `timestep`.
+`scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping), `sleep_carry` (resting objects out of
+the gripper's reach start asleep, and the sleep state survives segment restarts), `crop` (objects the
+gripper cannot reach are taken out of the trial) and `crop_after_close` (for lift / shake / hold, only
+what the closed gripper and the target touch stays in), `early_exit` (decided trials stop), and the
+ones that change outcomes: `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per
+mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit (docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.gripper.dynamics import GripperDynamics
 from simgrasp.gripper.geometry import GripperGeometry
-from simgrasp.gripper.mjcf import GripperDynamics
+from simgrasp.io.labels import LABEL_SEMANTICS
 
+# The trial engine's version (what an outcome means); bumped in simgrasp.io.labels.LABEL_SEMANTICS, where
+# stored labels record it. 2: the actuated hand, the table rule and outcomes decided once (issue 12).
+ENGINE_VERSION = LABEL_SEMANTICS["physics_engine"]
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-CROP_MODES = ("off", "freeze", "remove")
 
 
 @dataclass(frozen=True)
@@ -56,7 +61,13 @@ class TrialConfig:
     pregrasp_offset: float = 0.05  # m back along the approach axis
     pregrasp_penetration: float = 0.0005  # m; deeper gripper contact at the pre-grasp = collision
     open_margin: float = 0.01  # m; the fingers open to label width + margin (clipped to max_width)
-    approach_tolerance: float = 0.01  # m; hand farther than this from the grasp pose after approach = blocked
+    # Penetration allowance of the table rule: gripper geometry at the grasp pose deeper than this below
+    # the table top is `gripper_in_table` (simgrasp.physics.checks).
+    table_allowance: float = 0.001  # m
+    # The approach rule (simgrasp.physics.classify; decided from data, docs/benchmarks.md "Blocked
+    # approaches"): the hand farther than this from the grasp pose after the approach is blocked (never
+    # a success: half a GraspNet depth step shallower is another grasp).
+    approach_tolerance: float = 0.005  # m
     phases: PhaseTimes = field(default_factory=PhaseTimes)
     lift_height: float = 0.15  # m, straight up in the world frame
     shake_amplitude: float = 0.02  # m, peak vertical translation
@@ -75,6 +86,9 @@ class TrialConfig:
     batch_size: int = 64  # trials per rollout call (memory: batch x steps x state size)
     # --- speed levers ---
     sleep: bool = False  # MuJoCo island sleeping (resting objects stop being integrated)
+    # With `sleep`, the objects that never sleep: "reached" (what the gripper's or the carried target's
+    # swept volume meets, simgrasp.physics.crop), "target", or "none".
+    sleep_awake: str = "reached"
     # With `sleep`: the scene's resting objects start the first segment asleep and each later segment
     # starts with the sleep state the previous one ended in (a segment restart would otherwise wake the
     # whole pile, and every resting object costs full steps until it falls asleep again). A touched or
@@ -85,15 +99,18 @@ class TrialConfig:
     # neighbour that blocks an approach in the reference (2 of 500 outcomes changed).
     sleep_settle_steps: int = 50
     sleep_tolerance: float | None = None  # velocity below which a tree may sleep (None: MuJoCo's 1e-3)
-    crop: str = "off"  # "off" | "freeze" (untouchable objects: neighbours static, rest disabled) | "remove"
+    # Objects the gripper cannot reach (and that no reached object touches) are taken out of the trial:
+    # no collision, no gravity, held still (simgrasp.physics.crop).
+    crop: bool = False
     crop_margin: float = 0.02  # m added around the gripper's swept volume when cropping
-    neighbour_margin: float = 0.005  # m; objects this close to an active one stay collidable (static)
-    static_damping: float = 1000.0  # dof damping that holds frozen-but-collidable objects still
+    neighbour_margin: float = 0.005  # m; objects this close to a reached one stay in the trial (the ring)
+    static_damping: float = 1000.0  # dof damping that holds disabled objects still
     # After closing (lift, shake, hold: most of a held grasp's steps) keep only the target, what touches
-    # the gripper or the target, and what touches those; the rest stops colliding and is held still.
+    # (or is within `after_close_margin` of) the gripper or the target, and what touches those; the rest
+    # is disabled like the crop's.
     crop_after_close: bool = False
-    early_exit: bool = False  # stop trials decided at a phase boundary (only ever to a failure)
-    early_exit_slip: float = 0.05  # m; target this far from its grip after lifting = dropped (early exit)
+    after_close_margin: float = 0.01  # m
+    early_exit: bool = False  # stop simulating trials once decided (decisions are the same without it)
     short_protocol: bool = False  # use SHORT_PHASES instead of `phases`
     hull_budget: int | None = None  # max convex pieces per mesh object (None: the library's hulls)
     # --- robustness trials ---
@@ -104,8 +121,12 @@ class TrialConfig:
     seed: int = 0  # base seed of the robustness perturbations
 
     def __post_init__(self) -> None:
-        if self.crop not in CROP_MODES:
-            raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use one of {CROP_MODES}")
+        if not isinstance(self.crop, bool):
+            raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use True or False")
+        if not self.approach_tolerance > 0:
+            raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}: use > 0 (m)")
+        if not self.table_allowance >= 0:
+            raise ConfigError(f"TrialConfig.table_allowance = {self.table_allowance}: use >= 0 (m)")
         if not (0 < self.timestep <= 0.01):
             raise ConfigError(f"TrialConfig.timestep = {self.timestep}: use a value in (0, 0.01] s")
         fr = np.asarray(self.frictions, dtype=np.float64)
@@ -113,6 +134,8 @@ class TrialConfig:
             raise ConfigError(f"TrialConfig.frictions = {self.frictions}: use a strictly increasing list of mu > 0")
         if self.threads < 1 or self.batch_size < 1:
             raise ConfigError("TrialConfig.threads and batch_size must be >= 1")
+        if self.sleep_awake not in ("reached", "target", "none"):
+            raise ConfigError(f"TrialConfig.sleep_awake = {self.sleep_awake!r}: use 'reached', 'target' or 'none'")
         if self.sleep_carry and not self.sleep:
             raise ConfigError("TrialConfig.sleep_carry needs sleep=True")
         if self.sleep_settle_steps < 0:
@@ -139,16 +162,11 @@ class TrialConfig:
 
     @staticmethod
     def fast() -> TrialConfig:
-        """The levers that kept outcomes in the fidelity check (docs/benchmarks.md, "Grasp trials"):
-        sleep with the sleep state carried across segments, crop (freeze) before and after closing,
-        early exit."""
-        return TrialConfig(sleep=True, sleep_carry=True, crop="freeze", crop_after_close=True, early_exit=True)
-
-    @staticmethod
-    def fast_v1() -> TrialConfig:
-        """The first `fast()` (sleep reset at every segment, crop before closing only, early exit):
-        kept for the benchmark's before/after comparison."""
-        return TrialConfig(sleep=True, crop="freeze", early_exit=True)
+        """The levers that kept outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): island
+        sleep with every object the gripper can reach kept awake, crop after closing, early exit. Not
+        `crop` (no gain once far objects sleep) nor `sleep_carry` (MuJoCo refuses most objects at a
+        segment's reset, so it is slower than sleep alone)."""
+        return TrialConfig(sleep=True, crop_after_close=True, early_exit=True)
 
     @staticmethod
     def fastest() -> TrialConfig:
