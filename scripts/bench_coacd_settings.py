@@ -62,6 +62,7 @@ def _trial_outcomes(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh], n: int,
     from simgrasp.assets.objects import write_object
     from simgrasp.core.grasp import GraspSet
     from simgrasp.physics.config import TrialConfig
+    from simgrasp.physics.model import TrialModel
     from simgrasp.physics.trials import run_trials
     from simgrasp.scenes.spec import SceneObject, SceneSpec
 
@@ -82,7 +83,7 @@ def _trial_outcomes(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh], n: int,
                   np.full(n, z + 0.25 * ext[2])]
         gs = GraspSet(score=np.ones(n), width=np.full(n, 0.095), height=np.full(n, 0.02), depth=np.full(n, 0.02),
                       rotation=R, translation=t, object_id=np.zeros(n, np.int64))
-        res = run_trials(spec, lib, gs, config=TrialConfig.fast())
+        res = run_trials(TrialModel(spec, lib, TrialConfig.fast()), gs)
         return np.asarray(res.outcome)
 
 

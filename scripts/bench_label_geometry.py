@@ -59,12 +59,13 @@ def make_piles(library: Library, family: str, count: int, n_objects: int, seed: 
 
 def run(spec, library, lab, rows, trial_cfg) -> np.ndarray:
     """Success (bool) of trials of label rows `rows` at each target's friction in the scene."""
+    from simgrasp.physics.model import TrialModel
     from simgrasp.physics.trials import SUCCESS, run_trials
 
     if not len(rows):
         return np.zeros(0, dtype=bool)
     g = lab.to_graspset("graspnet", mask=rows)
-    res = run_trials(spec, library, g, g.object_id, trial_cfg)
+    res = run_trials(TrialModel(spec, library, trial_cfg), g, g.object_id)
     return res.outcome == SUCCESS
 
 

@@ -274,11 +274,12 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
         g = va.grasps[np.arange(k)]
         ok = np.array(ph.get("success", [])[:k], dtype=bool)
         if not np.allclose(g.score, vrec["ap"]["score"][:k]) or len(ok) != k:
+            from simgrasp.physics.model import TrialModel
             from simgrasp.physics.trials import SUCCESS, run_trials
 
             pcfg = PhysicsEvalConfig(**{f: v for f, v in doc["config"]["physics"].items()
                                         if f in PhysicsEvalConfig.__dataclass_fields__})
-            ok = run_trials(spec, lib, g, g.object_id, pcfg.trial_config()).outcome == SUCCESS
+            ok = run_trials(TrialModel(spec, lib, pcfg.trial_config()), g, g.object_id).outcome == SUCCESS
         panels.append(ExecutedPanel(render_outcomes(spec, lib, g, ok), label,
                                     f"{dset.root.name} scene {sid} ({spec.split}), view {view}", ok))
     if not panels:

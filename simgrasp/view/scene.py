@@ -155,9 +155,10 @@ def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: SceneViewConfig)
 def _trial_outcomes(spec: Any, library: Any, grasps: GraspSet) -> tuple[np.ndarray, list[str]]:
     """Outcome (0 success, 1 fail, 2 invalid) and reason of each grasp executed in the scene (fast trials)."""
     from simgrasp.physics.config import TrialConfig
+    from simgrasp.physics.model import TrialModel
     from simgrasp.physics.trials import REASONS, run_trials
 
-    res = run_trials(spec, library, grasps, grasps.object_id, TrialConfig.fast())
+    res = run_trials(TrialModel(spec, library, TrialConfig.fast()), grasps, grasps.object_id)
     return np.asarray(res.outcome), [REASONS[r] for r in res.reason]
 
 
@@ -168,21 +169,21 @@ def _log_trial(rec: Any, spec: Any, library: Any, grasp: GraspSet, fps: float) -
 
     from simgrasp.physics.config import TrialConfig
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import trial_trajectory
+    from simgrasp.physics.trajectory import trial_trajectory
     from simgrasp.view.mjlog import log_body_poses, log_model
 
     cfg = TrialConfig.reference()
     tm = TrialModel(spec, library, cfg)
-    states, times = trial_trajectory(tm, grasp, int(grasp.object_id[0]), cfg)
+    traj = trial_trajectory(tm, grasp, int(grasp.object_id[0]))
+    states = traj.states
+    times = np.arange(len(states)) * cfg.timestep
     d = mujoco.MjData(tm.model)
-    mujoco.mj_setState(tm.model, d, states[0], mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-    mujoco.mj_forward(tm.model, d)
+    traj.apply(tm, d, 0)
     bodies = log_model(rec, tm.model, d, "world/trial")
     step = max(1, round(1.0 / (fps * cfg.timestep)))
     frames = list(range(0, len(states), step)) + ([len(states) - 1] if (len(states) - 1) % step else [])
     for i in frames:
-        mujoco.mj_setState(tm.model, d, states[i], mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-        mujoco.mj_kinematics(tm.model, d)
+        traj.apply(tm, d, i)
         rec.set_time("trial", duration=float(times[i] - times[0]))
         log_body_poses(rec, tm.model, d, "world/trial", bodies)
     rec.log("world/trial", rr.TextLog(f"trial of grasp on object {int(grasp.object_id[0])}: "
