@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.io.labels import LABEL_SEMANTICS
 
 GRASPNET_FRICTION = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2)  # graspnetAPI's evaluation list, ascending
 GRASPNET_DEPTHS = (0.01, 0.02, 0.03, 0.04)
@@ -22,7 +23,7 @@ GRASPNET_DEPTHS = (0.01, 0.02, 0.03, 0.04)
 # 1: contacts on the tessellated collision mesh;
 # 2: contacts and normals on the exact MuJoCo primitive for primitive objects (the shape MuJoCo
 #    simulates), and the contact rule a named setting (default "crossing", as in version 1).
-ANALYTIC_VERSION = 2
+ANALYTIC_VERSION = LABEL_SEMANTICS["analytic"]
 CONTACT_RULES = ("crossing", "graspnetapi")  # simgrasp.candidates.contacts
 
 

@@ -63,8 +63,9 @@ LABELS_SCHEMA_VERSION = 2
 # What stored labels mean, per producer: bump an entry when its semantics change (a new physics engine,
 # another analytic rule). Every labels.json records these; a reader refuses a label set made with other
 # values (`check_label_versions`), and the label stage's resolved config holds them, so `simgrasp label`
-# relabels. 2: the actuated hand, the table rule and the decide-once outcomes (issue 12).
-LABEL_SEMANTICS = {"physics_engine": 2, "analytic": 1}
+# relabels. physics_engine 2: the actuated hand, the table rule and the decide-once outcomes (issue 12);
+# analytic 2: exact contacts on primitives (simgrasp.candidates.config.ANALYTIC_VERSION, its history).
+LABEL_SEMANTICS = {"physics_engine": 2, "analytic": 2}
 LABELS_META = "labels_meta.json"
 LABELS_NPZ = "labels.npz"
 LABELS_JSON = "labels.json"

@@ -11,7 +11,7 @@ import pytest
 
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.io import overlays as ov
-from simgrasp.io.labels import LABELS_JSON, LABELS_META, LABELS_NPZ, LABELS_SCHEMA_VERSION
+from simgrasp.io.labels import LABEL_SEMANTICS, LABELS_JSON, LABELS_META, LABELS_NPZ, LABELS_SCHEMA_VERSION
 
 
 def _arrays(n: int = 5, offset: bool = False) -> dict[str, np.ndarray]:
@@ -30,7 +30,8 @@ def fake_dataset(tmp_path):
         shard = root / "scenes" / f"scene_{sid:05d}"
         shard.mkdir(parents=True)
         (shard / LABELS_NPZ).write_bytes(f"labels {sid}".encode())
-        (shard / LABELS_JSON).write_text(json.dumps({"label_schema_version": LABELS_SCHEMA_VERSION}))
+        (shard / LABELS_JSON).write_text(json.dumps({"label_schema_version": LABELS_SCHEMA_VERSION,
+                                                               "label_semantics": LABEL_SEMANTICS}))
     (root / LABELS_META).write_text("{}")
     return root
 
