@@ -60,7 +60,8 @@ def make_piles(library: Library, family: str, count: int, n_objects: int, seed: 
 def run(spec, library, lab, rows, trial_cfg) -> np.ndarray:
     """Success (bool) of trials of label rows `rows` at each target's friction in the scene."""
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import SUCCESS, run_trials
+    from simgrasp.physics.results import SUCCESS
+    from simgrasp.physics.trials import run_trials
 
     if not len(rows):
         return np.zeros(0, dtype=bool)

@@ -47,7 +47,8 @@ def pile_picture(dataset: Path, scene: int, out: Path) -> Path:
 
 
 def _planner(desc: dict):
-    from simgrasp.evaluate.planners import AnalyticPlanner, NetworkPlanner, OraclePlanner, RandomPlanner
+    from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
+    from simgrasp.train.planner import NetworkPlanner
 
     label, kind = desc.get("label") or desc["name"], desc.get("kind")
     if kind == "network":

@@ -275,7 +275,8 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
         ok = np.array(ph.get("success", [])[:k], dtype=bool)
         if not np.allclose(g.score, vrec["ap"]["score"][:k]) or len(ok) != k:
             from simgrasp.physics.model import TrialModel
-            from simgrasp.physics.trials import SUCCESS, run_trials
+            from simgrasp.physics.results import SUCCESS
+            from simgrasp.physics.trials import run_trials
 
             pcfg = PhysicsEvalConfig(**{f: v for f, v in doc["config"]["physics"].items()
                                         if f in PhysicsEvalConfig.__dataclass_fields__})

@@ -156,7 +156,8 @@ def _trial_outcomes(spec: Any, library: Any, grasps: GraspSet) -> tuple[np.ndarr
     """Outcome (0 success, 1 fail, 2 invalid) and reason of each grasp executed in the scene (fast trials)."""
     from simgrasp.physics.config import TrialConfig
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import REASONS, run_trials
+    from simgrasp.physics.results import REASONS
+    from simgrasp.physics.trials import run_trials
 
     res = run_trials(TrialModel(spec, library, TrialConfig.fast()), grasps, grasps.object_id)
     return np.asarray(res.outcome), [REASONS[r] for r in res.reason]
