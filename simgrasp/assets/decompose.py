@@ -20,6 +20,7 @@ import io
 import multiprocessing as mp
 import os
 import time
+import zipfile
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -194,10 +195,15 @@ def convex_decomposition(
         for k in ("coacd_s", "cache_hits", "cache_misses"):
             stats.setdefault(k, 0.0)
     if cpath.is_file():
-        if stats is not None:
-            stats["cache_hits"] += 1
-        data = np.load(cpath)
-        return [trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False) for i in range(int(data["n"]))]
+        try:
+            with np.load(cpath, allow_pickle=False) as data:
+                n = int(data["n"])
+                parts = [trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False) for i in range(n)]
+            if stats is not None:
+                stats["cache_hits"] += 1
+            return parts
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            pass  # a truncated or foreign cache file is recomputed and replaced, never trusted
     marker = cache_dir / f"{key}.timeout-{time_limit_s:g}s" if time_limit_s is not None else None
     if marker is not None and marker.is_file():
         raise DecompositionTimeout(f"CoACD timed out after {time_limit_s:g} s before (cached)")

@@ -47,6 +47,8 @@ from simgrasp.io.atomic import (
     TMP_MARK,
     atomic_write_bytes,
     canonical_json,
+    crash_point,
+    recover_library,
     remove_temporaries,
     replace_directory,
 )
@@ -281,10 +283,12 @@ def _message(task: _Task, record: ObjectRecord, params: dict[str, Any], notes: l
 
 
 def _install(out: Path, staging: Path, name: str, files: dict[str, bytes]) -> None:
-    """Write one object's files with the atomic writers and move its folder into place in one rename."""
+    """Write one object's files with the atomic writers and move its folder into place in one step; an
+    older folder stays as NAME.tmp-old until the manifest names the new one (`recover_library`)."""
     for rel, data in files.items():
         atomic_write_bytes(staging / rel, data)
-    replace_directory(staging / name, out / name)
+    replace_directory(staging / name, out / name, keep_backup=True)
+    crash_point("import:installed")
 
 
 def import_meshes(paths: Sequence[Path], out: Path, config: ImportConfig = ImportConfig(),  # noqa: B008 - frozen
@@ -301,7 +305,7 @@ def import_meshes(paths: Sequence[Path], out: Path, config: ImportConfig = Impor
     _check_config(config)
     check_backend(backend, workers, address)
     out.mkdir(parents=True, exist_ok=True)
-    remove_temporaries(out)
+    recover_library(out)  # a killed import: the versions its manifest names are put back
     existing, meta = _load_existing(out)
     sources = discover([Path(p) for p in paths], exclude=[out / n for n in existing] + [out / MANIFEST])
     planned = _plan(sources, existing)
@@ -328,6 +332,7 @@ def import_meshes(paths: Sequence[Path], out: Path, config: ImportConfig = Impor
         "rejected": [{"path": str(i.path), "reason": i.message} for i in items if not i.ok],
     }
     write_manifest(out, list(objects.values()), **meta)
+    remove_temporaries(out)  # the manifest names the new versions: drop the old ones
     return ImportReport(items=items, library=out)
 
 

@@ -95,10 +95,11 @@ class Library:
                 f"{root} is not an object library (no {MANIFEST}); build one with `simgrasp assets build` "
                 f"or `simgrasp assets import PATH --out {root}`"
             )
-        import json
+        from simgrasp.io.hashing import read_json
 
-        meta = json.loads(mpath.read_text())
-        if meta.get("schema_version") != LIBRARY_SCHEMA_VERSION:
+        meta = read_json(mpath, fix=f"rebuild it (`simgrasp assets build`) or re-import into {root}")
+        if not isinstance(meta, dict) or meta.get("schema_version") != LIBRARY_SCHEMA_VERSION:
+            meta = meta if isinstance(meta, dict) else {}
             raise DatasetError(
                 f"library {root} has schema version {meta.get('schema_version')}, this simgrasp reads "
                 f"{LIBRARY_SCHEMA_VERSION}; rebuild it"
@@ -140,7 +141,8 @@ class Library:
         """Identity of the library: hash of its manifest's file table (names and content hashes)."""
         from simgrasp.io.hashing import sha256_json
 
-        return sha256_json({"files": self.files, "objects": [o.to_json() for o in self.objects]})
+        objects = [_located_nowhere(o.to_json()) for o in self.objects]
+        return sha256_json({"files": self.files, "objects": objects})
 
     def verify(self) -> list[str]:
         """Files whose content differs from the manifest (empty list: the library is intact)."""
@@ -150,6 +152,16 @@ class Library:
             if not p.is_file() or sha256_file(p) != digest:
                 bad.append(rel)
         return bad
+
+
+def _located_nowhere(d: dict[str, Any]) -> dict[str, Any]:
+    """A record without the absolute paths of an import's source files (the content hashes stay), so the
+    same meshes imported from another folder or machine give the same library hash."""
+    if d.get("source") is None and "alternatives" not in d.get("extra", {}):
+        return d  # built-in objects: unchanged
+    out = {**d, "source": None}
+    out["extra"] = {k: v for k, v in d.get("extra", {}).items() if k != "alternatives"}
+    return out
 
 
 def write_manifest(root: Path, objects: list[ObjectRecord], **meta: Any) -> Path:

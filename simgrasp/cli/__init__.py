@@ -3,6 +3,10 @@ stage functions; each command lives in its own module with a `register(subparser
 
 Command modules are imported lazily-light: they must not import torch, open3d or mujoco at module
 top level, so `simgrasp --help` and every command start fast.
+
+Errors: every command runs through `simgrasp.cli.guard.run_guarded`, the one error path: outputs are
+checked and locked before the work starts, and every error is one line on stderr with a non-zero exit
+(`--debug` or SIMGRASP_DEBUG=1 shows tracebacks). Invalid arguments are one line too.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import logging
 import sys
 
 from simgrasp import __version__
-from simgrasp.core.errors import SimgraspError
+from simgrasp.cli.guard import EXIT_USER_ERROR, OUTPUTS, command_key, run_guarded
 
 # One module per command group, in the order `--help` lists them.
 COMMAND_MODULES = [
@@ -31,13 +35,25 @@ COMMAND_MODULES = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse prints the usage block first)."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="simgrasp",
         description="Simulation-grounded grasp data, robust learning and physics evaluation.",
     )
     parser.add_argument("--version", action="version", version=f"simgrasp {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show tracebacks instead of one-line errors (also: SIMGRASP_DEBUG=1)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in COMMAND_MODULES:
@@ -53,15 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         format="%(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
-    try:
-        rc = args.func(args)
-    except SimgraspError as exc:
-        print(f"simgrasp {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted; rerun the same command to resume", file=sys.stderr)
-        return 130
-    return int(rc or 0)
+    key = command_key(args)
+    return run_guarded(key, lambda: args.func(args), OUTPUTS.get(key, ()), args, debug=args.debug)
 
 
 if __name__ == "__main__":  # pragma: no cover

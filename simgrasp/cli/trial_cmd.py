@@ -37,6 +37,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from simgrasp.assets.library import Library
     from simgrasp.core.errors import DatasetError, InputError
+    from simgrasp.gripper.geometry import GripperGeometry
     from simgrasp.io.atomic import atomic_save_npz
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.io.grasps import load_graspgroup
@@ -54,7 +55,7 @@ def _run(args: argparse.Namespace) -> int:
         raise DatasetError(
             f"library {library.root} is not the one scene {args.scene} was made with; pass it with --library"
         )
-    grasps = load_graspgroup(args.grasps)
+    grasps = load_graspgroup(args.grasps, max_width=GripperGeometry().max_width)  # validated: R, widths
     targets = np.full(len(grasps), args.target, dtype=np.int64) if args.target is not None else grasps.object_id
     cfg = TrialConfig.fast() if args.fast else TrialConfig.reference()
     cfg = dataclasses.replace(cfg, threads=args.threads)

@@ -1,7 +1,8 @@
 """Typed exceptions of simgrasp.
 
 Every error message names the input at fault and says what to change; batch jobs catch
-`SimgraspError` subclasses per item, record them, and go on.
+`SimgraspError` subclasses per item, record them, and go on. The command line prints any
+`SimgraspError` as one line on stderr and exits non-zero (`simgrasp.cli.report_error`).
 """
 
 from __future__ import annotations
@@ -23,8 +24,20 @@ class MeshError(InputError):
     """A mesh file cannot be read, repaired or used (empty, non-manifold, zero volume, ...)."""
 
 
+class DestinationError(InputError):
+    """An output location cannot be written (read-only, full, not a directory, ...)."""
+
+
 class DatasetError(SimgraspError):
     """A dataset, overlay or checkpoint on disk is missing, incomplete or of another schema."""
+
+
+class DamagedFileError(DatasetError):
+    """A file on disk is truncated, unreadable or differs from the hash its manifest records."""
+
+
+class OutputLockedError(SimgraspError):
+    """Another live process holds the exclusive lock of an output folder (`simgrasp.io.lock`)."""
 
 
 class SimulationError(SimgraspError):

@@ -18,6 +18,8 @@ from simgrasp.core.errors import InputError
 
 GRASPGROUP_COLUMNS = 17
 GRASPGROUP_LAYOUT = "score, width, height, depth, rotation(9, row-major), translation(3), object_id"
+# |R^T R - I| and |det R - 1| allowed for a rotation: graspnetAPI stores float32 rows (errors ~1e-7).
+ROTATION_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,6 +67,43 @@ class GraspSet:
             self.translation[index],
             self.object_id[index],
         )
+
+    def check(self, source: str = "grasps", max_width: float | None = None,
+              tolerance: float = ROTATION_TOLERANCE) -> "GraspSet":
+        """Validate grasps where they enter (files, planners, trials); returns self.
+
+        Every rotation must be a proper rotation (R^T R = I and det R = +1 within `tolerance`), every
+        width in [0, max_width] (only >= 0 when `max_width` is None), heights and depths >= 0.
+        An InputError names `source`, the first bad rows and the fix.
+        """
+        n = len(self)
+        if n == 0:
+            return self
+        R = self.rotation
+        ortho = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
+        det = np.linalg.det(R)
+        bad = np.flatnonzero((ortho > tolerance) | (np.abs(det - 1.0) > tolerance))
+        if len(bad):
+            k = int(bad[0])
+            what = "all zero" if not np.any(R[k]) else (f"det {det[k]:.3g}" if ortho[k] <= tolerance
+                                                        else f"|R^T R - I| = {ortho[k]:.3g}")
+            raise InputError(f"{source}: {len(bad)} of {n} grasps have a rotation that is not a proper "
+                             f"rotation matrix (rows {bad[:10].tolist()}; row {k}: {what}); columns 4-12 must "
+                             "hold R (row-major) with orthonormal columns and det +1")
+        for name, values in (("height", self.height), ("depth", self.depth)):
+            neg = np.flatnonzero(values < 0)
+            if len(neg):
+                raise InputError(f"{source}: {len(neg)} grasps have a negative {name} (rows "
+                                 f"{neg[:10].tolist()}); {name}s are in metres and >= 0")
+        hi = np.inf if max_width is None else float(max_width)
+        wide = np.flatnonzero((self.width < 0) | (self.width > hi))
+        if len(wide):
+            k = int(wide[0])
+            rng = "0 or more" if max_width is None else f"in [0, {max_width:g}] m (the gripper's opening)"
+            raise InputError(f"{source}: {len(wide)} of {n} grasps have a width out of range (rows "
+                             f"{wide[:10].tolist()}; row {k}: {self.width[k]:.4g} m); widths (column 1) must "
+                             f"be {rng}")
+        return self
 
     @staticmethod
     def empty() -> "GraspSet":

@@ -15,6 +15,7 @@ arrays of a batch. The reader is numpy/json only: no mujoco.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections import OrderedDict
 from pathlib import Path
@@ -31,9 +32,10 @@ from simgrasp.core.transforms import invert_T
 from simgrasp.data import grid as G
 from simgrasp.data.config import DataConfig
 from simgrasp.data.source import DatasetLabels, LabelProvider, LabelRows
-from simgrasp.io.dataset import SceneDataset, shard_dir
+from simgrasp.io.dataset import SceneDataset
 from simgrasp.model.config import NetConfig
 
+log = logging.getLogger(__name__)
 GRID_KEYS = ("score_obs", "score_clean", "width_obs", "width_clean", "tol")
 VIEW_KEYS = ("view_obs", "view_clean")
 
@@ -84,7 +86,11 @@ class GraspDataset(Dataset):
             ids = self.scenes.scene_ids
             if hasattr(self.labels, "scene_ids"):  # train on the accepted scenes that have labels
                 labeled = set(self.labels.scene_ids())
-                ids = [i for i in ids if i in labeled]
+                accepted, ids = ids, [i for i in ids if i in labeled]
+                if ids and len(ids) < len(accepted):
+                    log.warning("%s: only %d of %d accepted scenes are labelled; training on those (run "
+                                "`simgrasp label %s` to label the rest)", self.scenes.root, len(ids),
+                                len(accepted), self.scenes.root)
         else:
             ids = [int(i) for i in scene_ids]
         if not ids:
@@ -105,9 +111,8 @@ class GraspDataset(Dataset):
 
     def camera_poses(self, scene_id: int) -> np.ndarray:
         """(V, 4, 4) T_world_camera of a scene, read alone (the depth images stay on disk)."""
-        self.scenes._shard(scene_id)  # raises a DatasetError naming the scene if it is not accepted
-        with np.load(shard_dir(self.scenes.root, scene_id) / "views.npz", allow_pickle=False) as z:
-            return z["T_world_camera"]
+        # Checked against shard.json; a DatasetError names the scene if it is not accepted.
+        return self.scenes.camera_poses(scene_id)
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = int(epoch)

@@ -55,7 +55,9 @@ def plan_view(planner: Planner, observation: Observation, truth: SceneTruth | No
         if truth is None:
             raise InputError(f"planner {planner.name} reads the ground truth: pass the scene's SceneTruth")
         planner.set_truth(truth)
-    return filter_planned(planner.plan(observation), observation, cf, exempt=oracle)
+    where = f"planner {getattr(planner, 'name', planner)} (scene {observation.scene_id}, view {observation.view})"
+    grasps = planner.plan(observation).check(where)  # proper rotations, widths >= 0
+    return filter_planned(grasps, observation, cf, exempt=oracle)
 
 
 def describe(planner: Planner) -> dict[str, Any]:

@@ -85,7 +85,10 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
         for n, (sid, spec) in enumerate(chosen):
             views = dset.views(sid)
             n_views = len(views["T_world_camera"])
-            vids = list(range(n_views)) if config.views is None else [v for v in config.views if v < n_views]
+            vids = list(range(n_views)) if config.views is None else list(config.views)
+            if any(not 0 <= v < n_views for v in vids):
+                raise InputError(f"--views {','.join(map(str, vids))}: scene {sid} of {root} has {n_views} "
+                                 f"views (0..{n_views - 1}); pass view ids in that range or 'all'")
             geom = SceneGeometry(spec, lib, config.ap)
             tm = None
             rec: dict[str, Any] = {"scene_id": sid, "split": spec.split, "family": spec.family,

@@ -48,7 +48,8 @@ def dump_to_folder(export_dir: str | Path, dump_dir: str | Path, out: str | Path
         if not src.is_dir():
             continue
         cam_dir = export_dir / "scenes" / name / camera
-        T_table_cam = np.load(cam_dir / "cam0_wrt_table.npy") @ np.load(cam_dir / "camera_poses.npy")
+        T_table_cam = (np.load(cam_dir / "cam0_wrt_table.npy", allow_pickle=False)
+                       @ np.load(cam_dir / "camera_poses.npy", allow_pickle=False))
         n_scenes += 1
         for f in sorted(src.glob("*.npy")):
             v = int(f.stem)

@@ -1,31 +1,96 @@
-"""Atomic file and directory writes.
+"""Atomic file and directory writes, directory replacement with recovery, and the crash-point hook.
 
-A file is written to a temporary sibling, flushed and fsynced, then renamed over the target, so a
-reader sees either the old complete file or the new complete file, never a partial one. Directories
-(e.g. per-scene shards) are built under a temporary name and renamed into place in one step.
+Files: written to a temporary sibling (`NAME.tmp-XXXX`), flushed and fsynced, renamed over the target,
+then the parent directory is fsynced; a reader sees the old complete file or the new one, never a mix.
+
+Directories (scene shards, overlays, library objects, whole libraries) are built under a temporary
+sibling name and moved into place by `replace_directory`:
+
+* no target yet: one rename;
+* a target: the two are exchanged in one step (Linux `renameat2(RENAME_EXCHANGE)`), so the target name
+  always holds a complete version; the old one, now under the temporary name, is removed, or kept as
+  `NAME.tmp-old` (`keep_backup`) until the caller's manifest names the new one. Where the exchange is
+  not supported the old version is renamed to `NAME.tmp-old` first and the new one put in its place.
+
+Every version of a destination lives beside it under `NAME.tmp-*`, so after a kill at any line
+`recover_directory` finds them: without a manifest the target wins, or `NAME.tmp-old` when the target
+is missing; with the file table of the caller's manifest (`expected`) the version whose files match it
+wins. Everything else under `NAME.tmp-*` is removed. Writers run recovery (under their output lock,
+`simgrasp.io.lock`) before they write.
+
+`crash_point(name)` is the fault-injection hook of the tests in `tests/fault`: when the environment
+variable SIMGRASP_CRASH_AT names the point (`name` or `name@N`, the N-th pass), the process exits at
+once with status 86, as a kill there would leave it.
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import io
 import json
 import os
+import secrets
 import shutil
+import sys
 import tempfile
 import zipfile
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 
 TMP_MARK = ".tmp-"
+BACKUP_SUFFIX = TMP_MARK + "old"
+CRASH_ENV = "SIMGRASP_CRASH_AT"
+CRASH_EXIT_CODE = 86
+# The two-step writes of simgrasp, by the name `crash_point` knows them (docs/reliability.md).
+CRASH_POINTS = {
+    "file:before-rename": "a file's temporary is complete and fsynced, the rename not done",
+    "directory:before-replace": "a directory is complete under its temporary name, not yet in place",
+    "replace:exchanged": "the new directory is in place, the old one still under the temporary name",
+    "replace:moved-aside": "(no exchange) the old directory is NAME.tmp-old, the new one not yet in place",
+    "replace:installed": "(no exchange) the new directory is in place, NAME.tmp-old not yet removed",
+    "replace:backup-kept": "the new directory is in place, the old one kept as NAME.tmp-old",
+    "labels:json-written": "labels.json of a scene is written, labels.npz not yet",
+    "import:installed": "an imported object is in place, the library manifest not yet rewritten",
+}
 _UMASK = os.umask(0)
 os.umask(_UMASK)
+_hits: dict[str, int] = {}
+
+
+def crash_point(name: str) -> None:
+    """Exit at once (status 86, no cleanup) when $SIMGRASP_CRASH_AT is `name` or `name@N` (N-th pass)."""
+    spec = os.environ.get(CRASH_ENV)
+    if not spec:
+        return
+    want, _, nth = spec.partition("@")
+    if want != name:
+        return
+    _hits[name] = _hits.get(name, 0) + 1
+    if _hits[name] >= int(nth or 1):
+        os._exit(CRASH_EXIT_CODE)
+
+
+def fsync_dir(path: Path) -> None:
+    """Make the entries of a directory (renames, new files) durable; a no-op where refused."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some filesystems do not fsync directories
+    finally:
+        os.close(fd)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write `data` to `path` atomically (temp file in the same directory, fsync, rename)."""
+    """Write `data` to `path` atomically (temp file in the same directory, fsync, rename, fsync dir)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + TMP_MARK, dir=path.parent)
@@ -36,11 +101,13 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        crash_point("file:before-rename")
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    fsync_dir(path.parent)
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -92,11 +159,12 @@ def atomic_save_npz_compressed(path: Path, **arrays: np.ndarray) -> None:
 
 
 @contextmanager
-def atomic_directory(path: Path) -> Iterator[Path]:
-    """Build a directory under a temporary name and rename it to `path` when the block succeeds.
+def atomic_directory(path: Path, keep_backup: bool = False) -> Iterator[Path]:
+    """Build a directory under a temporary name and move it to `path` when the block succeeds.
 
-    An existing `path` is replaced. On error the temporary directory is removed. Leftover temporary
-    directories from a killed process are recognised by `is_temporary` and can be cleaned up.
+    An existing `path` is replaced (`replace_directory`; `keep_backup` keeps the old one as
+    `NAME.tmp-old`). On error the temporary directory is removed; after a kill `recover_directory`
+    cleans up.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -108,28 +176,203 @@ def atomic_directory(path: Path) -> Iterator[Path]:
             for name in files:
                 with open(os.path.join(root, name), "rb") as f:
                     os.fsync(f.fileno())
-        replace_directory(tmp, path)
+            fsync_dir(Path(root))
+        crash_point("directory:before-replace")
+        replace_directory(tmp, path, keep_backup=keep_backup)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
 
 
-def replace_directory(staged: Path, dest: Path) -> None:
-    """Move a finished directory `staged` to `dest`, replacing an older `dest` in (almost) one step.
+# --- replacing and recovering directories --------------------------------------------------------------
 
-    The old directory is first renamed aside (a `.tmp-old` name that `remove_temporaries` cleans), so a
-    reader sees the old or the new complete directory, never a mix.
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+_NO_EXCHANGE = {errno.EINVAL, errno.ENOSYS, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EXDEV}
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the entries `a` and `b` in one step; False where this system or filesystem cannot."""
+    if not sys.platform.startswith("linux") or os.environ.get("SIMGRASP_NO_RENAME_EXCHANGE"):
+        return False
+    try:
+        fn = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    if fn(_AT_FDCWD, os.fsencode(str(a)), _AT_FDCWD, os.fsencode(str(b)), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in _NO_EXCHANGE:
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def backup_path(dest: Path) -> Path:
+    """Where `replace_directory` keeps the previous version of `dest` (`NAME.tmp-old`)."""
+    dest = Path(dest)
+    return dest.with_name(dest.name + BACKUP_SUFFIX)
+
+
+def base_name(path: Path) -> str:
+    """The destination a temporary belongs to: `scene_00001` for `scene_00001.tmp-old`."""
+    return Path(path).name.split(TMP_MARK, 1)[0]
+
+
+def _sibling_temp(dest: Path, tag: str) -> Path:
+    return dest.with_name(f"{dest.name}{TMP_MARK}{tag}-{secrets.token_hex(4)}")
+
+
+def _remove(path: Path) -> None:
+    """Delete a temporary: renamed to a `.tmp-del-` name first, so a half-deleted tree is never taken
+    for a version."""
+    path = Path(path)
+    if not os.path.lexists(path):
+        return
+    if path.is_dir() and not path.is_symlink():
+        trash = (
+            path
+            if TMP_MARK + "del-" in path.name
+            else _sibling_temp(Path(path.parent) / base_name(path), "del")
+        )
+        if trash != path:
+            os.replace(path, trash)
+        shutil.rmtree(trash, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def replace_directory(staged: Path, dest: Path, keep_backup: bool = False) -> Path | None:
+    """Move the finished directory `staged` to `dest`; `dest`'s name always holds a complete version.
+
+    keep_backup: keep the old version as `NAME.tmp-old` (returned) until the caller's manifest names
+    the new one; `recover_directory(dest, expected)` then picks the version the manifest names.
     """
     staged, dest = Path(staged), Path(dest)
-    if dest.exists():
-        old = dest.with_name(dest.name + TMP_MARK + "old")
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(dest, old)
+    if staged.parent.resolve() != dest.parent.resolve():
+        # Every version of a destination stays beside it, where recovery looks.
+        sib = _sibling_temp(dest, "new")
+        os.replace(staged, sib)
+        staged = sib
+    backup = backup_path(dest)
+    if not os.path.lexists(dest):
         os.replace(staged, dest)
-        shutil.rmtree(old)
+        fsync_dir(dest.parent)
+        return None
+    if _exchange(staged, dest):
+        crash_point("replace:exchanged")
+        old = staged
     else:
+        _remove(backup)
+        os.replace(dest, backup)
+        crash_point("replace:moved-aside")
         os.replace(staged, dest)
+        crash_point("replace:installed")
+        old = backup
+    fsync_dir(dest.parent)
+    if not keep_backup:
+        _remove(old)
+        return None
+    if old != backup:
+        _remove(backup)
+        os.replace(old, backup)
+        fsync_dir(dest.parent)
+    crash_point("replace:backup-kept")
+    return backup
+
+
+def verify_tree(root: Path, expected: Mapping[str, str]) -> list[str]:
+    """Relative paths of `expected` ({relpath: sha256}) whose file under `root` is missing or differs."""
+    from simgrasp.io.hashing import sha256_file
+
+    root = Path(root)
+    bad = []
+    for rel, digest in sorted(expected.items()):
+        p = root / rel
+        if not p.is_file() or sha256_file(p) != digest:
+            bad.append(rel)
+    return bad
+
+
+def temporaries_of(dest: Path) -> list[Path]:
+    """The `NAME.tmp-*` entries beside `dest`, sorted (`NAME.tmp-old` first)."""
+    dest = Path(dest)
+    if not dest.parent.is_dir():
+        return []
+    prefix = dest.name + TMP_MARK
+    found = [p for p in dest.parent.iterdir() if p.name.startswith(prefix)]
+    return sorted(found, key=lambda p: (p.name != dest.name + BACKUP_SUFFIX, p.name))
+
+
+def recover_directory(dest: Path, expected: Mapping[str, str] | None = None) -> str | None:
+    """Bring `dest` back to a complete version after a killed write; remove its other temporaries.
+
+    expected: {path inside dest: sha256} of the version the caller's manifest names; the version beside
+    `dest` whose files all match it is put in place. Without it (or when none matches) `dest` is kept,
+    or restored from `NAME.tmp-old` when missing. Returns what was restored, or None.
+    """
+    dest = Path(dest)
+    temps = temporaries_of(dest)
+    if not temps:
+        return None
+    action = None
+    present = os.path.lexists(dest)
+    if expected and (not present or verify_tree(dest, expected)):
+        for cand in temps:
+            if cand.is_dir() and TMP_MARK + "del-" not in cand.name and not verify_tree(cand, expected):
+                if present:
+                    aside = _sibling_temp(dest, "del")
+                    os.replace(dest, aside)
+                    temps.append(aside)
+                os.replace(cand, dest)
+                temps.remove(cand)
+                action = f"{dest} restored from {cand.name} (the version its manifest names)"
+                present = True
+                break
+    backup = backup_path(dest)
+    if not present and backup in temps and backup.is_dir():
+        os.replace(backup, dest)
+        temps.remove(backup)
+        action = f"{dest} restored from {backup.name}"
+    for p in temps:
+        _remove(p)
+    fsync_dir(dest.parent)
+    return action
+
+
+def recover_directories(parent: Path, files: Mapping[str, str] | None = None) -> list[str]:
+    """`recover_directory` for every destination in `parent` that has temporaries.
+
+    files: a manifest's file table {"NAME/relpath": sha256} (e.g. a library's); each NAME's entries are
+    its `expected`. Returns the restorations made.
+    """
+    parent = Path(parent)
+    if not parent.is_dir():
+        return []
+    names = sorted({base_name(p) for p in parent.iterdir() if TMP_MARK in p.name})
+    actions = []
+    for name in names:
+        expected = None
+        if files:
+            pre = name + "/"
+            expected = {k[len(pre) :]: v for k, v in files.items() if k.startswith(pre)} or None
+        done = recover_directory(parent / name, expected)
+        if done:
+            actions.append(done)
+    return actions
+
+
+def recover_library(root: Path, manifest: str = "manifest.json") -> list[str]:
+    """`recover_directories` for a folder of directories indexed by a JSON manifest whose "files" table
+    ({"NAME/relpath": sha256}) names the current version of each (an object library): after a killed
+    replacement the version the manifest names is put back. Returns the restorations made."""
+    root = Path(root)
+    files = None
+    try:
+        doc = json.loads((root / manifest).read_text())
+        files = doc.get("files") if isinstance(doc, dict) else None
+    except (OSError, ValueError):
+        files = None  # no or unreadable manifest: plain recovery (the caller reports the manifest)
+    return recover_directories(root, files if isinstance(files, dict) else None)
 
 
 def is_temporary(path: Path) -> bool:
@@ -138,16 +381,12 @@ def is_temporary(path: Path) -> bool:
 
 
 def remove_temporaries(directory: Path) -> int:
-    """Delete leftovers of killed atomic writes directly inside `directory`; returns how many."""
-    n = 0
+    """Recover and clean the leftovers of killed writes directly inside `directory`; returns how many
+    temporaries there were (a `NAME.tmp-old` whose NAME is missing is restored, not deleted)."""
     directory = Path(directory)
     if not directory.is_dir():
         return 0
-    for p in directory.iterdir():
-        if is_temporary(p):
-            if p.is_dir():
-                shutil.rmtree(p, ignore_errors=True)
-            else:
-                p.unlink(missing_ok=True)
-            n += 1
+    n = sum(1 for p in directory.iterdir() if is_temporary(p))
+    if n:
+        recover_directories(directory)
     return n

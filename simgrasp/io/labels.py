@@ -12,7 +12,8 @@ Files::
                                         # reason/outcome names, counts, failed scenes with reasons
     DATASET/scenes/scene_XXXXX/
         labels.json                     # per scene: seed, config hash, sha256 of labels.npz, stats, timings
-        labels.npz                      # the arrays below; written last, atomically: present = complete
+        labels.npz                      # the arrays below; written last, atomically; complete when its
+                                        # sha256 is the one labels.json records
 
 Grid (the same in every scene of a dataset): `views` (V,3) float64 unit view directions (approach =
 -view), `angles` (A,) float64 rad, `depths` (D,) float64 m, `R_object_grasp` (V,A,3,3) float64 grasp
@@ -44,17 +45,16 @@ The label table of a scene (what corruption and training operate on): one row pe
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.errors import DamagedFileError, DatasetError, InputError
 from simgrasp.core.grasp import GraspSet
-from simgrasp.io.atomic import atomic_write_bytes, atomic_write_json, npz_bytes
-from simgrasp.io.hashing import sha256_bytes
+from simgrasp.io.atomic import atomic_write_bytes, atomic_write_json, crash_point, npz_bytes
+from simgrasp.io.hashing import load_npz, read_json, sha256_bytes, sha256_file
 
 LABELS_KIND = "labels"
 LABELS_SCHEMA_VERSION = 1
@@ -294,60 +294,82 @@ def labels_npz_bytes(labels: SceneLabels) -> bytes:
 def write_scene_labels(shard: Path, labels: SceneLabels, record: dict[str, Any]) -> str:
     """Write labels.json, then labels.npz (both atomic) into a scene shard; returns the npz sha256.
 
-    labels.npz is written last, so its presence means the scene's labels are complete; a kill between
-    the two writes leaves labels.json alone, which readers treat as partial and the stage redoes.
+    labels.json records the sha256 of the labels.npz that belongs to it, so a kill between the two
+    writes (a new labels.json beside an old or no labels.npz) leaves a scene that is not complete
+    (`scene_labels_complete(..., verify=True)`): the stage redoes it and readers refuse it.
     """
     shard = Path(shard)
     data = labels_npz_bytes(labels)
     digest = sha256_bytes(data)
     doc = {"kind": "scene-labels", "label_schema_version": LABELS_SCHEMA_VERSION, **record, "labels_npz_sha256": digest}
     atomic_write_json(shard / LABELS_JSON, doc)
+    crash_point("labels:json-written")
     atomic_write_bytes(shard / LABELS_NPZ, data)
     for name in (LABELS_JSON, LABELS_NPZ):  # mkstemp makes owner-only files; datasets are shared read-only
         (shard / name).chmod(0o644)
     return digest
 
 
+def label_fix(dataset: Path) -> str:
+    """What rewrites the damaged labels of a scene of `dataset` (for error messages)."""
+    return f"rerun `simgrasp label {dataset}` (it relabels scenes whose files are damaged or stale)"
+
+
 # --- reading -----------------------------------------------------------------------------------------
 
 
 def read_scene_labels(shard: Path) -> SceneLabels:
-    """Read one shard's labels.npz (numpy only)."""
-    p = Path(shard) / LABELS_NPZ
+    """Read one shard's labels.npz (numpy only), checked against the sha256 labels.json records."""
+    shard = Path(shard)
+    p = shard / LABELS_NPZ
+    dataset = shard.parent.parent
     if not p.is_file():
-        raise DatasetError(f"{p} missing: label this dataset with `simgrasp label {Path(shard).parent.parent}`")
-    with np.load(p, allow_pickle=False) as z:
-        missing = sorted(set(ALL_ARRAYS) - set(z.files))
-        if missing:
-            raise DatasetError(f"{p}: arrays {missing} missing; relabel with this simgrasp version")
-        return SceneLabels(**{k: z[k] for k in ALL_ARRAYS})
+        raise DatasetError(f"{p} missing: label this dataset with `simgrasp label {dataset}`")
+    rec = read_scene_record(shard)
+    digest = rec.get("labels_npz_sha256") if rec else None
+    z = load_npz(p, digest, label_fix(dataset), manifest=str(shard / LABELS_JSON))
+    missing = sorted(set(ALL_ARRAYS) - set(z))
+    if missing:
+        raise DatasetError(f"{p}: arrays {missing} missing; relabel with this simgrasp version")
+    return SceneLabels(**{k: z[k] for k in ALL_ARRAYS})
 
 
 def read_scene_record(shard: Path) -> dict[str, Any] | None:
     """labels.json of a shard, or None if absent or unreadable."""
-    p = Path(shard) / LABELS_JSON
     try:
-        return json.loads(p.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
+        rec = read_json(Path(shard) / LABELS_JSON)
+    except DamagedFileError:
         return None
+    return rec if isinstance(rec, dict) else None
 
 
-def scene_labels_complete(shard: Path, config_hash: str | None = None) -> bool:
-    """True if the shard has labels.npz and labels.json (and, if given, made with `config_hash`)."""
+def scene_labels_complete(shard: Path, config_hash: str | None = None, verify: bool = False) -> bool:
+    """True if the shard has labels.npz and labels.json of this label schema (and, if given, made with
+    `config_hash`); with `verify` also labels.npz's sha256 must be the one labels.json records."""
     shard = Path(shard)
     if not (shard / LABELS_NPZ).is_file():
         return False
     rec = read_scene_record(shard)
     if rec is None or rec.get("label_schema_version") != LABELS_SCHEMA_VERSION:
         return False
-    return config_hash is None or rec.get("config_hash") == config_hash
+    if config_hash is not None and rec.get("config_hash") != config_hash:
+        return False
+    return not verify or sha256_file(shard / LABELS_NPZ) == rec.get("labels_npz_sha256")
 
 
 def read_labels_meta(root: Path) -> dict[str, Any]:
-    p = Path(root) / LABELS_META
+    """labels_meta.json of a dataset, checked for kind and label schema."""
+    root = Path(root)
+    if not root.exists():
+        raise DatasetError(f"{root} does not exist; check the path (a labelled dataset is made by "
+                           "`simgrasp generate` or `simgrasp scenes` + `simgrasp label`)")
+    if not root.is_dir():
+        raise DatasetError(f"{root} is a file, not a dataset folder")
+    p = root / LABELS_META
     if not p.is_file():
         raise DatasetError(f"{root} has no labels ({LABELS_META} missing); run `simgrasp label {root}`")
-    meta = json.loads(p.read_text())
+    meta = read_json(p, fix=label_fix(root))
+    meta = meta if isinstance(meta, dict) else {}
     if meta.get("kind") != LABELS_KIND or meta.get("schema_version") != LABELS_SCHEMA_VERSION:
         raise DatasetError(
             f"{p}: kind {meta.get('kind')!r}, label schema {meta.get('schema_version')}; this simgrasp reads "
@@ -361,7 +383,11 @@ def _shard(root: Path, scene_id: int) -> Path:
 
 
 def labeled_scene_ids(root: Path) -> list[int]:
-    """Ids of the scenes of a dataset whose labels are complete, ascending."""
+    """Ids of the scenes of a dataset whose labels are complete, ascending (a DatasetError when the
+    dataset folder does not exist)."""
+    if not Path(root).is_dir():
+        what = "is a file, not a dataset folder" if Path(root).exists() else "does not exist; check the path"
+        raise DatasetError(f"{root} {what}")
     sdir = Path(root) / "scenes"
     if not sdir.is_dir():
         return []

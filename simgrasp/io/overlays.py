@@ -24,7 +24,6 @@ no mujoco, no torch.
 
 from __future__ import annotations
 
-import json
 import re
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -35,8 +34,15 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
-from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_write_json, is_temporary, npz_bytes
-from simgrasp.io.hashing import sha256_bytes, sha256_file, sha256_json
+from simgrasp.io.atomic import (
+    atomic_directory,
+    atomic_write_bytes,
+    atomic_write_json,
+    is_temporary,
+    npz_bytes,
+    recover_directory,
+)
+from simgrasp.io.hashing import load_npz, read_json, sha256_bytes, sha256_file, sha256_json
 from simgrasp.io.labels import LABELS_META, LABELS_NPZ, LabelTable, label_table, labeled_scene_ids
 
 OVERLAY_KIND = "corruption-overlay"
@@ -145,7 +151,9 @@ class OverlayWriter:
     def write_meta(self, meta: dict[str, Any]) -> None:
         if meta.get("kind") != OVERLAY_KIND:
             raise InputError(f"overlay meta.json must have kind {OVERLAY_KIND!r}, got {meta.get('kind')!r}")
-        atomic_write_json(self.tmp / OVERLAY_META, meta)
+        # The files table makes the overlay complete only when every scene file matches it.
+        files = {scene_file_name(i): h for i, h in sorted(self.scenes.items())}
+        atomic_write_json(self.tmp / OVERLAY_META, {**meta, "files": files})
         self.meta_written = True
 
 
@@ -154,6 +162,7 @@ def overlay_writer(dataset: str | Path, name: str, overwrite: bool = False) -> I
     """Build overlay NAME of a dataset in a temporary directory, renamed into place when the block ends
     without error and meta.json was written. An existing overlay is replaced only with `overwrite`."""
     final = overlay_dir(dataset, name)
+    recover_directory(final)  # a killed earlier write of NAME: the old overlay back, temporaries removed
     if final.exists() and not overwrite:
         raise DatasetError(f"overlay {final} already exists; choose another --name or pass --force to replace it")
     with atomic_directory(final) as tmp:
@@ -177,7 +186,8 @@ def read_overlay_meta(dataset: str | Path, name: str) -> dict[str, Any]:
         have = list_overlays(dataset)
         raise DatasetError(f"{dataset}: no corruption overlay {name!r} (overlays: {', '.join(have) or 'none'}); "
                            f"make one with `simgrasp corrupt {dataset} --name {name} ...`")
-    meta = json.loads(p.read_text())
+    meta = read_json(p, fix=f"recreate it with `simgrasp corrupt {dataset} --name {name} ... --force`")
+    meta = meta if isinstance(meta, dict) else {}
     if meta.get("kind") != OVERLAY_KIND or meta.get("overlay_schema_version") != OVERLAY_SCHEMA_VERSION:
         raise DatasetError(f"{p}: kind {meta.get('kind')!r}, overlay schema {meta.get('overlay_schema_version')}; "
                            f"this simgrasp reads {OVERLAY_KIND!r} schema {OVERLAY_SCHEMA_VERSION}: recreate it")
@@ -189,8 +199,10 @@ def read_overlay_scene(dataset: str | Path, name: str, scene_id: int) -> dict[st
     p = overlay_dir(dataset, name) / scene_file_name(scene_id)
     if not p.is_file():
         raise DatasetError(f"overlay {name!r} of {dataset} has no scene {scene_id} ({p.name} missing)")
-    with np.load(p, allow_pickle=False) as z:
-        return _checked({k: z[k] for k in z.files}, str(p))
+    digest = read_overlay_meta(dataset, name).get("files", {}).get(p.name)  # none before "files": unchecked
+    fix = f"recreate the overlay with `simgrasp corrupt {dataset} --name {name} ... --force`"
+    arrays = load_npz(p, digest, fix, manifest=str(p.parent / OVERLAY_META))
+    return _checked(arrays, str(p))
 
 
 @dataclass(frozen=True, eq=False)

@@ -5,8 +5,10 @@
 `DATASET/labels_meta.json` (artifact_meta: label schema, resolved config, versions, base seed, parent =
 the scenes dataset's hash, counts, failed scenes with their reasons).
 
-Resume: a rerun keeps scenes whose labels are complete and made with the same config hash, and redoes
-the rest (a scene killed mid-write has at most labels.json, or a `.tmp-` file, which is removed).
+Resume: a rerun keeps scenes whose labels are complete (labels.npz's sha256 is the one labels.json
+records) and made with the same config hash, and redoes the rest (a scene killed mid-write has a
+labels.json without its labels.npz, or a `.tmp-` file, which is removed). The run holds the exclusive
+lock of the dataset folder (`simgrasp.io.lock`).
 Determinism: scene i uses only `derive_seed(config.seed, i)` and its own shard, so the output does not
 depend on the worker count, the trial threads or the order scenes finish in. A scene that raises is
 reported on stderr, counted in labels_meta.json with its reason, and retried by the next rerun; the
@@ -34,6 +36,7 @@ from simgrasp.io import dataset as ds
 from simgrasp.io import labels as fmt
 from simgrasp.io.atomic import atomic_write_json, remove_temporaries
 from simgrasp.io.hashing import sha256_json
+from simgrasp.io.lock import output_lock
 from simgrasp.io.meta import artifact_meta
 from simgrasp.labels.config import LabelConfig
 
@@ -46,7 +49,7 @@ def scenes_dataset_hash(root: Path) -> str:
     Label files are not part of it, so it stays the same while labels are added.
     """
     root = Path(root)
-    meta = ds.read_meta(root)
+    meta = ds.read_meta(root, resolve=False)  # as stored: location-free
     shards = {str(k): v for k, v in sorted(ds.complete_shards(root).items())}
     return sha256_json({"meta": meta, "shards": shards})
 
@@ -62,16 +65,34 @@ def _config_diff(a: Any, b: Any, path: str = "") -> list[str]:
 
 
 def _library_for(dset: ds.SceneDataset, library: str | Path | None) -> Library:
-    lib = Library.load(library or dset.meta.get("library_root"))
-    if dset.meta.get("library_hash") not in (None, lib.hash):
+    """The library `dset` was made with (`library` if given), checked by hash and content."""
+    from simgrasp.assets.library import MANIFEST
+
+    want = dset.meta.get("library_hash")
+    where = dset.meta.get("library_root")
+    if library is None and where is not None and not (Path(where) / MANIFEST).is_file():
         raise DatasetError(
-            f"library {lib.root} is not the one {dset.root} was made with (hash {dset.meta.get('library_hash')}); "
-            "pass that library with --library"
+            f"{dset.root} was made with the library at {where} (hash {str(want)[:12]}), which is not there "
+            "(the dataset or the library moved?); pass that library with --library PATH"
+        )
+    lib = Library.load(library or where)
+    if want not in (None, lib.hash):
+        raise DatasetError(
+            f"library {lib.root} is not the one {dset.root} was made with (hash {str(want)[:12]}); "
+            "pass that library with --library PATH"
+        )
+    bad = lib.verify()
+    if bad:
+        raise DatasetError(
+            f"library {lib.root} is damaged: {len(bad)} file(s) differ from its manifest (e.g. "
+            f"{bad[0]}); rebuild or re-import it"
         )
     return lib
 
 
-def label_one(root: Path, scene_id: int, config: LabelConfig, library: Library, threads: int = 1) -> dict[str, Any]:
+def label_one(
+    root: Path, scene_id: int, config: LabelConfig, library: Library, threads: int = 1
+) -> dict[str, Any]:
     """Label scene `scene_id` of the dataset at `root` and write its label files; returns a summary."""
     from simgrasp.labels.scene import label_scene
     from simgrasp.scenes.spec import SceneSpec
@@ -84,15 +105,31 @@ def label_one(root: Path, scene_id: int, config: LabelConfig, library: Library, 
         labels, stats = label_scene(spec, library, config, seed, threads=threads)
         # Timings stay out of labels.json so that the same config and seed give byte-identical shards.
         kept = {k: v for k, v in stats.items() if k != "timings_s"}
-        record = {"scene_id": int(scene_id), "seed": int(seed), "config_hash": config.config_hash(), "status": "complete",
-                  "split": spec.split, "objects": [o.name for o in spec.objects], "stats": kept}
+        record = {
+            "scene_id": int(scene_id),
+            "seed": int(seed),
+            "config_hash": config.config_hash(),
+            "status": "complete",
+            "split": spec.split,
+            "objects": [o.name for o in spec.objects],
+            "stats": kept,
+        }
         digest = fmt.write_scene_labels(shard, labels, record)
     except Exception as exc:  # noqa: BLE001 - any failure of one scene is reported and counted; the batch goes on
         log.debug("scene %d failed:\n%s", scene_id, traceback.format_exc())
-        return {"scene_id": int(scene_id), "status": "failed", "reason": f"{type(exc).__name__}: {exc}",
-                "total_s": time.perf_counter() - t0}
-    return {"scene_id": int(scene_id), "status": "complete", "labels_npz_sha256": digest, "stats": stats,
-            "total_s": time.perf_counter() - t0}
+        return {
+            "scene_id": int(scene_id),
+            "status": "failed",
+            "reason": f"{type(exc).__name__}: {exc}",
+            "total_s": time.perf_counter() - t0,
+        }
+    return {
+        "scene_id": int(scene_id),
+        "status": "complete",
+        "labels_npz_sha256": digest,
+        "stats": stats,
+        "total_s": time.perf_counter() - t0,
+    }
 
 
 _WORKER: dict[str, Any] = {}
@@ -106,15 +143,23 @@ def _work(scene_id: int) -> dict[str, Any]:
     return label_one(_WORKER["root"], scene_id, _WORKER["config"], _WORKER["library"], _WORKER["threads"])
 
 
-def _summary(root: Path, ids: list[int]) -> dict[str, Any]:
-    """Totals over the complete label files of the given scenes."""
-    keys = ("candidates", "collision_free", "valid", "force_closed_valid", "verified", "physical_success", "trials")
+def _summary(root: Path, ids: list[int], config_hash: str | None = None) -> dict[str, Any]:
+    """Totals over the complete label files (of `config_hash`, when given) of the given scenes."""
+    keys = (
+        "candidates",
+        "collision_free",
+        "valid",
+        "force_closed_valid",
+        "verified",
+        "physical_success",
+        "trials",
+    )
     tot = {k: 0 for k in keys}
     digests = {}
     for i in ids:
         rec = fmt.read_scene_record(ds.shard_dir(root, i))
-        if rec is None or not (ds.shard_dir(root, i) / fmt.LABELS_NPZ).is_file():
-            continue
+        if rec is None or not fmt.scene_labels_complete(ds.shard_dir(root, i), config_hash, verify=True):
+            continue  # absent, killed mid-write or stale: not counted
         digests[str(i)] = rec.get("labels_npz_sha256")
         for k in keys:
             tot[k] += int(rec.get("stats", {}).get(k, 0))
@@ -141,12 +186,27 @@ def run_labels(
     `address`: see `simgrasp.core.parallel.parallel_map` (with Ray every worker must see `dataset`; each
     task reserves `threads` CPUs).
     """
-    from tqdm import tqdm
-
     config = LabelConfig() if config is None else config
     root = Path(dataset)
     check_backend(backend, workers, address)
     dset = ds.SceneDataset(root)
+    with output_lock(root, what="dataset"):
+        return _run_locked(dset, config, (workers, backend, address), threads, library, overwrite, progress)
+
+
+def _run_locked(
+    dset: ds.SceneDataset,
+    config: LabelConfig,
+    parallel: tuple[int | None, str, str | None],
+    threads: int | None,
+    library: str | Path | None,
+    overwrite: bool,
+    progress: bool,
+) -> dict[str, Any]:
+    from tqdm import tqdm
+
+    root = dset.root
+    workers, backend, address = parallel
     lib = _library_for(dset, library)
     if threads is None:  # a Ray task asks for `threads` CPUs, so on Ray one thread per task fills the cluster
         threads = 1 if backend == "ray" else max(1, (os.cpu_count() or 1) // (workers or 1))
@@ -164,21 +224,43 @@ def run_labels(
             )
     parent = scenes_dataset_hash(root)
     ids = dset.scene_ids
+    remove_temporaries(root)  # leftovers of a killed atomic write: labels_meta.json's
     for i in ids:
-        remove_temporaries(ds.shard_dir(root, i))  # leftovers of a killed atomic write
-    todo = [i for i in ids if not fmt.scene_labels_complete(ds.shard_dir(root, i), chash)]
+        remove_temporaries(ds.shard_dir(root, i))
+    todo = [i for i in ids if not fmt.scene_labels_complete(ds.shard_dir(root, i), chash, verify=True)]
 
     def meta(status: str, failed: dict[str, str], extra: dict[str, Any]) -> dict[str, Any]:
         return artifact_meta(
-            fmt.LABELS_KIND, config.to_dict(), config.seed, parent, schema_version=fmt.LABELS_SCHEMA_VERSION,
-            status=status, config_hash=chash, parent_kind=ds.DATASET_KIND, scenes=len(ids),
-            scenes_upstream_failed=len(dset.failed_ids), scenes_failed=len(failed), failed=failed,
-            reasons=list(fmt.REASONS), outcomes=list(fmt.OUTCOMES), flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},
-            layout="see simgrasp.io.labels and docs/dataset-format.md", **extra)
+            fmt.LABELS_KIND,
+            config.to_dict(),
+            config.seed,
+            parent,
+            schema_version=fmt.LABELS_SCHEMA_VERSION,
+            status=status,
+            config_hash=chash,
+            parent_kind=ds.DATASET_KIND,
+            scenes=len(ids),
+            scenes_upstream_failed=len(dset.failed_ids),
+            scenes_failed=len(failed),
+            failed=failed,
+            reasons=list(fmt.REASONS),
+            outcomes=list(fmt.OUTCOMES),
+            flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},
+            layout="see simgrasp.io.labels and docs/dataset-format.md",
+            **extra,
+        )
 
-    atomic_write_json(meta_path, meta("incomplete", {}, _summary(root, ids)))
-    bar = tqdm(total=len(ids), initial=len(ids) - len(todo), desc="labels", unit="scene", file=sys.stderr,
-               disable=not progress, dynamic_ncols=True, smoothing=0.1)
+    atomic_write_json(meta_path, meta("incomplete", {}, _summary(root, ids, chash)))
+    bar = tqdm(
+        total=len(ids),
+        initial=len(ids) - len(todo),
+        desc="labels",
+        unit="scene",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
     results: list[dict[str, Any]] = []
     failed: dict[str, str] = {}
 
@@ -196,11 +278,25 @@ def run_labels(
             done(r)
     finally:
         bar.close()
-    complete = all(fmt.scene_labels_complete(ds.shard_dir(root, i), chash) for i in ids)
-    doc = meta("complete" if complete else "incomplete", dict(sorted(failed.items(), key=lambda kv: int(kv[0]))),
-               _summary(root, ids))
+    complete = all(fmt.scene_labels_complete(ds.shard_dir(root, i), chash, verify=True) for i in ids)
+    doc = meta(
+        "complete" if complete else "incomplete",
+        dict(sorted(failed.items(), key=lambda kv: int(kv[0]))),
+        _summary(root, ids, chash),
+    )
     atomic_write_json(meta_path, doc)
     ok = [r for r in results if r["status"] == "complete"]
-    timing = {k: float(np.mean([r["stats"]["timings_s"][k] for r in ok])) for k in ("analytic", "physics")} if ok else {}
-    return {**doc, "run": {"scenes_labeled_now": len(ok), "threads": threads, "workers": workers,
-                           "timings_mean_s": timing}}
+    timing = (
+        {k: float(np.mean([r["stats"]["timings_s"][k] for r in ok])) for k in ("analytic", "physics")}
+        if ok
+        else {}
+    )
+    return {
+        **doc,
+        "run": {
+            "scenes_labeled_now": len(ok),
+            "threads": threads,
+            "workers": workers,
+            "timings_mean_s": timing,
+        },
+    }

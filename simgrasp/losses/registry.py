@@ -61,6 +61,7 @@ def _labeled_only(fn: Callable[..., torch.Tensor]) -> HeadLoss:
 
     loss.__doc__ = f"{fn.__name__} on labeled rows; missing labels (-1) and masked rows are ignored."
     loss.__name__ = f"labeled_{fn.__name__}"
+    loss.__wrapped__ = fn  # type: ignore[attr-defined]  # its parameters are the loss's (check_loss_params)
     return loss
 
 
@@ -117,6 +118,31 @@ LOSSES: dict[str, HeadLoss] = {
     "gce": _labeled_only(generalized_cross_entropy),
     "ls": _labeled_only(label_smoothing_cross_entropy),
 }
+
+
+# Arguments the training loop passes itself; never user parameters.
+_CALL_ARGUMENTS = ("logits", "labels", "mask", "reduction", "teacher_logits")
+
+
+def check_loss_params(name: str, params: dict) -> None:
+    """An InputError unless every parameter is one that loss `name` takes, with a value of its type
+    (numbers for numeric parameters): checked when a config is made, before any data is read."""
+    import inspect
+
+    fn = get_loss(name)
+    sig = inspect.signature(getattr(fn, "__wrapped__", fn))
+    known = {n: p.default for n, p in sig.parameters.items()
+             if n not in _CALL_ARGUMENTS and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    for key, value in params.items():
+        if key not in known:
+            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} has no parameter {key!r}; its "
+                             f"parameters: {', '.join(sorted(known)) or 'none'}")
+        default = known[key]
+        numeric = (isinstance(default, (int, float)) and not isinstance(default, bool)) or key == "delta"
+        if numeric and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}")
+        if isinstance(default, str) and not isinstance(value, str):
+            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
 
 
 def get_loss(name: str) -> HeadLoss:

@@ -1,13 +1,15 @@
 """The scenes stage: sample, settle and sense N scenes into a resumable dataset directory.
 
-`run_scenes(config, out, workers)` writes the layout of `simgrasp.io.dataset`: per scene, the settled
-SceneSpec, its MJCF, per-view depth / segmentation / camera poses, point clouds and PLY files, each scene
-as one atomically renamed shard; then `meta.json` with the totals. It lives in layer 4 (sensing)
-because it needs both scenes (layer 3) and cameras.
+`run_scenes(config, out, workers)` makes each scene (settled SceneSpec, MJCF, per-view depth /
+segmentation / camera poses, point clouds, optional PLY files) and hands it to the shard writer of
+`simgrasp.io.dataset` (`write_scene_shard`: one atomically renamed shard per scene), then writes
+`meta.json` with the totals. It lives in layer 4 (sensing) because it needs both scenes (layer 3) and
+cameras; every file format is io's.
 
 Determinism: scene i uses only `derive_seed(config.seed, i)` (attempts, views and noise derive from it),
 so the output does not depend on the worker count or on which scenes were already done. Rerunning into
-the same directory resumes: complete shards are kept, temporaries and partial shards are redone.
+the same directory resumes: complete shards are kept; temporaries, partial and damaged shards are
+recovered or redone. The run holds the exclusive lock of its output folder (`simgrasp.io.lock`).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.io import dataset as ds
-from simgrasp.io.atomic import canonical_json, npz_bytes
+from simgrasp.io.lock import output_lock
 from simgrasp.io.meta import artifact_meta, config_to_dict
 from simgrasp.scenes.config import SceneConfig, read_toml, scene_config_from_dict
 from simgrasp.sensing.camera import (
@@ -90,11 +92,16 @@ def load_stage_config(path: str | Path, **overrides: Any) -> ScenesStageConfig:
     output = doc.get("output", {})
     bad = sorted(set(output) - {"point_clouds", "ply", "crop_margin"})
     if bad:
-        raise ConfigError(f"{src}: unknown field 'output.{bad[0]}'; known fields: crop_margin, point_clouds, ply")
+        raise ConfigError(
+            f"{src}: unknown field 'output.{bad[0]}'; known fields: crop_margin, point_clouds, ply"
+        )
     n_views = overrides.pop("views", None)
     if n_views is not None:
         views = dataclasses.replace(views, count=int(n_views))
-    kw: dict[str, Any] = {"point_clouds": bool(output.get("point_clouds", True)), "ply": bool(output.get("ply", False))}
+    kw: dict[str, Any] = {
+        "point_clouds": bool(output.get("point_clouds", True)),
+        "ply": bool(output.get("ply", False)),
+    }
     if "crop_margin" in output:
         cm = output["crop_margin"]
         kw["crop_margin"] = None if isinstance(cm, str) and cm.lower() == "none" else float(cm)
@@ -105,11 +112,6 @@ def load_stage_config(path: str | Path, **overrides: Any) -> ScenesStageConfig:
 
 
 # --- one scene ---------------------------------------------------------------------------------------
-
-
-def _npz_bytes(**arrays: np.ndarray) -> bytes:
-    # Compressed: depth and segmentation are mostly smooth or constant; deterministic bytes.
-    return npz_bytes(arrays)
 
 
 def sense_scene(spec: Any, library: Library, config: ScenesStageConfig, scene_seed: int) -> dict[str, Any]:
@@ -137,8 +139,13 @@ def sense_scene(spec: Any, library: Library, config: ScenesStageConfig, scene_se
         _, pw, idx = depth_to_world_points(used[v], cam.K, T[v])
         ids = seg[v].reshape(-1)[idx].astype(np.int16)
         if m is not None:
-            keep = ((pw[:, 0] >= x0 - m) & (pw[:, 0] <= x1 + m) & (pw[:, 1] >= y0 - m) & (pw[:, 1] <= y1 + m)
-                    & (pw[:, 2] >= -m))
+            keep = (
+                (pw[:, 0] >= x0 - m)
+                & (pw[:, 0] <= x1 + m)
+                & (pw[:, 1] >= y0 - m)
+                & (pw[:, 1] <= y1 + m)
+                & (pw[:, 2] >= -m)
+            )
             pw, ids = pw[keep], ids[keep]
         clouds.append((pw.astype(np.float32), ids))
     out["clouds"] = clouds
@@ -146,7 +153,8 @@ def sense_scene(spec: Any, library: Library, config: ScenesStageConfig, scene_se
 
 
 def process_scene(config: ScenesStageConfig, library: Library, out: Path, scene_id: int) -> dict[str, Any]:
-    """Make, sense and write scene `scene_id` as one shard; returns its summary (with timings)."""
+    """Make, sense and write scene `scene_id` as one shard (`simgrasp.io.dataset.write_scene_shard`);
+    returns its summary (with timings)."""
     from simgrasp.scenes.build import export_meshes, scene_mjcf_xml
     from simgrasp.scenes.settle import make_scene
     from simgrasp.sensing.ply import write_ply
@@ -158,30 +166,36 @@ def process_scene(config: ScenesStageConfig, library: Library, out: Path, scene_
     attempts = [dict(a) for a in result.attempts]
     record: dict[str, Any] = {"seed": scene_seed, "attempts": attempts}
     if result.spec is None:
-        with ds.shard_writer(out, scene_id, {"status": ds.STATUS_FAILED, **record}):
-            pass
+        ds.write_failed_shard(out, scene_id, record)
         return {"scene_id": scene_id, "status": ds.STATUS_FAILED, "attempts": attempts, "timings": timings}
     spec = result.spec
     t1 = time.perf_counter()
     sensed = sense_scene(spec, library, config, scene_seed)
     timings["render_s"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    export_meshes(spec, library, Path(out) / ds.MESHES_DIR)
-    with ds.shard_writer(out, scene_id, {"status": ds.STATUS_ACCEPTED, "n_objects": len(spec.objects), **record}) as tmp:
-        (tmp / "scene.json").write_text(canonical_json(spec.to_json()))
-        # tmp sits next to the final shard, so the relative mesh path resolves the same from both.
-        (tmp / "scene.xml").write_text(scene_mjcf_xml(spec, library, ds.MESH_DIR_FROM_SHARD, model_dir=tmp))
-        views = {k: sensed[k] for k in ("depth", "segmentation", "K", "T_world_camera", "depth_noisy") if k in sensed}
-        (tmp / "views.npz").write_bytes(_npz_bytes(**views))
-        clouds = sensed["clouds"]
-        if config.point_clouds:
-            off = np.cumsum([0] + [len(p) for p, _ in clouds]).astype(np.int64)
-            pts = np.concatenate([p for p, _ in clouds]) if clouds else np.zeros((0, 3), np.float32)
-            ids = np.concatenate([i for _, i in clouds]) if clouds else np.zeros(0, np.int16)
-            (tmp / "clouds.npz").write_bytes(_npz_bytes(points=pts, object_id=ids, view_offsets=off))
-        if config.ply:
-            for v, (p, i) in enumerate(clouds):
-                write_ply(tmp / f"cloud_{v:02d}.ply", p, i)
+    meshes = export_meshes(spec, library, Path(out) / ds.MESHES_DIR)
+    clouds = sensed["clouds"]
+
+    def ply_files(tmp: Path) -> None:
+        for v, (p, i) in enumerate(clouds):
+            write_ply(tmp / f"cloud_{v:02d}.ply", p, i)
+
+    ds.write_scene_shard(
+        out,
+        scene_id,
+        {"n_objects": len(spec.objects), **record},
+        scene=spec.to_json(),
+        # The temporary shard sits next to the final one, so the relative mesh path resolves the same.
+        scene_xml=lambda tmp: scene_mjcf_xml(spec, library, ds.MESH_DIR_FROM_SHARD, model_dir=tmp),
+        views={
+            k: sensed[k]
+            for k in ("depth", "segmentation", "K", "T_world_camera", "depth_noisy")
+            if k in sensed
+        },
+        clouds=clouds if config.point_clouds else None,
+        meshes=meshes,
+        extra=ply_files if config.ply else None,
+    )
     timings["write_s"] = time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     timings["cpu_s"] = time.process_time() - c0  # all threads of this process (llvmpipe renders on threads)
@@ -209,7 +223,32 @@ def _work(scene_id: int) -> dict[str, Any]:
 def _comparable(cfg_dict: dict[str, Any]) -> dict[str, Any]:
     d = dict(cfg_dict)
     d.pop("count", None)  # a rerun may extend a dataset to more scenes
+    d.pop("library", None)  # the library is identified by its content hash, not by where it lies
     return d
+
+
+def check_library(library: Library, config: ScenesStageConfig) -> None:
+    """The library is intact (every file matches its manifest) and has objects of the config's split."""
+    from simgrasp.assets.library import default_library_dir
+
+    bad = library.verify()
+    if bad:
+        builtin = Path(library.root).resolve() == default_library_dir().resolve()
+        fix = (
+            "rebuild it with `simgrasp assets build`"
+            if builtin
+            else f"rerun the `simgrasp assets import ... --out {library.root}` that made it"
+        )
+        raise DatasetError(
+            f"library {library.root} is damaged: {len(bad)} file(s) differ from its manifest "
+            f"(e.g. {bad[0]}); {fix}"
+        )
+    split = config.scene.split
+    if not library.by_split(split):
+        raise ConfigError(
+            f"scene config: split {split!r} has no objects in library {library.root} (its splits: "
+            f"{', '.join(library.splits)}); set `split` to one of them or 'all'"
+        )
 
 
 def summarize(out: Path) -> dict[str, Any]:
@@ -229,24 +268,51 @@ def summarize(out: Path) -> dict[str, Any]:
     }
 
 
-def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int | None = 1, progress: bool = True,
-               backend: str = "process", address: str | None = None) -> dict[str, Any]:
+def run_scenes(
+    config: ScenesStageConfig,
+    out: str | Path,
+    workers: int | None = 1,
+    progress: bool = True,
+    backend: str = "process",
+    address: str | None = None,
+) -> dict[str, Any]:
     """Write (or resume) the scenes dataset of `config` into `out`; returns meta.json's content.
 
     `backend` / `address` / `workers`: see `simgrasp.core.parallel.parallel_map` (the output does not
-    depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster).
+    depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster). Holds the exclusive lock of `out` (`simgrasp.io.lock`) while it runs. A resume recovers what a
+    kill left (temporaries, half-replaced shards), removes damaged shards (files that differ from
+    their shard.json) and redoes them.
     """
-    from tqdm import tqdm
+    from simgrasp.assets.library import default_library_dir
 
     out = Path(out)
     check_backend(backend, workers, address)
     library = Library.load(config.library)
+    check_library(library, config)
+    builtin = Path(library.root).resolve() == default_library_dir().resolve()
+    with output_lock(out, what="dataset"):
+        ref = ds.library_ref(library.root, out, builtin)
+        return _run_locked(config, out, (workers, backend, address), progress, library, ref)
+
+
+def _run_locked(
+    config: ScenesStageConfig,
+    out: Path,
+    parallel: tuple[int | None, str, str | None],
+    progress: bool,
+    library: Library,
+    lib_ref: str,
+) -> dict[str, Any]:
+    from tqdm import tqdm
+
     cfg_dict = config_to_dict(config)
-    out.mkdir(parents=True, exist_ok=True)
-    meta_path = out / ds.META
-    if meta_path.exists():
-        old = ds.read_meta(out)
-        if _comparable(old.get("config", {})) != _comparable(cfg_dict) or old.get("library_hash") != library.hash:
+    cfg_dict["library"] = lib_ref
+    if (out / ds.META).exists():
+        old = ds.read_meta(out, resolve=False)
+        if (
+            _comparable(old.get("config", {})) != _comparable(cfg_dict)
+            or old.get("library_hash") != library.hash
+        ):
             raise DatasetError(
                 f"{out} holds a dataset made with another config, seed or library; resume only with the same "
                 "config file, --seed, --views and --library, or pass a new --out"
@@ -254,23 +320,54 @@ def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int | None =
     removed = ds.clean_partial_shards(out)
     if removed:
         log.info("removed %d partial shard(s) or temporaries left by an interrupted run", removed)
+    damaged = ds.remove_damaged_shards(out)
+    for i, files in sorted(damaged.items()):
+        log.warning(
+            "%s: scene %d was damaged (%s differ from shard.json); it is redone", out, i, ", ".join(files)
+        )
 
     def meta(status: str, extra: dict[str, Any]) -> dict[str, Any]:
-        return artifact_meta(ds.DATASET_KIND, config, config.seed, library.hash, library_hash=library.hash,
-                             library_root=str(library.root), status=status, count=config.count,
-                             layout="see simgrasp.io.dataset", **extra)
+        doc = artifact_meta(
+            ds.DATASET_KIND,
+            config,
+            config.seed,
+            library.hash,
+            library_hash=library.hash,
+            library_ref=lib_ref,
+            status=status,
+            count=config.count,
+            layout="see simgrasp.io.dataset",
+            **extra,
+        )
+        doc["config"] = cfg_dict
+        return doc
 
     done = ds.complete_shards(out)
     ds.write_meta(out, meta("incomplete", summarize(out)))
     todo = [i for i in range(config.count) if i not in done]
-    bar = tqdm(total=config.count, initial=config.count - len(todo), desc="scenes", unit="scene",
-               file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.1)
+    bar = tqdm(
+        total=config.count,
+        initial=config.count - len(todo),
+        desc="scenes",
+        unit="scene",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
     results = []
     try:
         # Output is per scene and seeded per scene, so any order / worker count / backend writes the same bytes.
-        for r in parallel_map(_work, todo, workers=workers if len(todo) > 1 or backend == "ray" else 1,
-                              backend=backend, address=address, initializer=_init_worker,
-                              initargs=(config, str(out))):
+        workers, backend, address = parallel
+        for r in parallel_map(
+            _work,
+            todo,
+            workers=workers if len(todo) > 1 or backend == "ray" else 1,
+            backend=backend,
+            address=address,
+            initializer=_init_worker,
+            initargs=(config, str(out)),
+        ):
             results.append(r)
             bar.update(1)
     finally:
@@ -280,7 +377,14 @@ def run_scenes(config: ScenesStageConfig, out: str | Path, workers: int | None =
     timing = _timing_summary(results)
     doc = meta(status, totals)
     ds.write_meta(out, doc)
-    return {**doc, "run": {"scenes_written": len(results), "timings_mean_s": timing}}
+    return {
+        **doc,
+        "run": {
+            "scenes_written": len(results),
+            "timings_mean_s": timing,
+            "scenes_damaged_redone": sorted(damaged),
+        },
+    }
 
 
 def _timing_summary(results: list[dict[str, Any]]) -> dict[str, float]:

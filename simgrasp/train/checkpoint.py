@@ -6,19 +6,27 @@ Owns the checkpoint file (RUN/checkpoint.pt, a torch.save dict written with `sim
 streams derive from: they are pure functions of (seed, epoch, sample), so no numpy state has to be
 carried), ``config`` (the resolved TrainConfig), ``net`` (the resolved NetConfig), ``dataset_hash``,
 ``overlay_hash``, ``history`` (the per-epoch metrics rows) and package versions.
+
+Loading never unpickles code: the file is read with `torch.load(weights_only=True)`, whose unpickler
+accepts tensors and plain data (dict, list, tuple, str, int, float, bool, None) only, and
+`save_checkpoint` refuses to write anything else. A file carrying any other pickled object (which
+full unpickling would construct, and so could run code) is refused with a one-line DatasetError.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import pickle
+import re
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from simgrasp.core.errors import DatasetError
-from simgrasp.io.atomic import atomic_write_bytes
+from simgrasp.io.atomic import atomic_write_bytes, remove_temporaries
 from simgrasp.io.hashing import sha256_file, sha256_json, sha256_tree
 from simgrasp.io.meta import SCHEMA_VERSION, package_versions
 
@@ -38,8 +46,15 @@ def dataset_hash(root: str | Path) -> str:
     doc["shards"] = {p.parent.name: sha256_file(p) for p in shards if ".tmp-" not in p.parent.name}
     lm = root / "labels_meta.json"
     doc["labels_meta"] = sha256_file(lm) if lm.is_file() else None
-    doc["labels"] = {p.parent.name: sha256_file(p) for p in sorted(sdir.glob("scene_*/labels.npz"))
-                     if ".tmp-" not in p.parent.name} if sdir.is_dir() else {}
+    doc["labels"] = (
+        {
+            p.parent.name: sha256_file(p)
+            for p in sorted(sdir.glob("scene_*/labels.npz"))
+            if ".tmp-" not in p.parent.name
+        }
+        if sdir.is_dir()
+        else {}
+    )
     return sha256_json(doc)
 
 
@@ -53,9 +68,35 @@ def overlay_hash(root: str | Path, corruption: str | None) -> str | None:
     return sha256_tree(d)
 
 
+def plain_data(obj: Any, where: str = "checkpoint") -> Any:
+    """`obj` with numpy scalars turned into Python numbers; a TypeError for anything that is not a
+    tensor or plain data (what `torch.load(weights_only=True)` reads back)."""
+    if isinstance(obj, torch.Tensor) or obj is None or isinstance(obj, (str, bool, int, float)):
+        return obj
+    if isinstance(obj, dict):
+        out = {}
+        for k, v in obj.items():
+            if not isinstance(k, (str, int)):
+                raise TypeError(f"{where}: key {k!r} ({type(k).__name__}) is not a str or int")
+            out[k] = plain_data(v, f"{where}.{k}")
+        return OrderedDict(out) if isinstance(obj, OrderedDict) else out
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(plain_data(v, f"{where}[{i}]") for i, v in enumerate(obj))
+    item = getattr(obj, "item", None)
+    if callable(item) and getattr(obj, "shape", None) == ():  # numpy scalar
+        return item()
+    raise TypeError(f"{where}: {type(obj).__name__} is not a tensor or plain data; convert it before saving")
+
+
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
-    """Write a checkpoint atomically (a kill leaves the previous one intact)."""
-    doc = {"kind": CHECKPOINT_KIND, "schema_version": SCHEMA_VERSION, "versions": package_versions(), **state}
+    """Write a checkpoint atomically (a kill leaves the previous one intact); plain data only.
+
+    Leftovers of killed writes in the run folder (`*.tmp-*`) are removed first.
+    """
+    remove_temporaries(Path(path).parent)
+    doc = plain_data(
+        {"kind": CHECKPOINT_KIND, "schema_version": SCHEMA_VERSION, "versions": package_versions(), **state}
+    )
     buf = io.BytesIO()
     torch.save(doc, buf)
     atomic_write_bytes(Path(path), buf.getvalue())
@@ -69,14 +110,26 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise DatasetError(f"checkpoint {p} does not exist; train with `simgrasp train ... --out {p.parent}`")
     try:
-        doc = torch.load(p, map_location="cpu", weights_only=False)
-    except Exception as exc:  # truncated or foreign file
-        raise DatasetError(f"{p} is not a readable checkpoint ({exc}); retrain or pass another file") from exc
+        doc = torch.load(p, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        found = re.search(r"(?:unsupported GLOBAL|Unsupported global|Unsupported operand)[^\n]*", str(exc))
+        what = found.group(0).strip() if found else "an object outside the weights-only allow-list"
+        raise DatasetError(
+            f"{p} is refused: it carries pickled objects beyond tensors and plain data, which "
+            f"could run code when loaded ({what}); use checkpoints written by `simgrasp train`"
+        ) from None
+    except Exception as exc:  # noqa: BLE001 - truncated or foreign file
+        text = " ".join(str(exc).split()).split(". This is")[0][:120]
+        raise DatasetError(
+            f"{p} is not a readable checkpoint ({type(exc).__name__}: {text}); retrain or pass another file"
+        ) from None
     if not isinstance(doc, dict) or doc.get("kind") != CHECKPOINT_KIND:
         raise DatasetError(f"{p} is not a simgrasp training checkpoint")
     if doc.get("schema_version") != SCHEMA_VERSION:
-        raise DatasetError(f"{p}: checkpoint schema {doc.get('schema_version')}, this simgrasp reads "
-                           f"{SCHEMA_VERSION}; retrain with this version")
+        raise DatasetError(
+            f"{p}: checkpoint schema {doc.get('schema_version')}, this simgrasp reads "
+            f"{SCHEMA_VERSION}; retrain with this version"
+        )
     return doc
 
 

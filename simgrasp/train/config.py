@@ -34,6 +34,7 @@ from typing import Any
 from simgrasp.core.errors import ConfigError
 from simgrasp.data.config import FAR_SEEDS, SCORE_SOURCES
 from simgrasp.losses import LOSSES, PSEUDO_TARGETS
+from simgrasp.losses.registry import check_loss_params
 from simgrasp.model.config import CONFIGS, NetConfig, get_config
 
 GRASPNET_EPOCHS = 18
@@ -82,6 +83,7 @@ class TrainConfig:
         if self.loss not in LOSSES:
             raise ConfigError(f"TrainConfig.loss={self.loss!r}; choose one of {sorted(LOSSES)}")
         params = dict(self.loss_params)
+        check_loss_params(self.loss, params)  # before any data is read
         if "target" in params and params["target"] not in PSEUDO_TARGETS:
             raise ConfigError(f"loss_params target={params['target']!r}; choose one of {PSEUDO_TARGETS}")
         if self.noisy_delta is not None and self.loss != "robust":

@@ -179,3 +179,18 @@ def test_render_cli_writes_png(dataset, small_library, tmp_path):
                  "--out", str(free)]) == 0
     assert iio.imread(free).shape == (150, 200, 3)
     assert main(["render", str(out), "--scene", "7", "--out", str(free)]) == 2  # not in the dataset: clear error
+
+
+def test_clean_partial_shards_recovers_and_sweeps(tmp_path):
+    """A kill while meta.json was written, a shard replaced halfway (fallback path), a half-written shard."""
+    root = tmp_path / "ds"
+    with ds.shard_writer(root, 0, {"status": ds.STATUS_FAILED}):
+        pass
+    (root / "meta.json.tmp-abcd").write_text("{")
+    sdir = root / "scenes"
+    (sdir / "scene_00000").rename(sdir / "scene_00000.tmp-old")  # moved aside, the new one never arrived
+    (sdir / "scene_00001.tmp-x1y2").mkdir()
+    (sdir / "scene_00002").mkdir()  # no shard.json: partial
+    assert ds.clean_partial_shards(root) == 4
+    assert sorted(p.name for p in root.rglob("*")) == ["scene_00000", "scenes", "shard.json"]
+    assert list(ds.complete_shards(root)) == [0]
