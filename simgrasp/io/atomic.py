@@ -382,11 +382,15 @@ def is_temporary(path: Path) -> bool:
 
 def remove_temporaries(directory: Path) -> int:
     """Recover and clean the leftovers of killed writes directly inside `directory`; returns how many
-    temporaries there were (a `NAME.tmp-old` whose NAME is missing is restored, not deleted)."""
+    temporaries there were (a `NAME.tmp-old` whose NAME is missing is restored, not deleted). A lock
+    file no live process holds is removed too."""
+    from simgrasp.io.lock import remove_stale_lock
+
     directory = Path(directory)
     if not directory.is_dir():
         return 0
     n = sum(1 for p in directory.iterdir() if is_temporary(p))
     if n:
         recover_directories(directory)
+    remove_stale_lock(directory)  # a killed run's lock file (not counted: it holds no data)
     return n

@@ -15,7 +15,8 @@ two holders.
 
 `check_destination(path)` creates the folder (or a file's parent) and writes, fsyncs and removes a
 probe file, so a read-only, full or impossible destination is a one-line `DestinationError` before
-any long work starts, not an `OSError` at its end.
+any long work starts, not an `OSError` at its end. A lock file left by a killed run is removed by the
+next writer's sweep (`simgrasp.io.atomic.remove_temporaries` calls `remove_stale_lock`).
 """
 
 from __future__ import annotations
@@ -205,6 +206,35 @@ def output_lock(path: str | Path, what: str = "output", beside: bool = False) ->
         except OSError:
             pass
         fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+def remove_stale_lock(folder: Path) -> bool:
+    """Remove `folder`'s lock file if no live process holds it (a killed run's); True if removed.
+
+    Safe against a process that is just taking the lock: it rechecks the inode after locking and
+    retries on a new file (see `_open_locked`).
+    """
+    lf = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(lf, os.O_RDONLY | os.O_CLOEXEC)
+    except OSError:
+        return False
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return False  # held (by another process, or by this one through another descriptor)
+        try:
+            if os.fstat(fd).st_ino != os.stat(lf).st_ino:
+                return False
+            os.unlink(lf)
+            return True
+        except OSError:
+            return False
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
         os.close(fd)
 
 

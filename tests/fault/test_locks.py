@@ -133,3 +133,22 @@ def test_two_scenes_runs_on_one_folder(tmp_path):
     ref = tmp_path / "ref"
     assert run_cli("scenes", "--config", cfg, "--count", "6", "--out", ref, "--no-progress").returncode == 0
     assert tree_bytes(out) == tree_bytes(ref)
+
+
+def test_a_killed_runs_lock_file_is_swept_but_a_live_one_is_kept(tmp_path):
+    from simgrasp.io.atomic import remove_temporaries
+
+    out = tmp_path / "lib"
+    proc = _holder(out)
+    remove_temporaries(out)
+    assert (out / LOCK_NAME).is_file()  # held by a live process
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    with output_lock(out):
+        remove_temporaries(out)  # this process holds it now
+        assert (out / LOCK_NAME).is_file()
+    proc = _holder(out)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    remove_temporaries(out)
+    assert not (out / LOCK_NAME).exists()
