@@ -255,7 +255,7 @@ def _train_state(run: Path) -> dict[str, bytes]:
         buf = io.BytesIO()
         torch.save(doc[part], buf)
         out[part] = buf.getvalue()
-    hist = [{k: v for k, v in r.items() if k != "seconds"} for r in doc["history"]]
+    hist = [{k: v for k, v in r.items() if k != "seconds" and not k.endswith("_s")} for r in doc["history"]]
     out["history"] = json.dumps(hist, sort_keys=True).encode()
     return out
 

@@ -156,7 +156,7 @@ def describe_error(exc: BaseException) -> tuple[str, int]:
     from concurrent.futures.process import BrokenProcessPool
 
     if isinstance(exc, SimgraspError):
-        return _one_line(str(exc)), EXIT_USER_ERROR
+        return _one_line(_unwrapped(str(exc))), EXIT_USER_ERROR
     if isinstance(exc, OSError) and exc.errno is not None:
         where = exc.filename if exc.filename is not None else "a file"
         if exc.filename2 is not None:
@@ -178,6 +178,16 @@ def describe_error(exc: BaseException) -> tuple[str, int]:
         f"internal error ({text}); rerun with --debug (or {DEBUG_ENV}=1) for the traceback and report it",
         EXIT_INTERNAL,
     )
+
+
+def _unwrapped(text: str) -> str:
+    """The original message of an error re-raised from a worker (torch's DataLoader puts the worker's
+    traceback into the message: "Caught X in DataLoader worker process 0. Original Traceback ...")."""
+    if "Original Traceback" not in text:
+        return text
+    last = [ln for ln in text.strip().splitlines() if ln.strip()][-1]
+    head, sep, rest = last.partition(": ")
+    return rest if sep and " " not in head else last
 
 
 def _one_line(text: str, limit: int = 600) -> str:

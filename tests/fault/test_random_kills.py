@@ -77,7 +77,11 @@ train({data!r}, TrainConfig(loss="robust", loss_params=(("target", "teacher"),),
 
 def _rows(run: Path) -> list[dict[str, str]]:
     rows = list(csv.DictReader((run / "metrics.csv").read_text().splitlines()))
-    return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # wall time is not data
+    return [{k: v for k, v in r.items() if not _timing(k)} for r in rows]  # wall and CPU time are not data
+
+
+def _timing(key: str) -> bool:
+    return key == "seconds" or key.endswith("_s")
 
 
 def test_train_random_kills(tmp_path):

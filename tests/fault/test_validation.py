@@ -122,3 +122,14 @@ def test_unexpected_error_is_one_line_and_debug_shows_the_traceback(capsys, monk
     monkeypatch.delenv("SIMGRASP_DEBUG")
     assert run_guarded("x", full) == 2
     assert "/data/ds/scenes/x.npz: No space left on device; free some space" in capsys.readouterr().err
+
+
+def test_worker_errors_are_unwrapped_to_their_own_line():
+    """torch's DataLoader re-raises a worker's error with the worker's traceback inside the message."""
+    from simgrasp.cli.guard import describe_error
+    from simgrasp.core.errors import DamagedFileError
+
+    text = ("Caught DamagedFileError in DataLoader worker process 0.\nOriginal Traceback (most recent call last):\n"
+            '  File "x.py", line 1, in f\nsimgrasp.core.errors.DamagedFileError: /d/clouds.npz is damaged (x); rerun')
+    msg, code = describe_error(DamagedFileError(text))
+    assert msg == "/d/clouds.npz is damaged (x); rerun" and code == 2
