@@ -248,10 +248,10 @@ def child_threads(dataset: str, threads: int, workers: int, steps: int, scenes: 
 def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[str, Any]], tmp: Path) -> list[dict]:
     from simgrasp.data import GraspDataset, collate, label_view_index, seed_targets
     from simgrasp.evaluate.config import EvalConfig
-    from simgrasp.train.planner import NetworkPlanner
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.train import TrainConfig, data_config, train
     from simgrasp.train.loss import graspnet_loss
+    from simgrasp.train.planner import NetworkPlanner
 
     per = {r["lever"]: r["cpu_s_per_sample"] for r in levers}
     # Each variant's steady-state CPU cost per sample (levers section): K=0 pays every plan, K=2 reuses them

@@ -35,6 +35,7 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from simgrasp.core.errors import InputError
+    from simgrasp.gripper.geometry import GripperGeometry
     from simgrasp.io.grasps import load_graspgroup
     from simgrasp.physics.config import TrialConfig
     from simgrasp.physics.model import TrialModel
@@ -43,7 +44,7 @@ def _run(args: argparse.Namespace) -> int:
     from simgrasp.sensing.pictures import load_dataset_scene
 
     spec, library = load_dataset_scene(args.dataset, args.scene, args.library)
-    grasps = load_graspgroup(args.grasps)
+    grasps = load_graspgroup(args.grasps, max_width=GripperGeometry().max_width)  # validated: R, widths
     targets = np.full(len(grasps), args.target, dtype=np.int64) if args.target is not None else grasps.object_id
     if args.index < 0 or (len(grasps) and args.index >= len(grasps)):
         raise InputError(f"--index {args.index}: the grasp file has {len(grasps)} grasps")

@@ -35,6 +35,7 @@ from simgrasp.core.transforms import rotation_angle
 from simgrasp.physics import classify
 from simgrasp.physics.backend import Runner
 from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth, target_between_fingers
+from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.crop import crop_sets, post_close_disabled
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import (
