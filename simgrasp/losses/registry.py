@@ -73,7 +73,7 @@ def _labeled_only(fn: Callable[..., torch.Tensor]) -> HeadLoss:
 
     loss.__doc__ = f"{fn.__name__} on labeled rows; missing labels (-1) and masked rows are ignored."
     loss.__name__ = f"labeled_{fn.__name__}"
-    loss.__wrapped__ = fn  # type: ignore[attr-defined]  # its parameters are the loss's (check_loss_params)
+    loss.__wrapped__ = fn  # type: ignore[attr-defined]  # its parameters are the loss's
     return loss
 
 
@@ -223,6 +223,17 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
     if unknown:
         raise InputError(f"loss {name!r} has no parameter {unknown[0]!r}; its parameters: "
                          f"{', '.join(defaults) or 'none'}")
+    for key, value in params.items():  # checked when a config is made, before any data is read
+        default = defaults[key]
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            try:
+                if isinstance(value, bool):
+                    raise ValueError
+                float(value)
+            except (TypeError, ValueError):
+                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}") from None
+        if isinstance(default, str) and not isinstance(value, str):
+            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
     if noisy_delta is not None and name not in ROBUST_VARIANTS:
         raise InputError(f"noisy_delta applies the paper's L_n, which belongs to the robust losses; got {name!r}")
     full = {k: (float(params[k]) if isinstance(v, float) else params[k]) if k in params else v
@@ -231,29 +242,6 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
                         delta=None if noisy_delta is None else float(noisy_delta))
 
 
-# Arguments the training loop passes itself; never user parameters.
-_CALL_ARGUMENTS = ("logits", "labels", "mask", "reduction", "teacher_logits")
-
-
-def check_loss_params(name: str, params: dict) -> None:
-    """An InputError unless every parameter is one that loss `name` takes, with a value of its type
-    (numbers for numeric parameters): checked when a config is made, before any data is read."""
-    import inspect
-
-    fn = get_loss(name)
-    sig = inspect.signature(getattr(fn, "__wrapped__", fn))
-    known = {n: p.default for n, p in sig.parameters.items()
-             if n not in _CALL_ARGUMENTS and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
-    for key, value in params.items():
-        if key not in known:
-            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} has no parameter {key!r}; its "
-                             f"parameters: {', '.join(sorted(known)) or 'none'}")
-        default = known[key]
-        numeric = (isinstance(default, (int, float)) and not isinstance(default, bool)) or key == "delta"
-        if numeric and (isinstance(value, bool) or not isinstance(value, (int, float))):
-            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}")
-        if isinstance(default, str) and not isinstance(value, str):
-            raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
 
 
 def get_loss(name: str) -> HeadLoss:
