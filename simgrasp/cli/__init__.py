@@ -28,6 +28,7 @@ COMMAND_MODULES = [
     "simgrasp.cli.train_cmd",
     "simgrasp.cli.evaluate_cmd",
     "simgrasp.cli.view_cmd",
+    "simgrasp.cli.experiment_cmd",
 ]
 
 

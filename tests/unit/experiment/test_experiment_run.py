@@ -1,0 +1,158 @@
+"""`simgrasp experiment` end to end on a tiny generated dataset: a 2 x 2 x 2 grid (clean + κ1 = 0.5,
+baseline + robust, two seeds), its aggregate, reuse of finished cells by their key, and a run killed at
+a cell boundary and mid-cell that resumes to the same results.json bytes as the uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from simgrasp.experiment.stats import paired_difference, t_interval
+
+ROOT = Path(__file__).resolve().parents[3]
+CELLS = [f"{row}/{m}/s{s}" for s in (0, 1) for row in ("clean", "missing-0.5") for m in ("baseline", "robust")]
+
+
+def _results(out: Path) -> dict:
+    return json.loads((out / "results.json").read_text())
+
+
+def test_grid_runs_end_to_end(tiny_run):
+    rep, out = tiny_run.report, tiny_run.out
+    assert (rep.total, rep.done, rep.reused, rep.failed) == (8, 8, 0, {})
+    assert any("cells 8/8" in line for line in tiny_run.lines) and any("ETA" in line for line in tiny_run.lines)
+    doc = _results(out)
+    assert doc["cells"] == {"total": 8, "done": 8} and sorted(doc["finished"]) == sorted(CELLS)
+    assert [(r["corruption"]["slug"], r["method"]) for r in doc["rows"]] == [
+        ("clean", "baseline"), ("clean", "robust"), ("missing-0.5", "baseline"), ("missing-0.5", "robust")]
+    for r in doc["rows"]:
+        assert r["seeds_done"] == [0, 1]
+        for split in ("seen", "novel"):
+            ap = r["metrics"][split]["AP"]
+            vals = [ap["values"]["0"], ap["values"]["1"]]
+            assert ap == {**t_interval(vals).to_json(), "values": {"0": vals[0], "1": vals[1]}}
+            assert r["metrics"][split]["phys_AP"]["n"] == 0  # physics AP off in this config: no number, no ± 0
+        if r["method"] == "robust":
+            base = next(b for b in doc["rows"] if b["corruption"] == r["corruption"] and b["method"] == "baseline")
+            got = r["paired"]["seen"]["topk_success"]
+            want = paired_difference({int(k): v for k, v in r["metrics"]["seen"]["topk_success"]["values"].items()},
+                                     {int(k): v for k, v in base["metrics"]["seen"]["topk_success"]["values"].items()})
+            assert got == want.to_json() and got["seeds"] == [0, 1]
+        else:
+            assert "paired" not in r
+    assert doc["methods"]["robust"]["params"]["target"] == "paper" and doc["methods"]["robust"]["params"]["gamma"] == 0.2
+    assert doc["test_views"] == {"seen": {"scenes": 1, "views": 1}, "novel": {"scenes": 1, "views": 1}}
+    # Same seed, same overlay and initialisation across methods; the overlay differs between seeds.
+    inp = {c: json.loads((out / "cells" / c / "cell.json").read_text())["inputs"] for c in CELLS}
+    assert inp["missing-0.5/baseline/s0"]["overlay"] == inp["missing-0.5/robust/s0"]["overlay"]
+    assert inp["missing-0.5/robust/s0"]["overlay"]["hash"] != inp["missing-0.5/robust/s1"]["overlay"]["hash"]
+    assert inp["clean/robust/s1"]["overlay"] is None and inp["clean/robust/s1"]["train"]["seed"] == 1
+    fin = doc["finished"]
+    assert fin["missing-0.5/baseline/s0"]["train"]["loss"] != fin["missing-0.5/robust/s0"]["train"]["loss"]
+    assert fin["clean/baseline/s0"]["digests"]["seen"] != fin["clean/baseline/s1"]["digests"]["seen"]
+    table = (out / "table.md").read_text()
+    for text in ("| 0 (clean) | baseline | 2 |", "| 50 % | robust − baseline | 2 |", "target=paper", "gamma=0.2",
+                 "seen 1 scenes / 1 views"):
+        assert text in table
+    assert len((out / "table.csv").read_text().splitlines()) == 1 + 4 * 2 * 5
+    import matplotlib.image
+
+    h, w = matplotlib.image.imread(out / "table.png").shape[:2]
+    assert 400 < w <= 1600 and 300 < h
+
+
+def test_rerun_reuses_every_finished_cell(tiny_run):
+    from simgrasp.experiment import run_experiment
+
+    before = (tiny_run.out / "results.json").read_bytes()
+    stamp = {c: (tiny_run.out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
+    rep = run_experiment(tiny_run.cfg, tiny_run.out, workers=1, progress=lambda m: None)
+    assert (rep.done, rep.reused) == (8, 8)
+    assert (tiny_run.out / "results.json").read_bytes() == before
+    assert stamp == {c: (tiny_run.out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
+
+
+def test_a_cell_is_keyed_by_its_inputs(tiny_run):
+    """Changing a method's parameter changes only that method's keys; more seeds keep the old keys."""
+    import dataclasses
+
+    from simgrasp.experiment.runner import build_tasks
+    from simgrasp.experiment.stages import prepare_data
+
+    cfg = tiny_run.cfg
+    data = prepare_data(cfg, tiny_run.out / "data")
+    doc = json.loads((tiny_run.out / "experiment.json").read_text())
+    overlays = {tuple(k.split("/s")): v for k, v in doc["overlays"].items()}
+    overlays = {(k[0], int(k[1])): v for k, v in overlays.items()}
+
+    def keys(c, methods):
+        return {t.cell_id: t.key for t in build_tasks(c, tiny_run.out, data, overlays, methods, 1)}
+
+    base = keys(cfg, doc["methods"])
+    assert base == {c: json.loads((tiny_run.out / "cells" / c / "result.json").read_text())["key"] for c in CELLS}
+    from simgrasp.experiment.methods import resolve_method
+
+    changed = keys(cfg, {**doc["methods"], "robust": resolve_method("robust", {"gamma": 0.5})})
+    assert {c for c in CELLS if changed[c] != base[c]} == {c for c in CELLS if "/robust/" in c}
+    more = keys(dataclasses.replace(cfg, grid=dataclasses.replace(cfg.grid, seeds=(0, 1, 2))), doc["methods"])
+    assert all(more[c] == base[c] for c in CELLS) and len(more) == 12
+    views = keys(dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, views=(0, 1))), doc["methods"])
+    assert all(views[c] != base[c] for c in CELLS)
+
+
+def _start(toml: Path, out: Path, workers: int) -> subprocess.Popen:
+    code = "import sys; from simgrasp.cli import main; sys.exit(main())"
+    return subprocess.Popen([sys.executable, "-c", code, "experiment", str(toml), "--out", str(out),
+                             "--workers", str(workers)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _kill_when(proc: subprocess.Popen, condition, timeout: float = 150.0) -> None:
+    """SIGKILL the run's whole process group (workers included) as soon as `condition()` holds."""
+    t0 = time.monotonic()
+    try:
+        while not condition():
+            if proc.poll() is not None:
+                pytest.fail("the experiment finished before it could be killed")
+            if time.monotonic() - t0 > timeout:
+                pytest.fail("the kill condition was not reached in time")
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+def _finished(out: Path) -> list[str]:
+    return [c for c in CELLS if (out / "cells" / c / "result.json").is_file()]
+
+
+def _mid_cell(out: Path) -> list[str]:
+    return [c for c in CELLS if (out / "cells" / c / "eval_seen.json").is_file()
+            and not (out / "cells" / c / "result.json").is_file()]
+
+
+def test_killed_run_resumes_to_identical_results(tiny_run):
+    from simgrasp.experiment import run_experiment
+
+    out = tiny_run.root / "B"
+    shutil.copytree(tiny_run.out / "data", out / "data")  # the data phase is done (and resumable) already
+    proc = _start(tiny_run.toml, out, workers=2)
+    _kill_when(proc, lambda: len(_finished(out)) >= 1)  # at a cell boundary
+    n1 = len(_finished(out))
+    assert 1 <= n1 < 8
+    proc = _start(tiny_run.toml, out, workers=1)
+    _kill_when(proc, lambda: len(_mid_cell(out)) >= 1)  # mid-cell: trained, one split evaluated
+    partial, n2 = _mid_cell(out), len(_finished(out))
+    assert partial and n1 <= n2 < 8
+    rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
+    assert (rep.done, rep.reused, rep.failed) == (8, n2, {})
+    assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
