@@ -16,17 +16,29 @@ from pathlib import Path
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "experiment", help="the paper's tables re-measured: corruption x method x seed, with intervals",
-        description="Run the grid of an experiment file (experiments/*.toml): one clean dataset (generated or "
-        "given), an overlay per corruption and seed, then per cell training and evaluation on the seen / "
+        "experiment",
+        help="the paper's tables re-measured: corruption x method x seed, with intervals",
+        description="Run the grid of an experiment file (experiments/*.toml): one clean dataset (generated "
+        "or given), an overlay per corruption and seed, then per cell training and evaluation on the seen / "
         "similar / novel test scenes. Resumable: rerun the same command to continue; finished cells are "
-        "reused. Writes DIR/results.json, table.md, table.csv and table.png (docs/experiments.md).")
-    p.add_argument("config", type=Path, nargs="?", help="experiment TOML file, e.g. experiments/table1_cpu.toml")
+        "reused. Writes DIR/results.json, table.md, table.csv and table.png (docs/experiments.md).",
+    )
+    p.add_argument(
+        "config", type=Path, nargs="?", help="experiment TOML file, e.g. experiments/table1_cpu.toml"
+    )
     p.add_argument("--out", type=Path, help="output directory (created; rerun with the same one to resume)")
-    p.add_argument("--workers", type=int, default=None, help="cells run at once (default: the file's [run] workers)")
-    p.add_argument("--backend", choices=("process", "ray"), default=None,
-                   help="where cells run: local processes (default) or Ray (needs the scale-out backend)")
-    p.add_argument("--list-methods", action="store_true", help="list the methods and their resolved parameters")
+    p.add_argument(
+        "--workers", type=int, default=None, help="cells run at once (default: the file's [run] workers)"
+    )
+    p.add_argument(
+        "--backend",
+        choices=("process", "ray"),
+        default=None,
+        help="where cells run: local processes (default) or Ray (needs the scale-out backend)",
+    )
+    p.add_argument(
+        "--list-methods", action="store_true", help="list the methods and their resolved parameters"
+    )
     p.set_defaults(func=_run)
 
 
@@ -44,8 +56,10 @@ def _run(args: argparse.Namespace) -> int:
         raise InputError("experiment: give CONFIG.toml and --out DIR (or --list-methods)")
     cfg = load_experiment(args.config, workers=args.workers, backend=args.backend)
     rep = run_experiment(cfg, args.out)
-    print(f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "
-          f"table: {rep.files.get('table')}")
+    print(
+        f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "
+        f"table: {rep.files.get('table')}"
+    )
     for cell, reason in sorted(rep.failed.items()):
         print(f"failed: {cell}: {reason}")
     return 1 if rep.failed else 0

@@ -15,6 +15,19 @@ from simgrasp.experiment.methods import METHODS, Method, get_method, resolve_met
 from simgrasp.experiment.runner import ExperimentReport, run_experiment
 from simgrasp.experiment.stats import Interval, Paired, paired_difference, t_interval, t_quantile
 
-__all__ = ["METHODS", "ExperimentConfig", "ExperimentReport", "Interval", "Method", "Paired",
-           "experiment_from_dict", "get_method", "load_experiment", "paired_difference", "resolve_method",
-           "run_experiment", "t_interval", "t_quantile"]
+__all__ = [
+    "METHODS",
+    "ExperimentConfig",
+    "ExperimentReport",
+    "Interval",
+    "Method",
+    "Paired",
+    "experiment_from_dict",
+    "get_method",
+    "load_experiment",
+    "paired_difference",
+    "resolve_method",
+    "run_experiment",
+    "t_interval",
+    "t_quantile",
+]

@@ -27,8 +27,10 @@ RESULTS_KIND = "experiment-results"
 RESULTS_SCHEMA_VERSION = 1
 METRICS = tuple(k for k, _ in AP_METRICS + PHYSICS_METRICS)
 HEADER = dict(AP_METRICS + PHYSICS_METRICS)
-TITLES = {"missing": "Table I: missing ground truth (κ1 of the labels hidden, MCAR)",
-          "noisy": "Table II: noisy ground truth (κ2 of the labels with rotation and width × ε)"}
+TITLES = {
+    "missing": "Table I: missing ground truth (κ1 of the labels hidden, MCAR)",
+    "noisy": "Table II: noisy ground truth (κ2 of the labels with rotation and width × ε)",
+}
 
 
 def _values(results: dict[str, Any], cells: list[str], split: str, metric: str) -> dict[int, Any]:
@@ -40,17 +42,29 @@ def _values(results: dict[str, Any], cells: list[str], split: str, metric: str) 
     return out
 
 
-def _row(row: Any, method: str, cells: list[str], results: dict[str, Any], splits: list[str],
-         base_cells: list[str] | None) -> dict[str, Any]:
-    entry: dict[str, Any] = {"corruption": row.to_json(), "method": method,
-                             "seeds_done": sorted(int(c.rsplit("/s", 1)[1]) for c in cells if c in results),
-                             "metrics": {}, "paired": {}}
+def _row(
+    row: Any,
+    method: str,
+    cells: list[str],
+    results: dict[str, Any],
+    splits: list[str],
+    base_cells: list[str] | None,
+) -> dict[str, Any]:
+    entry: dict[str, Any] = {
+        "corruption": row.to_json(),
+        "method": method,
+        "seeds_done": sorted(int(c.rsplit("/s", 1)[1]) for c in cells if c in results),
+        "metrics": {},
+        "paired": {},
+    }
     for split in splits:
         entry["metrics"][split] = {}
         for m in METRICS:
             vals = _values(results, cells, split, m)
-            entry["metrics"][split][m] = {**t_interval(vals.values()).to_json(),
-                                          "values": {str(s): v for s, v in sorted(vals.items())}}
+            entry["metrics"][split][m] = {
+                **t_interval(vals.values()).to_json(),
+                "values": {str(s): v for s, v in sorted(vals.items())},
+            }
             if base_cells is not None:
                 pd = paired_difference(vals, _values(results, base_cells, split, m))
                 entry["paired"].setdefault(split, {})[m] = pd.to_json()
@@ -59,13 +73,19 @@ def _row(row: Any, method: str, cells: list[str], results: dict[str, Any], split
     return entry
 
 
-def aggregate_results(cfg: ExperimentConfig, data: Any, methods: dict[str, dict[str, Any]], tasks: list[Any],
-                      results: dict[str, Any]) -> dict[str, Any]:
+def aggregate_results(
+    cfg: ExperimentConfig,
+    data: Any,
+    methods: dict[str, dict[str, Any]],
+    tasks: list[Any],
+    results: dict[str, Any],
+) -> dict[str, Any]:
     """The results document of the cells finished so far (see the module docstring)."""
     splits = [t.split for t in data.tests]
     rows = []
     g = cfg.grid
     for row in corruptions(g.table, g.kappa, g.factor):
+
         def cells(method: str, slug: str = row.slug) -> list[str]:
             return [f"{slug}/{method}/s{s}" for s in g.seeds]
 
@@ -79,21 +99,46 @@ def aggregate_results(cfg: ExperimentConfig, data: Any, methods: dict[str, dict[
     ev, tr = cfg.evaluate, cfg.train
     steps = sorted({r["train"]["steps"] for r in results.values()})
     return {
-        "kind": RESULTS_KIND, "schema_version": RESULTS_SCHEMA_VERSION, "name": cfg.name, "table": g.table,
-        "interval": {"level": LEVEL, "method": "Student t over seeds: mean ± t·s/√n; n = 1: spread undefined"},
-        "baseline": g.baseline, "seeds": list(g.seeds), "splits": splits,
+        "kind": RESULTS_KIND,
+        "schema_version": RESULTS_SCHEMA_VERSION,
+        "name": cfg.name,
+        "table": g.table,
+        "interval": {
+            "level": LEVEL,
+            "method": "Student t over seeds: mean ± t·s/√n; n = 1: spread undefined",
+        },
+        "baseline": g.baseline,
+        "seeds": list(g.seeds),
+        "splits": splits,
         "cells": {"total": len(tasks), "done": len(results)},
-        "data": data.to_json(), "test_views": views,
-        "evaluation": {"views": None if ev.views is None else list(ev.views), "physics_top_k": ev.physics.top_k,
-                       "physics_ap": ev.physics.physics_ap, "trial": ev.physics.trial},
-        "training": {"net": tr.net_config.name, "epochs": tr.epochs, "steps": steps, "lr_schedule": cfg.lr_schedule,
-                     "batch_size": tr.batch_size, "score": tr.score},
-        "methods": methods, "rows": rows,
+        "data": data.to_json(),
+        "test_views": views,
+        "evaluation": {
+            "views": None if ev.views is None else list(ev.views),
+            "physics_top_k": ev.physics.top_k,
+            "physics_ap": ev.physics.physics_ap,
+            "trial": ev.physics.trial,
+        },
+        "training": {
+            "net": tr.net_config.name,
+            "epochs": tr.epochs,
+            "steps": steps,
+            "lr_schedule": cfg.lr_schedule,
+            "batch_size": tr.batch_size,
+            "score": tr.score,
+        },
+        "methods": methods,
+        "rows": rows,
         # Per finished cell: its key (the hash of its inputs), the training it ran and the digest of its
         # evaluations, so that two runs of one experiment can be compared cell by cell.
-        "finished": {cid: {"key": r["key"], "train": r["train"],
-                           "digests": {s: r["metrics"][s]["digest"] for s in splits}}
-                     for cid, r in sorted(results.items())},
+        "finished": {
+            cid: {
+                "key": r["key"],
+                "train": r["train"],
+                "digests": {s: r["metrics"][s]["digest"] for s in splits},
+            }
+            for cid, r in sorted(results.items())
+        },
     }
 
 
@@ -110,7 +155,11 @@ def _cell_text(iv: dict[str, Any], n_row: int, paired: bool = False) -> str:
     if iv["half_width"] is None:
         text = f"{iv['mean']:+.2f} (±undef.)" if paired else f"{iv['mean']:.2f} (±undef.)"
     else:
-        text = f"{iv['mean']:+.2f} ± {iv['half_width']:.2f}" if paired else f"{iv['mean']:.2f} ± {iv['half_width']:.2f}"
+        text = (
+            f"{iv['mean']:+.2f} ± {iv['half_width']:.2f}"
+            if paired
+            else f"{iv['mean']:.2f} ± {iv['half_width']:.2f}"
+        )
     if paired and iv.get("sign") not in (None, "undefined"):
         text += f" ({iv['sign']})"
     return text + (f" [n={iv['n']}]" if iv["n"] != n_row else "")
@@ -119,7 +168,10 @@ def _cell_text(iv: dict[str, Any], n_row: int, paired: bool = False) -> str:
 def _table(doc: dict[str, Any], metrics: tuple[str, ...], paired: bool) -> list[str]:
     kcols = ["κ1"] if doc["table"] == "missing" else ["κ2", "ε"]
     head = kcols + ["method", "n"] + [f"{s} {HEADER[m]}" for s in doc["splits"] for m in metrics]
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * (len(kcols) + 1) + ["---:"] * (len(head) - len(kcols) - 1)) + "|"]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join(["---"] * (len(kcols) + 1) + ["---:"] * (len(head) - len(kcols) - 1)) + "|",
+    ]
     for r in doc["rows"]:
         if paired and "paired" not in r:
             continue
@@ -134,32 +186,57 @@ def _table(doc: dict[str, Any], metrics: tuple[str, ...], paired: bool) -> list[
 
 
 def markdown(doc: dict[str, Any]) -> str:
-    """table.md: the tables in the paper's layout, the physics columns, the paired differences, the methods."""
+    """table.md: the paper's layout, the physics columns, the paired differences and the methods."""
     from simgrasp.experiment.methods import describe_params
 
     tv = doc["test_views"]
     ev, tr = doc["evaluation"], doc["training"]
-    sizes = ", ".join(f"{s} {tv[s]['scenes']} scenes / {tv[s]['views'] if tv[s]['views'] is not None else '?'} views"
-                      for s in doc["splits"])
-    lines = [f"# {doc['name']}: {TITLES[doc['table']]}", "",
-             f"Cells finished: {doc['cells']['done']} / {doc['cells']['total']}. Each entry: mean ± half-width of "
-             f"the {100 * doc['interval']['level']:g} % Student-t interval over seeds (n = seeds finished; "
-             "[n=k] where a metric is defined for fewer; '±undef.' where n = 1: one seed has no spread).",
-             f"Test sets: {sizes}. Seeds: {doc['seeds']} (a seed fixes the overlay, the initialisation and the "
-             "sample order; intervals cover that randomness on these fixed test views, not test-scene sampling).",
-             f"Training: `{tr['net']}` network, {tr['epochs']} epochs ({', '.join(map(str, tr['steps'])) or '?'} "
-             f"steps), lr schedule `{tr['lr_schedule']}`, batch {tr['batch_size']}, score labels `{tr['score']}` "
-             "(the score the overlays corrupt).",
-             f"Physics: the top {ev['physics_top_k']} grasps of each view executed in MuJoCo (`{ev['trial']}` "
-             f"trials); top-k success in percent; physics AP over k ≤ {ev['physics_top_k']}.", "",
-             "## AP (graspnetAPI protocol, percent)", "", *_table(doc, tuple(k for k, _ in AP_METRICS), False), "",
-             "## Physics on the same test views", "", *_table(doc, tuple(k for k, _ in PHYSICS_METRICS), False), "",
-             f"## Paired differences: method − {doc['baseline']} on the same seeds", "",
-             "Sign: + or − when the whole 95 % interval of the per-seed differences lies on that side of 0, "
-             "otherwise 'not resolved'.", "",
-             *_table(doc, tuple(k for k, _ in AP_METRICS), True), "",
-             *_table(doc, tuple(k for k, _ in PHYSICS_METRICS), True), "",
-             "## Methods (resolved loss parameters)", "", "| method | parameters | what |", "|---|---|---|"]
+    sizes = ", ".join(
+        f"{s} {tv[s]['scenes']} scenes / {tv[s]['views'] if tv[s]['views'] is not None else '?'} views"
+        for s in doc["splits"]
+    )
+    steps = ", ".join(map(str, tr["steps"])) or "?"
+    intro = [
+        (f"Cells finished: {doc['cells']['done']} / {doc['cells']['total']}. Each entry: mean ± half-width "
+         f"of the {100 * doc['interval']['level']:g} % Student-t interval over seeds (n = seeds finished; "
+         "[n=k] where a metric is defined for fewer; '±undef.' where n = 1: one seed has no spread)."),
+        (f"Test sets: {sizes}. Seeds: {doc['seeds']} (a seed fixes the overlay, the initialisation and "
+         "the sample order; intervals cover that randomness on these fixed test views, not test-scene "
+         "sampling)."),
+        (f"Training: `{tr['net']}` network, {tr['epochs']} epochs ({steps} steps), lr schedule "
+         f"`{tr['lr_schedule']}`, batch {tr['batch_size']}, score labels `{tr['score']}` (the score the "
+         "overlays corrupt)."),
+        (f"Physics: the top {ev['physics_top_k']} grasps of each view executed in MuJoCo (`{ev['trial']}` "
+         f"trials); top-k success in percent; physics AP over k ≤ {ev['physics_top_k']}."),
+    ]
+    sign = ("Sign: + or − when the whole 95 % interval of the per-seed differences lies on that side of 0, "
+            "otherwise 'not resolved'.")
+    lines = [
+        f"# {doc['name']}: {TITLES[doc['table']]}",
+        "",
+        *intro,
+        "",
+        "## AP (graspnetAPI protocol, percent)",
+        "",
+        *_table(doc, tuple(k for k, _ in AP_METRICS), False),
+        "",
+        "## Physics on the same test views",
+        "",
+        *_table(doc, tuple(k for k, _ in PHYSICS_METRICS), False),
+        "",
+        f"## Paired differences: method − {doc['baseline']} on the same seeds",
+        "",
+        sign,
+        "",
+        *_table(doc, tuple(k for k, _ in AP_METRICS), True),
+        "",
+        *_table(doc, tuple(k for k, _ in PHYSICS_METRICS), True),
+        "",
+        "## Methods (resolved loss parameters)",
+        "",
+        "| method | parameters | what |",
+        "|---|---|---|",
+    ]
     for name, rec in doc["methods"].items():
         lines.append(f"| {name} | {describe_params(rec)} | {rec['summary']} |")
     return "\n".join(lines) + "\n"
@@ -169,8 +246,27 @@ def csv_text(doc: dict[str, Any]) -> str:
     """table.csv: one line per (row, method, split, metric) with the interval and the paired difference."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["table", "kappa", "factor", "method", "split", "metric", "n", "mean", "half_width", "low", "high",
-                "values", "paired_n", "paired_mean", "paired_half_width", "paired_sign", "loss_params"])
+    w.writerow(
+        [
+            "table",
+            "kappa",
+            "factor",
+            "method",
+            "split",
+            "metric",
+            "n",
+            "mean",
+            "half_width",
+            "low",
+            "high",
+            "values",
+            "paired_n",
+            "paired_mean",
+            "paired_half_width",
+            "paired_sign",
+            "loss_params",
+        ]
+    )
     from simgrasp.experiment.methods import describe_params
 
     for r in doc["rows"]:
@@ -180,10 +276,27 @@ def csv_text(doc: dict[str, Any]) -> str:
                 iv = r["metrics"][s][m]
                 pd = r.get("paired", {}).get(s, {}).get(m, {})
                 vals = ";".join(f"{k}:{v}" for k, v in iv["values"].items())
-                w.writerow([doc["table"], c["kappa"], "" if c["factor"] is None else c["factor"], r["method"], s, m,
-                            iv["n"], _num(iv["mean"]), _num(iv["half_width"]), _num(iv["low"]), _num(iv["high"]),
-                            vals, pd.get("n", ""), _num(pd.get("mean")), _num(pd.get("half_width")),
-                            pd.get("sign", ""), describe_params(doc["methods"][r["method"]])])
+                w.writerow(
+                    [
+                        doc["table"],
+                        c["kappa"],
+                        "" if c["factor"] is None else c["factor"],
+                        r["method"],
+                        s,
+                        m,
+                        iv["n"],
+                        _num(iv["mean"]),
+                        _num(iv["half_width"]),
+                        _num(iv["low"]),
+                        _num(iv["high"]),
+                        vals,
+                        pd.get("n", ""),
+                        _num(pd.get("mean")),
+                        _num(pd.get("half_width")),
+                        pd.get("sign", ""),
+                        describe_params(doc["methods"][r["method"]]),
+                    ]
+                )
     return buf.getvalue()
 
 
@@ -191,8 +304,15 @@ def _num(x: Any) -> str:
     return "" if x is None else repr(float(x))
 
 
-def write_aggregate(out: Path, cfg: ExperimentConfig, data: Any, methods: dict[str, dict[str, Any]],
-                    tasks: list[Any], results: dict[str, Any], plot: bool = True) -> dict[str, str]:
+def write_aggregate(
+    out: Path,
+    cfg: ExperimentConfig,
+    data: Any,
+    methods: dict[str, dict[str, Any]],
+    tasks: list[Any],
+    results: dict[str, Any],
+    plot: bool = True,
+) -> dict[str, str]:
     """Write results.json, table.md, table.csv (and table.png) into `out` atomically; returns their paths."""
     doc = aggregate_results(cfg, data, methods, tasks, results)
     out = Path(out)

@@ -59,8 +59,11 @@ def corruptions(table: str, kappa: tuple[float, ...], factor: tuple[float, ...])
     if table == "missing":
         rows += [Corruption(f"missing-{k:g}", "missing", float(k)) for k in sorted(kappa)]
     else:
-        rows += [Corruption(f"noisy-{k:g}x{e:g}", "noisy", float(k), float(e))
-                 for k in sorted(kappa) for e in sorted(factor)]
+        rows += [
+            Corruption(f"noisy-{k:g}x{e:g}", "noisy", float(k), float(e))
+            for k in sorted(kappa)
+            for e in sorted(factor)
+        ]
     return rows
 
 
@@ -126,8 +129,12 @@ def _evaluate_split(task: CellTask, d: Path, test: Any) -> dict[str, Any]:
     p = d / f"eval_{test.split}.json"
     doc = json.loads(p.read_text()) if p.is_file() else None
     if doc is None or doc.get("cell_key") != task.key:
-        doc = json_safe({**evaluate_run(d / "run", test, task.eval_config, task.planner, task.cell_id),
-                         "cell_key": task.key})
+        doc = json_safe(
+            {
+                **evaluate_run(d / "run", test, task.eval_config, task.planner, task.cell_id),
+                "cell_key": task.key,
+            }
+        )
         atomic_write_json(p, doc)
     return {**cell_metrics(doc, test.split), "digest": scenes_digest(doc)}
 
@@ -140,18 +147,34 @@ def run_cell(task: CellTask) -> dict[str, Any]:
     if done is not None:
         return done
     d = _start(task)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     summary = train_run(task.train_dataset, task.train_config, d / "run")
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     metrics = {t.split: _evaluate_split(task, d, t) for t in task.tests}
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     views = sum(m["views"] for m in metrics.values())
-    timing = {"train_s": t1 - t0, "evaluate_s": t2 - t1, "views": views, "steps": summary.get("steps")}
+    # CPU seconds of this process (all its threads): the cost without other jobs' contention.
+    timing = {
+        "train_s": t1 - t0,
+        "evaluate_s": t2 - t1,
+        "train_cpu_s": c1 - c0,
+        "evaluate_cpu_s": c2 - c1,
+        "views": views,
+        "steps": summary.get("steps"),
+    }
     atomic_write_json(d / "timing.json", timing)
     last = summary.get("last") or {}
-    result = {"cell": task.cell_id, "key": task.key, "metrics": metrics,
-              "train": {"epochs": summary.get("epochs"), "steps": summary.get("steps"), "loss": last.get("loss"),
-                        "objectness_acc": last.get("objectness_acc")}}
+    result = {
+        "cell": task.cell_id,
+        "key": task.key,
+        "metrics": metrics,
+        "train": {
+            "epochs": summary.get("epochs"),
+            "steps": summary.get("steps"),
+            "loss": last.get("loss"),
+            "objectness_acc": last.get("objectness_acc"),
+        },
+    }
     atomic_write_json(d / RESULT, result)
     return result
 
@@ -163,5 +186,10 @@ def run_cell_safely(task: CellTask) -> dict[str, Any]:
         res = run_cell(task)
         return {"status": "done", "cell": task.cell_id, "result": res, "wall_s": time.perf_counter() - t0}
     except Exception as exc:  # noqa: BLE001 - one failing cell is reported and counted; the grid goes on
-        return {"status": "failed", "cell": task.cell_id, "reason": f"{type(exc).__name__}: {exc}",
-                "traceback": traceback.format_exc(), "wall_s": time.perf_counter() - t0}
+        return {
+            "status": "failed",
+            "cell": task.cell_id,
+            "reason": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(),
+            "wall_s": time.perf_counter() - t0,
+        }

@@ -98,12 +98,16 @@ class DataSpec:
         if bad or not self.splits:
             raise ConfigError(f"[dataset] splits = {list(self.splits)}: use a subset of {list(SPLITS)}")
         if self.train is None and self.test:
-            raise ConfigError("[dataset]: test datasets are given but no train dataset; give both, or neither to "
-                              "generate them")
+            raise ConfigError(
+                "[dataset]: test datasets are given but no train dataset; give both, or neither to "
+                "generate them"
+            )
         if self.train is not None:
             if not self.test:
-                raise ConfigError("[dataset]: train is given; add [dataset.test] with a scenes dataset per split "
-                                  "(seen = ..., similar = ..., novel = ...)")
+                raise ConfigError(
+                    "[dataset]: train is given; add [dataset.test] with a scenes dataset per split "
+                    "(seen = ..., similar = ..., novel = ...)"
+                )
             bad = [s for s, _ in self.test if s not in SPLITS]
             if bad:
                 raise ConfigError(f"[dataset.test]: unknown split {bad[0]!r}; use {', '.join(SPLITS)}")
@@ -133,9 +137,12 @@ class GridSpec:
         if self.table not in TABLES:
             raise ConfigError(f"table = {self.table!r}: use one of {', '.join(TABLES)}")
         if not self.kappa or any(not 0.0 < float(k) <= 1.0 for k in self.kappa):
-            raise ConfigError(f"[grid] kappa = {list(self.kappa)}: give fractions in (0, 1] (the clean row is "
-                              "always added)")
-        if self.table == "noisy" and (not self.factor or any(not 0.0 <= float(e) <= 1.0 for e in self.factor)):
+            raise ConfigError(
+                f"[grid] kappa = {list(self.kappa)}: give fractions in (0, 1] (the clean row is always added)"
+            )
+        if self.table == "noisy" and (
+            not self.factor or any(not 0.0 <= float(e) <= 1.0 for e in self.factor)
+        ):
             raise ConfigError(f"[grid] factor = {list(self.factor)}: table 'noisy' needs factors ε in [0, 1]")
         if self.table == "missing" and self.factor:
             raise ConfigError("[grid] factor is for table = 'noisy'; remove it for 'missing'")
@@ -146,7 +153,9 @@ class GridSpec:
         for m in self.methods:
             get_method(m)
         if self.baseline not in self.methods:
-            raise ConfigError(f"[grid] baseline = {self.baseline!r} must be one of the methods {list(self.methods)}")
+            raise ConfigError(
+                f"[grid] baseline = {self.baseline!r} must be one of the methods {list(self.methods)}"
+            )
         unknown = [n for n, _ in self.method_params if n not in self.methods]
         if unknown:
             raise ConfigError(f"[methods.{unknown[0]}]: not a method of [grid] methods {list(self.methods)}")
@@ -196,7 +205,9 @@ def _data_spec(doc: dict[str, Any], src: str) -> DataSpec:
     known = {f.name for f in dataclasses.fields(DataSpec)} - set(kw)
     bad = sorted(set(d) - known)
     if bad:
-        raise ConfigError(f"{src}: unknown field 'dataset.{bad[0]}'; known fields: {', '.join(sorted(known))}")
+        raise ConfigError(
+            f"{src}: unknown field 'dataset.{bad[0]}'; known fields: {', '.join(sorted(known))}"
+        )
     kw.update({k: _tupled(v) for k, v in d.items()})
     return DataSpec(**kw)
 
@@ -230,12 +241,15 @@ def _train_config(doc: dict[str, Any], src: str) -> tuple[Any, str]:
         raise ConfigError(f"{src}: train.lr_schedule = {schedule!r}; use one of {', '.join(LR_SCHEDULES)}")
     fixed = sorted(set(d) & set(CELL_TRAIN_FIELDS))
     if fixed:
-        raise ConfigError(f"{src}: train.{fixed[0]} is set per cell by the experiment (methods, seeds, overlays); "
-                          "remove it")
+        raise ConfigError(
+            f"{src}: train.{fixed[0]} is set per cell by the experiment (methods, seeds, overlays); remove it"
+        )
     epochs = int(d.pop("epochs", 8))
     net: Any = base_net
     if net_over:
-        net_over.setdefault("name", f"{base_net}-custom")  # tables name the network; a changed one is not `cpu`
+        net_over.setdefault(
+            "name", f"{base_net}-custom"
+        )  # tables name the network; a changed one is not `cpu`
         net = replace_fields(get_config(base_net), net_over, f"{src} [train.net]")
     cfg = replace_fields(TrainConfig(net=net, threads=1), d, f"{src} [train]")
     return cfg.scaled_to(epochs, decay=schedule), schedule
@@ -248,10 +262,14 @@ def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, A
     planner = _take(d, "planner", f"{src} [evaluate]")
     bad = sorted(set(planner) - set(PLANNER_FIELDS))
     if bad:
-        raise ConfigError(f"{src}: unknown field 'evaluate.planner.{bad[0]}'; known: {', '.join(PLANNER_FIELDS)}")
+        raise ConfigError(
+            f"{src}: unknown field 'evaluate.planner.{bad[0]}'; known: {', '.join(PLANNER_FIELDS)}"
+        )
     if "clutter" in d.get("modes", ()):
-        raise ConfigError(f"{src}: evaluate.modes: clutter removal is not part of the experiment tables; use "
-                          "analytic and physics")
+        raise ConfigError(
+            f"{src}: evaluate.modes: clutter removal is not part of the experiment tables; use "
+            "analytic and physics"
+        )
     if "split" in d:
         raise ConfigError(f"{src}: evaluate.split is set per test dataset by the experiment; remove it")
     if d.get("views") == "all":
@@ -260,7 +278,9 @@ def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, A
     return replace_fields(base, d, f"{src} [evaluate]"), _pairs(planner)
 
 
-def experiment_from_dict(doc: Mapping[str, Any], source: str = "experiment", base_dir: str | Path = ".") -> ExperimentConfig:
+def experiment_from_dict(
+    doc: Mapping[str, Any], source: str = "experiment", base_dir: str | Path = "."
+) -> ExperimentConfig:
     """An ExperimentConfig from the parsed TOML document (see the module docstring)."""
     d = dict(doc)
     src = source
@@ -275,12 +295,23 @@ def experiment_from_dict(doc: Mapping[str, Any], source: str = "experiment", bas
     if bad:
         raise ConfigError(f"{src}: unknown field 'run.{bad[0]}'; known fields: backend, workers")
     if d:
-        raise ConfigError(f"{src}: unknown key {sorted(d)[0]!r}; known: name, table, [grid], [methods.NAME], "
-                          "[dataset], [train], [evaluate], [run]")
-    return ExperimentConfig(name=name, grid=grid, data=data, train=train, evaluate=evaluate, planner=planner,
-                            lr_schedule=schedule, workers=int(run.get("workers", 1)),
-                            backend=str(run.get("backend", "process")), source=str(source),
-                            base_dir=str(Path(base_dir)))
+        raise ConfigError(
+            f"{src}: unknown key {min(d)!r}; known: name, table, [grid], [methods.NAME], "
+            "[dataset], [train], [evaluate], [run]"
+        )
+    return ExperimentConfig(
+        name=name,
+        grid=grid,
+        data=data,
+        train=train,
+        evaluate=evaluate,
+        planner=planner,
+        lr_schedule=schedule,
+        workers=int(run.get("workers", 1)),
+        backend=str(run.get("backend", "process")),
+        source=str(source),
+        base_dir=str(Path(base_dir)),
+    )
 
 
 def load_experiment(path: str | Path, **overrides: Any) -> ExperimentConfig:

@@ -40,29 +40,66 @@ class Method:
     summary: str = ""
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("baseline", "baseline", table="any",
-           summary="GraspNet's loss; missing labels masked out (the paper's baseline [45])"),
-    # The paper's L_m (Eq. 1-2) for missing labels. `robust` is the registry's default variant; the
-    # others pin the pseudo-target variant by name (DESIGN section 8).
-    Method("robust", "robust", table="missing",
-           summary="paper L_m = λ1·L_w + λ2·L_u, the registry's default pseudo-target variant"),
-    Method("robust-paper", "robust", (("target", "paper"),), table="missing",
-           summary="paper L_m, ŝ from the detached prediction (the paper literally)"),
-    Method("robust-hard", "robust", (("target", "hard"),), table="missing",
-           summary="paper L_m, ŝ built on the one-hot argmax (smoothed hard pseudo-label)"),
-    Method("robust-teacher", "robust", (("target", "teacher"),), table="missing",
-           summary="paper L_m, ŝ from an EMA teacher"),
-    # The paper's L_n (Eq. 3) for noisy labels, on the OperationNet heads (angle, score, width).
-    Method("robust-noisy", "robust", (("alpha1", 1.0), ("alpha2", 1.0)), noisy_delta=0.9, table="noisy",
-           summary="paper L_n = α1·L_ce + α2·L_rce with s built on the label (δ) on OperationNet"),
-    # Reference baselines (DESIGN section 8).
-    Method("fixmatch", "fixmatch", (("gamma", 0.95),), table="missing",
-           summary="hard pseudo-labels with threshold γ (the paper's L_p, FixMatch)"),
-    Method("sce", "sce", table="noisy", summary="symmetric cross entropy (Wang et al. 2019)"),
-    Method("gce", "gce", table="noisy", summary="generalized cross entropy (Zhang & Sabuncu 2018)"),
-    Method("ls", "ls", table="noisy", summary="label smoothing"),
-)}
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "baseline",
+            "baseline",
+            table="any",
+            summary="GraspNet's loss; missing labels masked out (the paper's baseline [45])",
+        ),
+        # The paper's L_m (Eq. 1-2) for missing labels. `robust` is the registry's default variant; the
+        # others pin the pseudo-target variant by name (DESIGN section 8).
+        Method(
+            "robust",
+            "robust",
+            table="missing",
+            summary="paper L_m = λ1·L_w + λ2·L_u, the registry's default pseudo-target variant",
+        ),
+        Method(
+            "robust-paper",
+            "robust",
+            (("target", "paper"),),
+            table="missing",
+            summary="paper L_m, ŝ from the detached prediction (the paper literally)",
+        ),
+        Method(
+            "robust-hard",
+            "robust",
+            (("target", "hard"),),
+            table="missing",
+            summary="paper L_m, ŝ built on the one-hot argmax (smoothed hard pseudo-label)",
+        ),
+        Method(
+            "robust-teacher",
+            "robust",
+            (("target", "teacher"),),
+            table="missing",
+            summary="paper L_m, ŝ from an EMA teacher",
+        ),
+        # The paper's L_n (Eq. 3) for noisy labels, on the OperationNet heads (angle, score, width).
+        Method(
+            "robust-noisy",
+            "robust",
+            (("alpha1", 1.0), ("alpha2", 1.0)),
+            noisy_delta=0.9,
+            table="noisy",
+            summary="paper L_n = α1·L_ce + α2·L_rce with s built on the label (δ) on OperationNet",
+        ),
+        # Reference baselines (DESIGN section 8).
+        Method(
+            "fixmatch",
+            "fixmatch",
+            (("gamma", 0.95),),
+            table="missing",
+            summary="hard pseudo-labels with threshold γ (the paper's L_p, FixMatch)",
+        ),
+        Method("sce", "sce", table="noisy", summary="symmetric cross entropy (Wang et al. 2019)"),
+        Method("gce", "gce", table="noisy", summary="generalized cross entropy (Zhang & Sabuncu 2018)"),
+        Method("ls", "ls", table="noisy", summary="label smoothing"),
+    )
+}
 
 
 def get_method(name: str) -> Method:
@@ -80,9 +117,14 @@ def _loss_defaults(loss: str) -> dict[str, Any]:
     """
     from simgrasp import losses as L
 
-    fns = {"baseline": L.cross_entropy, "robust": L.robust_loss, "fixmatch": L.fixmatch_loss,
-           "sce": L.symmetric_cross_entropy, "gce": L.generalized_cross_entropy,
-           "ls": L.label_smoothing_cross_entropy}
+    fns = {
+        "baseline": L.cross_entropy,
+        "robust": L.robust_loss,
+        "fixmatch": L.fixmatch_loss,
+        "sce": L.symmetric_cross_entropy,
+        "gce": L.generalized_cross_entropy,
+        "ls": L.label_smoothing_cross_entropy,
+    }
     if loss not in fns or loss not in L.LOSSES:
         raise ConfigError(f"experiment: loss {loss!r} has no known parameters; losses: {sorted(L.LOSSES)}")
     out = {}
@@ -106,19 +148,32 @@ def resolve_method(method: Method | str, overrides: Mapping[str, Any] | None = N
     delta = given.pop("noisy_delta", m.noisy_delta)
     bad = sorted(set(given) - set(params))
     if bad:
-        raise ConfigError(f"experiment: method {m.name!r} (loss {m.loss!r}) has no parameter {bad[0]!r}; "
-                          f"its parameters: {', '.join(sorted(params)) or 'none'}")
+        raise ConfigError(
+            f"experiment: method {m.name!r} (loss {m.loss!r}) has no parameter {bad[0]!r}; "
+            f"its parameters: {', '.join(sorted(params)) or 'none'}"
+        )
     params.update(given)
     if delta is not None and m.loss != "robust":
-        raise ConfigError(f"experiment: method {m.name!r}: noisy_delta applies the paper's L_n of loss 'robust'")
-    return {"method": m.name, "loss": m.loss, "params": dict(sorted(params.items())),
-            "noisy_delta": None if delta is None else float(delta), "table": m.table, "summary": m.summary}
+        raise ConfigError(
+            f"experiment: method {m.name!r}: noisy_delta applies the paper's L_n of loss 'robust'"
+        )
+    return {
+        "method": m.name,
+        "loss": m.loss,
+        "params": dict(sorted(params.items())),
+        "noisy_delta": None if delta is None else float(delta),
+        "table": m.table,
+        "summary": m.summary,
+    }
 
 
 def train_fields(record: Mapping[str, Any]) -> dict[str, Any]:
     """The `TrainConfig` fields of a resolved method record (loss, loss_params, noisy_delta)."""
-    return {"loss": record["loss"], "loss_params": tuple(sorted(record["params"].items())),
-            "noisy_delta": record["noisy_delta"]}
+    return {
+        "loss": record["loss"],
+        "loss_params": tuple(sorted(record["params"].items())),
+        "noisy_delta": record["noisy_delta"],
+    }
 
 
 def describe_params(record: Mapping[str, Any]) -> str:

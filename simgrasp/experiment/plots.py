@@ -57,11 +57,21 @@ def plot_results(doc: dict[str, Any], path: str | Path, dpi: int = 100) -> str:
                 ci = [p for p in pts if p[2] is not None]
                 one = [p for p in pts if p[2] is None]
                 if ci:
-                    handles[m] = ax.errorbar([p[0] for p in ci], [p[1] for p in ci], yerr=[p[2] for p in ci],
-                                             fmt="o", color=c, capsize=3, ms=5, lw=1.2)
+                    handles[m] = ax.errorbar(
+                        [p[0] for p in ci],
+                        [p[1] for p in ci],
+                        yerr=[p[2] for p in ci],
+                        fmt="o",
+                        color=c,
+                        capsize=3,
+                        ms=5,
+                        lw=1.2,
+                    )
                 if one:  # one seed: the mean alone, hollow (no interval exists)
                     h = ax.plot([p[0] for p in one], [p[1] for p in one], "o", mfc="none", color=c, ms=6)[0]
                     handles.setdefault(m, h)
+            lows = [r["metrics"][split][metric]["low"] for r in doc["rows"]]
+            ax.set_ylim(bottom=min([0.0] + [x for x in lows if x is not None]))  # percentages: from 0
             ax.set_xticks(range(len(groups)), groups, fontsize=8)
             ax.set_xlim(-0.6, len(groups) - 0.4)
             ax.grid(axis="y", alpha=0.3)
@@ -70,11 +80,19 @@ def plot_results(doc: dict[str, Any], path: str | Path, dpi: int = 100) -> str:
             if j == 0:
                 ax.set_ylabel(ylabel)
     n = sorted({len(r["seeds_done"]) for r in doc["rows"]})
-    fig.suptitle(f"{doc['name']}: mean ± 95 % CI over seeds (n = {'/'.join(map(str, n))}; hollow: n = 1) — "
-                 f"{doc['cells']['done']}/{doc['cells']['total']} cells", fontsize=12)
+    fig.suptitle(
+        f"{doc['name']}: mean ± 95 % CI over seeds (n = {'/'.join(map(str, n))}; hollow: n = 1) — "
+        f"{doc['cells']['done']}/{doc['cells']['total']} cells",
+        fontsize=12,
+    )
     if handles:
-        fig.legend([handles[m] for m in methods if m in handles], [m for m in methods if m in handles],
-                   loc="lower center", ncol=min(len(methods), 6), frameon=False)
+        fig.legend(
+            [handles[m] for m in methods if m in handles],
+            [m for m in methods if m in handles],
+            loc="lower center",
+            ncol=min(len(methods), 6),
+            frameon=False,
+        )
     fig.tight_layout(rect=(0, 0.06, 1, 0.95))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})

@@ -28,7 +28,14 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.experiment.cells import CellTask, Corruption, cell_key, corruptions, read_result, run_cell_safely
+from simgrasp.experiment.cells import (
+    CellTask,
+    Corruption,
+    cell_key,
+    corruptions,
+    read_result,
+    run_cell_safely,
+)
 from simgrasp.experiment.config import ExperimentConfig
 from simgrasp.experiment.methods import resolve_method, train_fields
 from simgrasp.io.atomic import atomic_write_json
@@ -57,8 +64,12 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
-def map_cells(fn: Callable[[CellTask], dict[str, Any]], tasks: Iterable[CellTask], workers: int,
-              backend: str = "process") -> Iterator[dict[str, Any]]:
+def map_cells(
+    fn: Callable[[CellTask], dict[str, Any]],
+    tasks: Iterable[CellTask],
+    workers: int,
+    backend: str = "process",
+) -> Iterator[dict[str, Any]]:
     """`fn(task)` for every task, yielded as they finish, at most `workers` at once.
 
     backend "process": the bounded process pool of `simgrasp.core.parallel` (in this process for one
@@ -73,8 +84,10 @@ def map_cells(fn: Callable[[CellTask], dict[str, Any]], tasks: Iterable[CellTask
     if backend != "process":
         backend_map = getattr(parallel, "parallel_map", None)
         if backend_map is None:
-            raise ConfigError(f"backend {backend!r} needs simgrasp.core.parallel.parallel_map (the scale-out "
-                              "issue); use backend = 'process'")
+            raise ConfigError(
+                f"backend {backend!r} needs simgrasp.core.parallel.parallel_map (the scale-out "
+                "issue); use backend = 'process'"
+            )
         yield from backend_map(fn, tasks, workers=workers, backend=backend, initializer=_init_worker)
         return
     with parallel.process_pool(workers, _init_worker) as pool:
@@ -94,29 +107,59 @@ def _physics_threads(evaluate: Any, workers: int) -> Any:
     return dataclasses.replace(evaluate, physics=dataclasses.replace(evaluate.physics, threads=threads))
 
 
-def build_tasks(cfg: ExperimentConfig, out: Path, data: Any, overlays: dict[tuple[str, int], dict[str, Any]],
-                methods: dict[str, dict[str, Any]], workers: int) -> list[CellTask]:
+def build_tasks(
+    cfg: ExperimentConfig,
+    out: Path,
+    data: Any,
+    overlays: dict[tuple[str, int], dict[str, Any]],
+    methods: dict[str, dict[str, Any]],
+    workers: int,
+) -> list[CellTask]:
     """Every cell of the grid with its resolved inputs and key, ordered seed, corruption, method."""
+    from simgrasp.experiment.stages import planner_record, versions
     from simgrasp.train.loop import resolved
 
     tasks = []
+    vers = versions()
     ev = _physics_threads(cfg.evaluate, workers)
     for seed in cfg.grid.seeds:
         for row in corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor):
             ov = overlays.get((row.slug, seed))
             for name in cfg.grid.methods:
                 rec = methods[name]
-                tc = cfg.train.replace(**train_fields(rec), seed=int(seed), threads=1,
-                                       corruption=None if ov is None else ov["name"])
+                tc = cfg.train.replace(
+                    **train_fields(rec),
+                    seed=int(seed),
+                    threads=1,
+                    corruption=None if ov is None else ov["name"],
+                )
                 train_doc = resolved(tc, _data_config(tc))
                 planner = {**dict(cfg.planner), "seed": int(seed), "threads": 1}
-                inputs = {"dataset": data.to_json(), "corruption": row.to_json(),
-                          "overlay": None if ov is None else {k: ov[k] for k in ("config", "seed", "hash")},
-                          "method": rec, "seed": int(seed), "train": train_doc,
-                          "evaluate": _eval_inputs(cfg.evaluate), "planner": planner}
+                inputs = {
+                    "dataset": data.to_json(),
+                    "corruption": row.to_json(),
+                    "overlay": None if ov is None else {k: ov[k] for k in ("config", "seed", "hash")},
+                    "method": rec,
+                    "seed": int(seed),
+                    "train": train_doc,
+                    "evaluate": _eval_inputs(cfg.evaluate),
+                    "planner": planner_record(planner),
+                    "versions": vers,
+                }
                 cid = f"{row.slug}/{name}/s{seed}"
-                tasks.append(CellTask(cid, str(out / "cells" / row.slug / name / f"s{seed}"), cell_key(inputs),
-                                      inputs, data.train, tc, ev, planner, data.tests))
+                tasks.append(
+                    CellTask(
+                        cid,
+                        str(out / "cells" / row.slug / name / f"s{seed}"),
+                        cell_key(inputs),
+                        inputs,
+                        data.train,
+                        tc,
+                        ev,
+                        planner,
+                        data.tests,
+                    )
+                )
     return tasks
 
 
@@ -126,8 +169,9 @@ def _data_config(tc: Any) -> Any:
     return data_config(tc)
 
 
-def _overlays(cfg: ExperimentConfig, data: Any, rows: list[Corruption],
-              say: Callable[[str], None]) -> dict[tuple[str, int], dict[str, Any]]:
+def _overlays(
+    cfg: ExperimentConfig, data: Any, rows: list[Corruption], say: Callable[[str], None]
+) -> dict[tuple[str, int], dict[str, Any]]:
     from simgrasp.experiment.stages import ensure_overlay, overlay_name
     from simgrasp.io.hashing import sha256_json
 
@@ -136,18 +180,22 @@ def _overlays(cfg: ExperimentConfig, data: Any, rows: list[Corruption],
         if row.model is None:
             continue
         for seed in cfg.grid.seeds:
-            digest = sha256_json({"model": row.model, "params": row.params, "seed": seed,
-                                  "score_source": cfg.train.score})
+            digest = sha256_json(
+                {"model": row.model, "params": row.params, "seed": seed, "score_source": cfg.train.score}
+            )
             name = overlay_name(row.slug, seed, digest)
-            out[(row.slug, seed)] = ensure_overlay(data.train, row.model, row.params, int(seed),
-                                                   cfg.train.score, name)
-        say(f"overlays: {row.slug} x {len(cfg.grid.seeds)} seed(s), achieved ratios "
-            f"{out[(row.slug, cfg.grid.seeds[0])]['ratios']}")
+            out[(row.slug, seed)] = ensure_overlay(
+                data.train, row.model, row.params, int(seed), cfg.train.score, name
+            )
+        say(
+            f"overlays: {row.slug} x {len(cfg.grid.seeds)} seed(s), achieved ratios "
+            f"{out[(row.slug, cfg.grid.seeds[0])]['ratios']}"
+        )
     return out
 
 
 def _fmt_s(s: float) -> str:
-    s = int(round(s))
+    s = round(s)
     return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
 
 
@@ -169,8 +217,12 @@ class _Progress:
         self.say(f"cells {self.done}/{self.total}: {rec['cell']} {what} in {_fmt_s(rec['wall_s'])}; {eta}")
 
 
-def run_experiment(cfg: ExperimentConfig, out: str | Path, workers: int | None = None,
-                   progress: Callable[[str], None] | None = None) -> ExperimentReport:
+def run_experiment(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    workers: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ExperimentReport:
     """Run (or resume) experiment `cfg` into `out`; see the module docstring."""
     from simgrasp.experiment.aggregate import write_aggregate
     from simgrasp.experiment.stages import prepare_data
@@ -186,16 +238,24 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, workers: int | None =
     data = prepare_data(cfg, out / "data", workers=workers, say=say)
     rows = corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor)
     overlays = _overlays(cfg, data, rows, say)
-    atomic_write_json(out / "experiment.json", {
-        "kind": "experiment", "config": config_to_dict(dataclasses.replace(cfg, extra={})),
-        "methods": methods, "data": data.to_json(),
-        "overlays": {f"{k[0]}/s{k[1]}": v for k, v in sorted(overlays.items())}})
+    atomic_write_json(
+        out / "experiment.json",
+        {
+            "kind": "experiment",
+            "config": config_to_dict(dataclasses.replace(cfg, extra={})),
+            "methods": methods,
+            "data": data.to_json(),
+            "overlays": {f"{k[0]}/s{k[1]}": v for k, v in sorted(overlays.items())},
+        },
+    )
     tasks = build_tasks(cfg, out, data, overlays, methods, workers)
     results = {t.cell_id: r for t in tasks if (r := read_result(t.directory, t.key)) is not None}
     rep = ExperimentReport(out, total=len(tasks), reused=len(results))
     todo = [t for t in tasks if t.cell_id not in results]
-    say(f"cells: {len(tasks)} in the grid, {len(results)} already finished, {len(todo)} to run on {workers} "
-        f"worker(s)")
+    say(
+        f"cells: {len(tasks)} in the grid, {len(results)} already finished, {len(todo)} to run on {workers} "
+        f"worker(s)"
+    )
     rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=False)
     prog = _Progress(len(tasks), len(results), workers, say)
     log: dict[str, Any] = {"workers": workers, "reused": sorted(results), "cells": {}}
@@ -217,8 +277,10 @@ def run_experiment(cfg: ExperimentConfig, out: str | Path, workers: int | None =
     rep.wall_s = time.perf_counter() - t_start
     log["wall_s"] = rep.wall_s
     atomic_write_json(out / "run.json", log)
-    say(f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed) in "
-        f"{_fmt_s(rep.wall_s)}; tables in {rep.files.get('table')}")
+    say(
+        f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed) in "
+        f"{_fmt_s(rep.wall_s)}; tables in {rep.files.get('table')}"
+    )
     return rep
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,8 +54,10 @@ class Data:
 
     def to_json(self) -> dict[str, Any]:
         """Hashes and sizes only (no paths: results do not depend on where the data lives)."""
-        return {"train": {"hash": self.train_hash, "scenes": self.train_scenes},
-                "test": {t.split: {"hash": t.hash, "scenes": t.scenes} for t in self.tests}}
+        return {
+            "train": {"hash": self.train_hash, "scenes": self.train_scenes},
+            "test": {t.split: {"hash": t.hash, "scenes": t.scenes} for t in self.tests},
+        }
 
 
 def _scenes_toml(spec: str, base_dir: Path) -> Path:
@@ -66,8 +69,10 @@ def _scenes_toml(spec: str, base_dir: Path) -> Path:
         return p
     repo = Path(__file__).resolve().parents[2] / "scenes" / f"{spec}.toml"
     if not repo.is_file():
-        raise ConfigError(f"[dataset] scenes = {spec!r}: no scenes/{spec}.toml; give a family (pile, packed, bin) "
-                          "or a path to a scene-family TOML")
+        raise ConfigError(
+            f"[dataset] scenes = {spec!r}: no scenes/{spec}.toml; give a family (pile, packed, bin) "
+            "or a path to a scene-family TOML"
+        )
     return repo
 
 
@@ -76,8 +81,9 @@ def scenes_config(cfg: ExperimentConfig, split: str, count: int, seed: int) -> A
     from simgrasp.sensing.stage import load_stage_config
 
     d = cfg.data
-    base = load_stage_config(_scenes_toml(d.scenes, Path(cfg.base_dir)), count=count, seed=seed, views=d.views,
-                             library=d.library)
+    base = load_stage_config(
+        _scenes_toml(d.scenes, Path(cfg.base_dir)), count=count, seed=seed, views=d.views, library=d.library
+    )
     scene = replace_fields(base.scene, {**dict(d.scene), "split": split}, "[dataset.scene]")
     camera = replace_fields(base.camera, dict(d.camera), "[dataset.camera]")
     return dataclasses.replace(base, scene=scene, camera=camera, ply=False)
@@ -100,7 +106,9 @@ def _accepted(root: Path) -> int:
     return len(SceneDataset(root).scene_ids)
 
 
-def _generate(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str], None]) -> tuple[Path, dict]:
+def _generate(
+    cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str], None]
+) -> tuple[Path, dict]:
     from simgrasp.labels.stage import run_labels
     from simgrasp.sensing.stage import run_scenes
 
@@ -115,14 +123,19 @@ def _generate(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str
     for k, split in enumerate(d.splits):
         root = out / f"test_{split}"
         say(f"data: {d.test_scenes} test scenes ({split} objects) -> {root}")
-        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, workers=workers,
-                   progress=False)
+        run_scenes(
+            scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)),
+            root,
+            workers=workers,
+            progress=False,
+        )
         tests[split] = root
     return train, tests
 
 
-def prepare_data(cfg: ExperimentConfig, out: Path, workers: int = 1,
-                 say: Callable[[str], None] = lambda m: None) -> Data:
+def prepare_data(
+    cfg: ExperimentConfig, out: Path, workers: int = 1, say: Callable[[str], None] = lambda m: None
+) -> Data:
     """Generate (or resume) the experiment's datasets under `out`, or check the existing ones; hash them."""
     from simgrasp.evaluate.runner import dataset_hash as scenes_hash
     from simgrasp.evaluate.runner import select_scenes
@@ -139,21 +152,27 @@ def prepare_data(cfg: ExperimentConfig, out: Path, workers: int = 1,
         tests = {s: (Path(p) if Path(p).is_absolute() else base / p) for s, p in d.test}
     for p in (train, *tests.values()):
         if not (p / "meta.json").is_file():
-            raise DatasetError(f"{p} is not a scenes dataset (no meta.json); generate it with `simgrasp scenes` / "
-                               "`simgrasp generate`, or let the experiment generate its data")
+            raise DatasetError(
+                f"{p} is not a scenes dataset (no meta.json); generate it with `simgrasp scenes` / "
+                "`simgrasp generate`, or let the experiment generate its data"
+            )
     ids = labeled_scene_ids(train)
     if not ids:
         raise DatasetError(f"{train} has no labelled scenes; run `simgrasp label {train}` first")
     off = sorted({s.split for _, s in select_scenes(SceneDataset(train), "all", None)} - {"seen"})
     if off:
-        raise DatasetError(f"{train}: training scenes must be built from seen objects, found splits {off}; "
-                           "train on a dataset of seen-object scenes")
+        raise DatasetError(
+            f"{train}: training scenes must be built from seen objects, found splits {off}; "
+            "train on a dataset of seen-object scenes"
+        )
     t_hash = dataset_hash(train)
     sets = []
     for split in d.splits:
         root = tests[split]
         if root.resolve() == train.resolve():
-            raise ConfigError(f"[dataset.test] {split} = {root} is the training dataset; test on other scenes")
+            raise ConfigError(
+                f"[dataset.test] {split} = {root} is the training dataset; test on other scenes"
+            )
         n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.max_scenes))
         sets.append(TestSet(split, str(root), scenes_hash(root), n))
     return Data(str(train), t_hash, len(ids), tuple(sets))
@@ -163,8 +182,9 @@ def overlay_name(slug: str, seed: int, digest: str) -> str:
     return f"exp-{slug}-s{seed}-{digest[:10]}"
 
 
-def ensure_overlay(train: str | Path, model: str, params: dict[str, Any], seed: int, score_source: str,
-                   name: str) -> dict[str, Any]:
+def ensure_overlay(
+    train: str | Path, model: str, params: dict[str, Any], seed: int, score_source: str, name: str
+) -> dict[str, Any]:
     """Overlay `name` of the training set (written unless an identical one exists); returns its record:
     config, seed, achieved ratios and the hash of its files."""
     from simgrasp.corrupt import corrupt_dataset
@@ -176,11 +196,22 @@ def ensure_overlay(train: str | Path, model: str, params: dict[str, Any], seed: 
     want = config_to_dict(CorruptionConfig(model=model, params=dict(params), score_source=score_source))
     parent, _ = clean_labels_hash(train)
     meta = read_overlay_meta(train, name) if name in list_overlays(train) else None
-    if meta is None or meta.get("config") != want or meta.get("seed") != seed or meta.get("parent_hash") != parent:
-        meta = corrupt_dataset(train, name, model, dict(params), seed=seed, score_source=score_source,
-                               overwrite=True)
-    return {"name": name, "config": meta["config"], "seed": int(seed), "ratios": meta.get("ratios"),
-            "hash": overlay_hash(train, name)}
+    if (
+        meta is None
+        or meta.get("config") != want
+        or meta.get("seed") != seed
+        or meta.get("parent_hash") != parent
+    ):
+        meta = corrupt_dataset(
+            train, name, model, dict(params), seed=seed, score_source=score_source, overwrite=True
+        )
+    return {
+        "name": name,
+        "config": meta["config"],
+        "seed": int(seed),
+        "ratios": meta.get("ratios"),
+        "hash": overlay_hash(train, name),
+    }
 
 
 def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
@@ -195,7 +226,38 @@ def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]
     return json.loads(summary.read_text())
 
 
-def evaluate_run(run_dir: Path, test: TestSet, config: Any, planner: dict[str, Any], name: str) -> dict[str, Any]:
+def planner_record(planner: dict[str, Any]) -> dict[str, Any]:
+    """Every option of the network planner a cell evaluates with (GraspPlanner's defaults filled in)."""
+    import inspect
+
+    from simgrasp.train.planner import GraspPlanner
+
+    sig = inspect.signature(GraspPlanner.__init__).parameters.values()
+    out = {p.name: p.default for p in sig if p.default is not inspect.Parameter.empty}
+    out.update(planner)
+    for k in ("threads", "device"):  # where it runs, not what it plans
+        out.pop(k, None)
+    return dict(sorted(out.items()))
+
+
+def versions() -> dict[str, Any]:
+    """The format versions a cell's numbers depend on (a bump by a stage recomputes every cell)."""
+    from simgrasp import __version__
+    from simgrasp.io.labels import LABELS_SCHEMA_VERSION
+    from simgrasp.io.meta import SCHEMA_VERSION
+    from simgrasp.io.overlays import OVERLAY_SCHEMA_VERSION
+
+    return {
+        "simgrasp": __version__,
+        "labels": LABELS_SCHEMA_VERSION,
+        "overlays": OVERLAY_SCHEMA_VERSION,
+        "artifacts": SCHEMA_VERSION,
+    }
+
+
+def evaluate_run(
+    run_dir: Path, test: TestSet, config: Any, planner: dict[str, Any], name: str
+) -> dict[str, Any]:
     """The network of `run_dir` evaluated on one test split (`evaluate_dataset`); the results document."""
     from simgrasp.evaluate.planners import NetworkPlanner
     from simgrasp.evaluate.runner import evaluate_dataset
@@ -218,4 +280,4 @@ def cell_metrics(doc: dict[str, Any], split: str) -> dict[str, Any]:
     out["topk_success"] = None if rate is None else 100.0 * float(rate)
     out["phys_AP"] = ph.get("phys_AP")
     out["grasps_executed"] = ph.get("grasps_executed")
-    return {k: (None if isinstance(v, float) and v != v else v) for k, v in out.items()}
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in out.items()}

@@ -55,8 +55,15 @@ class Interval:
         return None if self.mean is None or self.half_width is None else self.mean + self.half_width
 
     def to_json(self) -> dict[str, Any]:
-        return {"n": self.n, "mean": self.mean, "half_width": self.half_width, "sd": self.sd,
-                "low": self.low, "high": self.high, "level": self.level}
+        return {
+            "n": self.n,
+            "mean": self.mean,
+            "half_width": self.half_width,
+            "sd": self.sd,
+            "low": self.low,
+            "high": self.high,
+            "level": self.level,
+        }
 
     def text(self, digits: int = 2) -> str:
         """'12.34 ± 1.20' (n >= 2), '12.34 (±undef.)' (n = 1), '–' (n = 0)."""
@@ -106,8 +113,12 @@ class Paired:
         return SIGN_NONE
 
     def to_json(self) -> dict[str, Any]:
-        return {"seeds": list(self.seeds), "differences": list(self.differences), **self.interval.to_json(),
-                "sign": self.sign}
+        return {
+            "seeds": list(self.seeds),
+            "differences": list(self.differences),
+            **self.interval.to_json(),
+            "sign": self.sign,
+        }
 
     def text(self, digits: int = 2) -> str:
         """'+1.20 ± 0.80 (+)', '-0.10 ± 0.50 (not resolved)', '+1.20 (±undef.)', '–'."""
@@ -119,10 +130,12 @@ class Paired:
         return f"{iv.mean:+.{digits}f} ± {iv.half_width:.{digits}f} ({self.sign})"
 
 
-def paired_difference(method: Mapping[int, float | None], baseline: Mapping[int, float | None],
-                      level: float = LEVEL) -> Paired:
+def paired_difference(
+    method: Mapping[int, float | None], baseline: Mapping[int, float | None], level: float = LEVEL
+) -> Paired:
     """Differences method[s] − baseline[s] over the seeds s where both are finite, with their interval."""
-    seeds = sorted(s for s in set(method) & set(baseline)
-                   if len(finite([method[s]])) and len(finite([baseline[s]])))
+    seeds = sorted(
+        s for s in set(method) & set(baseline) if len(finite([method[s]])) and len(finite([baseline[s]]))
+    )
     diffs = tuple(float(method[s]) - float(baseline[s]) for s in seeds)  # type: ignore[arg-type]
     return Paired(tuple(int(s) for s in seeds), diffs, t_interval(diffs, level))

@@ -15,14 +15,39 @@ def make_split_library(root: Path) -> Path:
 
     root = Path(root)
     recs = []
-    for k, (ext, split) in enumerate([((0.05, 0.04, 0.03), "seen"), ((0.06, 0.03, 0.03), "seen"),
-                                      ((0.08, 0.035, 0.03), "similar")]):
-        recs.append(write_object(root, f"box_{k}", "box", split, {"extents": list(ext)}, k, trimesh.creation.box(ext),
-                                 400.0, 0.6, primitive={"type": "box", "size": [e / 2 for e in ext]}))
+    for k, (ext, split) in enumerate(
+        [((0.05, 0.04, 0.03), "seen"), ((0.06, 0.03, 0.03), "seen"), ((0.08, 0.035, 0.03), "similar")]
+    ):
+        recs.append(
+            write_object(
+                root,
+                f"box_{k}",
+                "box",
+                split,
+                {"extents": list(ext)},
+                k,
+                trimesh.creation.box(ext),
+                400.0,
+                0.6,
+                primitive={"type": "box", "size": [e / 2 for e in ext]},
+            )
+        )
     for k, (r, h, split) in enumerate([(0.02, 0.05, "seen"), (0.025, 0.04, "novel")]):
         m = trimesh.creation.cylinder(radius=r, height=h, sections=32)
-        recs.append(write_object(root, f"cyl_{k}", "cylinder", split, {"radius": r, "height": h}, k, m, 500.0, 0.6,
-                                 primitive={"type": "cylinder", "size": [r, h / 2]}))
+        recs.append(
+            write_object(
+                root,
+                f"cyl_{k}",
+                "cylinder",
+                split,
+                {"radius": r, "height": h},
+                k,
+                m,
+                500.0,
+                0.6,
+                primitive={"type": "cylinder", "size": [r, h / 2]},
+            )
+        )
     write_manifest(root, recs, name="experiment-test")
     return root
 
@@ -43,24 +68,7 @@ op_hidden = 16
 """
 
 
-def tiny_experiment_toml(library: Path, cache: Path, *, kappa=(0.5,), seeds=(0, 1),
-                         methods=("baseline", "robust"), table: str = "missing", extra: str = "") -> str:
-    """A 2 x 2 x 2 grid (clean + kappa, two methods, two seeds) of tiny scenes and a tiny network."""
-    factor = "factor = [0.5]\n" if table == "noisy" else ""
-    return f"""
-name = "tiny"
-table = "{table}"
-
-[grid]
-kappa = {list(kappa)}
-{factor}seeds = {list(seeds)}
-methods = {list(methods)!r}
-baseline = "{methods[0]}"
-
-[methods.robust]
-gamma = 0.2  # an untrained net is never 95 % sure: the default gamma would leave L_u off in a 2-step run
-
-[dataset]
+GENERATE = """[dataset]
 scenes = "pile"
 seed = 3
 train_scenes = 2
@@ -89,7 +97,39 @@ n_views = 16
 n_angles = 4
 cache_dir = "{cache}"
 
-[train]
+"""
+
+
+def tiny_experiment_toml(
+    library: Path,
+    cache: Path,
+    *,
+    kappa=(0.5,),
+    seeds=(0, 1),
+    methods=("baseline", "robust"),
+    table: str = "missing",
+    dataset: str | None = None,
+) -> str:
+    """A 2 x 2 x 2 grid (clean + kappa, two methods, two seeds) of tiny scenes and a tiny network.
+
+    `dataset`: the [dataset] section (default: generate 2 training scenes and 1 test scene per split)."""
+    factor = "factor = [0.5]\n" if table == "noisy" else ""
+    if dataset is None:
+        dataset = GENERATE.format(library=library, cache=cache)
+    # An untrained net is never 95 % sure: the default gamma would leave L_u off in a 2-step run.
+    robust = "[methods.robust]\ngamma = 0.2\n" if "robust" in methods else ""
+    return f"""
+name = "tiny"
+table = "{table}"
+
+[grid]
+kappa = {list(kappa)}
+{factor}seeds = {list(seeds)}
+methods = {list(methods)!r}
+baseline = "{methods[0]}"
+
+{robust}
+{dataset}[train]
 epochs = 1
 batch_size = 2
 score = "analytic"
@@ -104,4 +144,4 @@ min_grasps = 30
 [evaluate.physics]
 top_k = 2
 physics_ap = false
-{extra}"""
+"""

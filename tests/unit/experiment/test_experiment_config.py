@@ -21,7 +21,9 @@ def test_every_method_resolves_and_builds_a_train_config():
         assert rec["method"] == name and isinstance(rec["params"], dict)
         TrainConfig(**train_fields(rec))  # the registry and TrainConfig accept it
     paper = resolve_method("robust-paper")
-    assert paper["params"]["target"] == "paper" and {"gamma", "xi", "lambda1", "lambda2"} <= set(paper["params"])
+    assert paper["params"]["target"] == "paper" and {"gamma", "xi", "lambda1", "lambda2"} <= set(
+        paper["params"]
+    )
     noisy = resolve_method("robust-noisy")
     assert noisy["noisy_delta"] == 0.9 and noisy["params"]["alpha1"] == 1.0
     assert resolve_method("sce")["params"].keys() >= {"alpha", "beta"}
@@ -34,29 +36,45 @@ def test_shipped_configs_load_with_the_papers_grids():
     t1 = load_experiment(ROOT / "experiments" / "table1.toml")
     assert t1.grid.table == "missing" and t1.grid.kappa == (0.5, 0.6, 0.7)
     assert t1.train.net_config.name == "graspnet"
-    assert [c.slug for c in corruptions("missing", t1.grid.kappa, ())] == ["clean", "missing-0.5", "missing-0.6",
-                                                                           "missing-0.7"]
+    assert [c.slug for c in corruptions("missing", t1.grid.kappa, ())] == [
+        "clean",
+        "missing-0.5",
+        "missing-0.6",
+        "missing-0.7",
+    ]
     t2 = load_experiment(ROOT / "experiments" / "table2.toml")
     rows = corruptions("noisy", t2.grid.kappa, t2.grid.factor)
-    assert [r.slug for r in rows] == ["clean", "noisy-0.5x0.5", "noisy-0.5x0.6", "noisy-0.6x0.5", "noisy-0.6x0.6"]
+    assert [r.slug for r in rows] == [
+        "clean",
+        "noisy-0.5x0.5",
+        "noisy-0.5x0.6",
+        "noisy-0.6x0.5",
+        "noisy-0.6x0.6",
+    ]
     for name in ("table1_cpu", "table2_cpu"):
         cpu = load_experiment(ROOT / "experiments" / f"{name}.toml")
         assert len(cpu.grid.seeds) >= 3 and cpu.train.net_config.name == "cpu"
         assert cpu.grid.baseline == "baseline"
 
 
-@pytest.mark.parametrize("doc, match", [
-    ({"table": "both"}, "table = 'both'"),
-    ({"grid": {"kappa": [0.5], "seed": [0]}}, "unknown field 'grid.seed'"),
-    ({"grid": {"kappa": [0.5], "methods": ["robust"], "baseline": "baseline"}}, "baseline = 'baseline' must be"),
-    ({"grid": {"kappa": [0.5], "methods": ["baseline", "nope"]}}, "unknown method 'nope'"),
-    ({"table": "noisy", "grid": {"kappa": [0.5]}}, "needs factors"),
-    ({"grid": {"kappa": [0.5]}, "train": {"loss": "robust"}}, "train.loss is set per cell"),
-    ({"grid": {"kappa": [0.5]}, "train": {"epoch": 3}}, "unknown field 'epoch'"),
-    ({"grid": {"kappa": [0.5]}, "dataset": {"train": "x"}}, "add \\[dataset.test\\]"),
-    ({"grid": {"kappa": [0.5]}, "evaluate": {"modes": ["clutter"]}}, "clutter removal is not part"),
-    ({"grid": {"kappa": [0.5]}, "methods": {"sce": {"alpha": 0.2}}}, "not a method of"),
-])
+@pytest.mark.parametrize(
+    "doc, match",
+    [
+        ({"table": "both"}, "table = 'both'"),
+        ({"grid": {"kappa": [0.5], "seed": [0]}}, "unknown field 'grid.seed'"),
+        (
+            {"grid": {"kappa": [0.5], "methods": ["robust"], "baseline": "baseline"}},
+            "baseline = 'baseline' must be",
+        ),
+        ({"grid": {"kappa": [0.5], "methods": ["baseline", "nope"]}}, "unknown method 'nope'"),
+        ({"table": "noisy", "grid": {"kappa": [0.5]}}, "needs factors"),
+        ({"grid": {"kappa": [0.5]}, "train": {"loss": "robust"}}, "train.loss is set per cell"),
+        ({"grid": {"kappa": [0.5]}, "train": {"epoch": 3}}, "unknown field 'epoch'"),
+        ({"grid": {"kappa": [0.5]}, "dataset": {"train": "x"}}, "add \\[dataset.test\\]"),
+        ({"grid": {"kappa": [0.5]}, "evaluate": {"modes": ["clutter"]}}, "clutter removal is not part"),
+        ({"grid": {"kappa": [0.5]}, "methods": {"sce": {"alpha": 0.2}}}, "not a method of"),
+    ],
+)
 def test_bad_files_name_the_key(doc, match):
     with pytest.raises(ConfigError, match=match):
         experiment_from_dict(doc, source="x.toml")

@@ -18,7 +18,9 @@ import pytest
 from simgrasp.experiment.stats import paired_difference, t_interval
 
 ROOT = Path(__file__).resolve().parents[3]
-CELLS = [f"{row}/{m}/s{s}" for s in (0, 1) for row in ("clean", "missing-0.5") for m in ("baseline", "robust")]
+CELLS = [
+    f"{row}/{m}/s{s}" for s in (0, 1) for row in ("clean", "missing-0.5") for m in ("baseline", "robust")
+]
 
 
 def _results(out: Path) -> dict:
@@ -28,27 +30,42 @@ def _results(out: Path) -> dict:
 def test_grid_runs_end_to_end(tiny_run):
     rep, out = tiny_run.report, tiny_run.out
     assert (rep.total, rep.done, rep.reused, rep.failed) == (8, 8, 0, {})
-    assert any("cells 8/8" in line for line in tiny_run.lines) and any("ETA" in line for line in tiny_run.lines)
+    assert any("cells 8/8" in line for line in tiny_run.lines) and any(
+        "ETA" in line for line in tiny_run.lines
+    )
     doc = _results(out)
     assert doc["cells"] == {"total": 8, "done": 8} and sorted(doc["finished"]) == sorted(CELLS)
     assert [(r["corruption"]["slug"], r["method"]) for r in doc["rows"]] == [
-        ("clean", "baseline"), ("clean", "robust"), ("missing-0.5", "baseline"), ("missing-0.5", "robust")]
+        ("clean", "baseline"),
+        ("clean", "robust"),
+        ("missing-0.5", "baseline"),
+        ("missing-0.5", "robust"),
+    ]
     for r in doc["rows"]:
         assert r["seeds_done"] == [0, 1]
         for split in ("seen", "novel"):
             ap = r["metrics"][split]["AP"]
             vals = [ap["values"]["0"], ap["values"]["1"]]
             assert ap == {**t_interval(vals).to_json(), "values": {"0": vals[0], "1": vals[1]}}
-            assert r["metrics"][split]["phys_AP"]["n"] == 0  # physics AP off in this config: no number, no ± 0
+            assert (
+                r["metrics"][split]["phys_AP"]["n"] == 0
+            )  # physics AP off in this config: no number, no ± 0
         if r["method"] == "robust":
-            base = next(b for b in doc["rows"] if b["corruption"] == r["corruption"] and b["method"] == "baseline")
+            base = next(
+                b for b in doc["rows"] if b["corruption"] == r["corruption"] and b["method"] == "baseline"
+            )
             got = r["paired"]["seen"]["topk_success"]
-            want = paired_difference({int(k): v for k, v in r["metrics"]["seen"]["topk_success"]["values"].items()},
-                                     {int(k): v for k, v in base["metrics"]["seen"]["topk_success"]["values"].items()})
+            want = paired_difference(
+                {int(k): v for k, v in r["metrics"]["seen"]["topk_success"]["values"].items()},
+                {int(k): v for k, v in base["metrics"]["seen"]["topk_success"]["values"].items()},
+            )
             assert got == want.to_json() and got["seeds"] == [0, 1]
         else:
             assert "paired" not in r
-    assert doc["methods"]["robust"]["params"]["target"] == "paper" and doc["methods"]["robust"]["params"]["gamma"] == 0.2
+    assert (
+        doc["methods"]["robust"]["params"]["target"] == "paper"
+        and doc["methods"]["robust"]["params"]["gamma"] == 0.2
+    )
     assert doc["test_views"] == {"seen": {"scenes": 1, "views": 1}, "novel": {"scenes": 1, "views": 1}}
     # Same seed, same overlay and initialisation across methods; the overlay differs between seeds.
     inp = {c: json.loads((out / "cells" / c / "cell.json").read_text())["inputs"] for c in CELLS}
@@ -59,8 +76,13 @@ def test_grid_runs_end_to_end(tiny_run):
     assert fin["missing-0.5/baseline/s0"]["train"]["loss"] != fin["missing-0.5/robust/s0"]["train"]["loss"]
     assert fin["clean/baseline/s0"]["digests"]["seen"] != fin["clean/baseline/s1"]["digests"]["seen"]
     table = (out / "table.md").read_text()
-    for text in ("| 0 (clean) | baseline | 2 |", "| 50 % | robust − baseline | 2 |", "target=paper", "gamma=0.2",
-                 "seen 1 scenes / 1 views"):
+    for text in (
+        "| 0 (clean) | baseline | 2 |",
+        "| 50 % | robust − baseline | 2 |",
+        "target=paper",
+        "gamma=0.2",
+        "seen 1 scenes / 1 views",
+    ):
         assert text in table
     assert len((out / "table.csv").read_text().splitlines()) == 1 + 4 * 2 * 5
     import matplotlib.image
@@ -97,22 +119,30 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
         return {t.cell_id: t.key for t in build_tasks(c, tiny_run.out, data, overlays, methods, 1)}
 
     base = keys(cfg, doc["methods"])
-    assert base == {c: json.loads((tiny_run.out / "cells" / c / "result.json").read_text())["key"] for c in CELLS}
+    assert base == {
+        c: json.loads((tiny_run.out / "cells" / c / "result.json").read_text())["key"] for c in CELLS
+    }
     from simgrasp.experiment.methods import resolve_method
 
     changed = keys(cfg, {**doc["methods"], "robust": resolve_method("robust", {"gamma": 0.5})})
     assert {c for c in CELLS if changed[c] != base[c]} == {c for c in CELLS if "/robust/" in c}
     more = keys(dataclasses.replace(cfg, grid=dataclasses.replace(cfg.grid, seeds=(0, 1, 2))), doc["methods"])
     assert all(more[c] == base[c] for c in CELLS) and len(more) == 12
-    views = keys(dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, views=(0, 1))), doc["methods"])
+    views = keys(
+        dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, views=(0, 1))), doc["methods"]
+    )
     assert all(views[c] != base[c] for c in CELLS)
 
 
 def _start(toml: Path, out: Path, workers: int) -> subprocess.Popen:
     code = "import sys; from simgrasp.cli import main; sys.exit(main())"
-    return subprocess.Popen([sys.executable, "-c", code, "experiment", str(toml), "--out", str(out),
-                             "--workers", str(workers)], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", code, "experiment", str(toml), "--out", str(out), "--workers", str(workers)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
 
 
 def _kill_when(proc: subprocess.Popen, condition, timeout: float = 150.0) -> None:
@@ -136,8 +166,12 @@ def _finished(out: Path) -> list[str]:
 
 
 def _mid_cell(out: Path) -> list[str]:
-    return [c for c in CELLS if (out / "cells" / c / "eval_seen.json").is_file()
-            and not (out / "cells" / c / "result.json").is_file()]
+    return [
+        c
+        for c in CELLS
+        if (out / "cells" / c / "eval_seen.json").is_file()
+        and not (out / "cells" / c / "result.json").is_file()
+    ]
 
 
 def test_killed_run_resumes_to_identical_results(tiny_run):
@@ -156,3 +190,47 @@ def test_killed_run_resumes_to_identical_results(tiny_run):
     rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
     assert (rep.done, rep.reused, rep.failed) == (8, n2, {})
     assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
+
+
+def test_noisy_table_on_existing_datasets(tiny_run):
+    """Table II's layout (κ2 × ε) on datasets given by path: the tiny run's own, so a cell with the same
+    inputs has the same key as there, whatever experiment file and output directory it belongs to."""
+    from exp_helpers import tiny_experiment_toml
+
+    from simgrasp.experiment import experiment_from_dict, run_experiment
+    from simgrasp.experiment.config import tomllib
+
+    data = tiny_run.out / "data"
+    section = (
+        f'[dataset]\ntrain = "{data / "train"}"\n\n[dataset.test]\nseen = "{data / "test_seen"}"\n'
+        f'novel = "{data / "test_novel"}"\n\n'
+    )
+    text = tiny_experiment_toml(
+        Path("unused"),
+        Path("unused"),
+        table="noisy",
+        seeds=(0,),
+        methods=("baseline", "robust-noisy"),
+        dataset=section,
+    )
+    cfg = experiment_from_dict(tomllib.loads(text), source="noisy.toml")
+    out = tiny_run.root / "noisy"
+    rep = run_experiment(cfg, out, workers=1, progress=lambda m: None)
+    assert (rep.done, rep.failed) == (4, {})
+    doc = _results(out)
+    assert [(r["corruption"]["slug"], r["method"]) for r in doc["rows"]] == [
+        ("clean", "baseline"),
+        ("clean", "robust-noisy"),
+        ("noisy-0.5x0.5", "baseline"),
+        ("noisy-0.5x0.5", "robust-noisy"),
+    ]
+    assert doc["methods"]["robust-noisy"]["noisy_delta"] == 0.9
+    ov = json.loads((out / "experiment.json").read_text())["overlays"]["noisy-0.5x0.5/s0"]
+    assert ov["config"]["model"] == "noisy" and ov["config"]["params"]["factor"] == 0.5
+    table = (out / "table.md").read_text()
+    assert "| κ2 | ε | method | n |" in table and "| 50 % | 0.5 | robust-noisy − baseline | 1 |" in table
+    assert "(±undef.)" in table and "± 0.00" not in table  # one seed: no spread, never ± 0
+    assert (
+        doc["finished"]["clean/baseline/s0"]["key"]
+        == _results(tiny_run.out)["finished"]["clean/baseline/s0"]["key"]
+    )

@@ -15,7 +15,7 @@ def test_t_quantiles_are_the_two_sided_95_percent_table_values():
 
 def test_interval_of_four_values_by_hand():
     iv = t_interval([1.0, 2.0, 3.0, 4.0])
-    sd = math.sqrt((1.5 ** 2 + 0.5 ** 2 + 0.5 ** 2 + 1.5 ** 2) / 3)  # ddof = 1: 1.29099
+    sd = math.sqrt((1.5**2 + 0.5**2 + 0.5**2 + 1.5**2) / 3)  # ddof = 1: 1.29099
     assert iv.n == 4 and iv.mean == pytest.approx(2.5)
     assert iv.sd == pytest.approx(sd)
     assert iv.half_width == pytest.approx(3.18245 * sd / 2.0, rel=1e-5)  # 2.05426
