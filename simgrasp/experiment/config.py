@@ -10,8 +10,9 @@ Owns the experiment file format (docs/experiments.md). Sections:
 * `[methods.NAME]`: parameter overrides of a method's loss (recorded and printed with the method);
 * `[dataset]`: generated (`scenes`, `seed`, `train_scenes`, `test_scenes`, `views`, `library`, and the
   override tables `[dataset.scene]`, `[dataset.camera]`, `[dataset.labels]`, `[dataset.candidates]`),
-  or existing (`train` = a labelled dataset of seen-object scenes, `[dataset.test]` = one scenes
-  dataset per split);
+  or existing: `path` = a folder in the experiment's data layout (`train/`, `test_<split>/`: another
+  run's OUT/data), or `train` = a labelled dataset of seen-object scenes and `[dataset.test]` = one
+  scenes dataset per split;
 * `[train]`: `TrainConfig` fields (`net`, `epochs`, `lr_schedule`, `batch_size`, `score`, ...) and
   `[train.net]`, NetConfig field overrides on top of `net` (tests use a tiny network);
 * `[evaluate]`: `EvalConfig` fields (`modes`, `views`, `max_scenes`) with `[evaluate.ap]`,
@@ -86,17 +87,28 @@ class DataSpec:
     camera: tuple[tuple[str, Any], ...] = ()  # CameraConfig overrides
     labels: tuple[tuple[str, Any], ...] = ()  # LabelConfig overrides (physics_budget, grid, trials, ...)
     candidates: tuple[tuple[str, Any], ...] = ()  # CandidateConfig overrides (n_points, n_views, ...)
+    path: str | None = None  # existing: a data folder in the experiment's layout (another run's OUT/data)
     train: str | None = None  # existing: a labelled dataset of seen-object scenes
     test: tuple[tuple[str, str], ...] = ()  # existing: (split, scenes dataset) pairs
 
     @property
     def generated(self) -> bool:
-        return self.train is None
+        return self.train is None and self.path is None
 
     def __post_init__(self) -> None:
         bad = [s for s in self.splits if s not in SPLITS]
         if bad or not self.splits:
             raise ConfigError(f"[dataset] splits = {list(self.splits)}: use a subset of {list(SPLITS)}")
+        if self.path is not None:
+            if self.train is not None or self.test:
+                raise ConfigError(
+                    "[dataset]: give either path (a folder with train/ and test_<split>/) or train "
+                    "and [dataset.test], not both"
+                )
+            object.__setattr__(self, "train", str(Path(self.path) / "train"))
+            object.__setattr__(
+                self, "test", tuple((s, str(Path(self.path) / f"test_{s}")) for s in self.splits)
+            )
         if self.train is None and self.test:
             raise ConfigError(
                 "[dataset]: test datasets are given but no train dataset; give both, or neither to "

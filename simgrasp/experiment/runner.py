@@ -187,10 +187,10 @@ def _overlays(
             out[(row.slug, seed)] = ensure_overlay(
                 data.train, row.model, row.params, int(seed), cfg.train.score, name
             )
-        say(
-            f"overlays: {row.slug} x {len(cfg.grid.seeds)} seed(s), achieved ratios "
-            f"{out[(row.slug, cfg.grid.seeds[0])]['ratios']}"
-        )
+        got = [out[(row.slug, s)]["ratios"] or {} for s in cfg.grid.seeds]
+        missing = ", ".join(f"{r.get('missing', 0.0):.3f}" for r in got)
+        changed = ", ".join(f"{r.get('changed', 0.0):.3f}" for r in got)
+        say(f"overlays: {row.slug} x {len(got)} seed(s): missing {missing}, changed {changed} of the label rows")
     return out
 
 
@@ -269,7 +269,7 @@ def run_experiment(
             say(rec["traceback"].rstrip())
         log["cells"][rec["cell"]] = {k: rec[k] for k in ("status", "wall_s")} | _timing(out, rec["cell"])
         atomic_write_json(out / "run.json", log)
-        plot = time.perf_counter() - last_plot > 60.0  # the PNG at most once a minute, the tables every cell
+        plot = time.perf_counter() - last_plot > 600.0  # the PNG every 10 minutes at most, the tables every cell
         rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=plot)
         last_plot = time.perf_counter() if plot else last_plot
     rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=True)

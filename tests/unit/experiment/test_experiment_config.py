@@ -78,3 +78,25 @@ def test_shipped_configs_load_with_the_papers_grids():
 def test_bad_files_name_the_key(doc, match):
     with pytest.raises(ConfigError, match=match):
         experiment_from_dict(doc, source="x.toml")
+
+
+def test_cli_lists_methods_and_names_missing_arguments(capsys):
+    from simgrasp.cli import main
+
+    assert main(["experiment", "--list-methods"]) == 0
+    out = capsys.readouterr().out
+    assert "robust-paper" in out and "target=paper" in out and "noisy_delta=0.9" in out
+    assert (
+        main(["experiment", str(ROOT / "experiments" / "table1_cpu.toml")]) == 2
+    )  # no --out: one-line error
+    assert "give CONFIG.toml and --out DIR" in capsys.readouterr().err
+
+
+def test_an_existing_data_folder_expands_to_train_and_test_sets():
+    cfg = experiment_from_dict(
+        {"grid": {"kappa": [0.5]}, "dataset": {"path": "runs/t1/data", "splits": ["seen", "novel"]}}
+    )
+    assert not cfg.data.generated and cfg.data.train == "runs/t1/data/train"
+    assert cfg.data.test == (("seen", "runs/t1/data/test_seen"), ("novel", "runs/t1/data/test_novel"))
+    with pytest.raises(ConfigError, match="not both"):
+        experiment_from_dict({"grid": {"kappa": [0.5]}, "dataset": {"path": "x", "train": "y"}})

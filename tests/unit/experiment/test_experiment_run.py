@@ -29,7 +29,7 @@ def _results(out: Path) -> dict:
 
 def test_grid_runs_end_to_end(tiny_run):
     rep, out = tiny_run.report, tiny_run.out
-    assert (rep.total, rep.done, rep.reused, rep.failed) == (8, 8, 0, {})
+    assert rep == {"total": 8, "done": 8, "reused": 0, "failed": {}}
     assert any("cells 8/8" in line for line in tiny_run.lines) and any(
         "ETA" in line for line in tiny_run.lines
     )
@@ -91,15 +91,35 @@ def test_grid_runs_end_to_end(tiny_run):
     assert 400 < w <= 1600 and 300 < h
 
 
+def _existing(tiny_run, name: str) -> Path:
+    """A private copy of the tiny run's data folder (tests never write into the shared run)."""
+    data = tiny_run.work / name
+    shutil.copytree(tiny_run.out / "data", data)
+    return data
+
+
+def _config_on(tiny_run, data: Path, **kw):
+    """The tiny experiment (or a variant, `kw` for tiny_experiment_toml) on an existing data folder."""
+    from exp_helpers import tiny_experiment_toml
+
+    from simgrasp.experiment import experiment_from_dict
+    from simgrasp.experiment.config import tomllib
+
+    section = f'[dataset]\npath = "{data}"\nsplits = ["seen", "novel"]\n\n'
+    text = tiny_experiment_toml(Path("unused"), Path("unused"), dataset=section, **kw)
+    return experiment_from_dict(tomllib.loads(text), source="existing.toml")
+
+
 def test_rerun_reuses_every_finished_cell(tiny_run):
     from simgrasp.experiment import run_experiment
 
-    before = (tiny_run.out / "results.json").read_bytes()
-    stamp = {c: (tiny_run.out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
-    rep = run_experiment(tiny_run.cfg, tiny_run.out, workers=1, progress=lambda m: None)
+    out = tiny_run.work / "rerun"
+    shutil.copytree(tiny_run.out, out)  # copy2: the files keep their modification times
+    stamp = {c: (out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
+    rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
     assert (rep.done, rep.reused) == (8, 8)
-    assert (tiny_run.out / "results.json").read_bytes() == before
-    assert stamp == {c: (tiny_run.out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
+    assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
+    assert stamp == {c: (out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
 
 
 def test_a_cell_is_keyed_by_its_inputs(tiny_run):
@@ -109,8 +129,8 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     from simgrasp.experiment.runner import build_tasks
     from simgrasp.experiment.stages import prepare_data
 
-    cfg = tiny_run.cfg
-    data = prepare_data(cfg, tiny_run.out / "data")
+    cfg = _config_on(tiny_run, tiny_run.out / "data")  # existing data: read and hashed, never written
+    data = prepare_data(cfg, tiny_run.work / "unused")
     doc = json.loads((tiny_run.out / "experiment.json").read_text())
     overlays = {tuple(k.split("/s")): v for k, v in doc["overlays"].items()}
     overlays = {(k[0], int(k[1])): v for k, v in overlays.items()}
@@ -177,7 +197,7 @@ def _mid_cell(out: Path) -> list[str]:
 def test_killed_run_resumes_to_identical_results(tiny_run):
     from simgrasp.experiment import run_experiment
 
-    out = tiny_run.root / "B"
+    out = tiny_run.work / "killed"
     shutil.copytree(tiny_run.out / "data", out / "data")  # the data phase is done (and resumable) already
     proc = _start(tiny_run.toml, out, workers=2)
     _kill_when(proc, lambda: len(_finished(out)) >= 1)  # at a cell boundary
@@ -193,28 +213,18 @@ def test_killed_run_resumes_to_identical_results(tiny_run):
 
 
 def test_noisy_table_on_existing_datasets(tiny_run):
-    """Table II's layout (κ2 × ε) on datasets given by path: the tiny run's own, so a cell with the same
-    inputs has the same key as there, whatever experiment file and output directory it belongs to."""
-    from exp_helpers import tiny_experiment_toml
+    """Table II's layout (κ2 × ε) on an existing data folder (a copy of the tiny run's): a cell with the
+    same inputs has the same key as there, whatever experiment file and output directory it belongs to."""
+    from simgrasp.experiment import run_experiment
 
-    from simgrasp.experiment import experiment_from_dict, run_experiment
-    from simgrasp.experiment.config import tomllib
-
-    data = tiny_run.out / "data"
-    section = (
-        f'[dataset]\ntrain = "{data / "train"}"\n\n[dataset.test]\nseen = "{data / "test_seen"}"\n'
-        f'novel = "{data / "test_novel"}"\n\n'
-    )
-    text = tiny_experiment_toml(
-        Path("unused"),
-        Path("unused"),
+    cfg = _config_on(
+        tiny_run,
+        _existing(tiny_run, "noisy-data"),
         table="noisy",
         seeds=(0,),
         methods=("baseline", "robust-noisy"),
-        dataset=section,
     )
-    cfg = experiment_from_dict(tomllib.loads(text), source="noisy.toml")
-    out = tiny_run.root / "noisy"
+    out = tiny_run.work / "noisy"
     rep = run_experiment(cfg, out, workers=1, progress=lambda m: None)
     assert (rep.done, rep.failed) == (4, {})
     doc = _results(out)
@@ -230,7 +240,5 @@ def test_noisy_table_on_existing_datasets(tiny_run):
     table = (out / "table.md").read_text()
     assert "| κ2 | ε | method | n |" in table and "| 50 % | 0.5 | robust-noisy − baseline | 1 |" in table
     assert "(±undef.)" in table and "± 0.00" not in table  # one seed: no spread, never ± 0
-    assert (
-        doc["finished"]["clean/baseline/s0"]["key"]
-        == _results(tiny_run.out)["finished"]["clean/baseline/s0"]["key"]
-    )
+    key = _results(tiny_run.out)["finished"]["clean/baseline/s0"]["key"]
+    assert doc["finished"]["clean/baseline/s0"]["key"] == key
