@@ -1,6 +1,6 @@
 """`simgrasp experiment`: run (or resume) a grid of corruption × method × seed and its tables.
 
-    simgrasp experiment CONFIG.toml --out DIR [--workers N] [--backend process|ray]
+    simgrasp experiment CONFIG.toml --out DIR [--workers N] [--backend process|ray [--address ADDR]]
     simgrasp experiment --list-methods
 
 Only parsing lives here; the work is `simgrasp.experiment.run_experiment`. OMP_WAIT_POLICY=PASSIVE is
@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="where cells run: local processes (default) or Ray (needs the scale-out backend)",
     )
     p.add_argument(
+        "--address", default=None, help="with --backend ray: the cluster (default: a local instance)"
+    )
+    p.add_argument(
         "--list-methods", action="store_true", help="list the methods and their resolved parameters"
     )
     p.set_defaults(func=_run)
@@ -54,7 +57,7 @@ def _run(args: argparse.Namespace) -> int:
         return 0
     if args.config is None or args.out is None:
         raise InputError("experiment: give CONFIG.toml and --out DIR (or --list-methods)")
-    cfg = load_experiment(args.config, workers=args.workers, backend=args.backend)
+    cfg = load_experiment(args.config, workers=args.workers, backend=args.backend, address=args.address)
     rep = run_experiment(cfg, args.out)
     print(
         f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "

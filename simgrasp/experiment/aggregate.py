@@ -197,20 +197,31 @@ def markdown(doc: dict[str, Any]) -> str:
     )
     steps = ", ".join(map(str, tr["steps"])) or "?"
     intro = [
-        (f"Cells finished: {doc['cells']['done']} / {doc['cells']['total']}. Each entry: mean ± half-width "
-         f"of the {100 * doc['interval']['level']:g} % Student-t interval over seeds (n = seeds finished; "
-         "[n=k] where a metric is defined for fewer; '±undef.' where n = 1: one seed has no spread)."),
-        (f"Test sets: {sizes}. Seeds: {doc['seeds']} (a seed fixes the overlay, the initialisation and "
-         "the sample order; intervals cover that randomness on these fixed test views, not test-scene "
-         "sampling)."),
-        (f"Training: `{tr['net']}` network, {tr['epochs']} epochs ({steps} steps), lr schedule "
-         f"`{tr['lr_schedule']}`, batch {tr['batch_size']}, score labels `{tr['score']}` (the score the "
-         "overlays corrupt)."),
-        (f"Physics: the top {ev['physics_top_k']} grasps of each view executed in MuJoCo (`{ev['trial']}` "
-         f"trials); top-k success in percent; physics AP over k ≤ {ev['physics_top_k']}."),
+        (
+            f"Cells finished: {doc['cells']['done']} / {doc['cells']['total']}. Each entry: mean ± "
+            f"half-width of the {100 * doc['interval']['level']:g} % Student-t interval over seeds "
+            "(n = seeds finished; [n=k] where a metric is defined for fewer; '±undef.' where n = 1: one "
+            "seed has no spread)."
+        ),
+        (
+            f"Test sets: {sizes}. Seeds: {doc['seeds']} (a seed fixes the overlay, the initialisation and "
+            "the sample order; intervals cover that randomness on these fixed test views, not test-scene "
+            "sampling)."
+        ),
+        (
+            f"Training: `{tr['net']}` network, {tr['epochs']} epochs ({steps} steps), lr schedule "
+            f"`{tr['lr_schedule']}`, batch {tr['batch_size']}, score labels `{tr['score']}` (the score the "
+            "overlays corrupt)."
+        ),
+        (
+            f"Physics: the top {ev['physics_top_k']} grasps of each view executed in MuJoCo (`{ev['trial']}` "
+            f"trials); top-k success in percent; physics AP over k ≤ {ev['physics_top_k']}."
+        ),
     ]
-    sign = ("Sign: + or − when the whole 95 % interval of the per-seed differences lies on that side of 0, "
-            "otherwise 'not resolved'.")
+    sign = (
+        "Sign: + or − when the whole 95 % interval of the per-seed differences lies on that side of 0, "
+        "otherwise 'not resolved'."
+    )
     lines = [
         f"# {doc['name']}: {TITLES[doc['table']]}",
         "",

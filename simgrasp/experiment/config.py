@@ -43,7 +43,6 @@ SPLITS = ("seen", "similar", "novel")
 BACKENDS = ("process", "ray")
 # TrainConfig fields the experiment sets per cell (from the method, the seed and the overlay).
 CELL_TRAIN_FIELDS = ("loss", "loss_params", "noisy_delta", "seed", "corruption", "threads", "extra")
-PLANNER_FIELDS = ("topk", "min_grasps", "bn_stats", "use_teacher")
 
 
 def _tupled(v: Any) -> Any:
@@ -186,6 +185,7 @@ class ExperimentConfig:
     lr_schedule: str = "late"
     workers: int = 1
     backend: str = "process"
+    address: str | None = None  # backend "ray": the cluster (None: a local Ray instance)
     source: str = ""  # the TOML file it was read from
     base_dir: str = "."  # relative dataset paths resolve against this
     extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
@@ -269,14 +269,14 @@ def _train_config(doc: dict[str, Any], src: str) -> tuple[Any, str]:
 
 def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, Any], ...]]:
     from simgrasp.evaluate.config import EvalConfig
+    from simgrasp.experiment.stages import planner_options
 
     d = dict(doc)
     planner = _take(d, "planner", f"{src} [evaluate]")
-    bad = sorted(set(planner) - set(PLANNER_FIELDS))
+    known = sorted(planner_options())
+    bad = sorted(set(planner) - set(known))
     if bad:
-        raise ConfigError(
-            f"{src}: unknown field 'evaluate.planner.{bad[0]}'; known: {', '.join(PLANNER_FIELDS)}"
-        )
+        raise ConfigError(f"{src}: unknown field 'evaluate.planner.{bad[0]}'; known: {', '.join(known)}")
     if "clutter" in d.get("modes", ()):
         raise ConfigError(
             f"{src}: evaluate.modes: clutter removal is not part of the experiment tables; use "
@@ -303,9 +303,9 @@ def experiment_from_dict(
     train, schedule = _train_config(_take(d, "train", src), src)
     evaluate, planner = _eval_config(_take(d, "evaluate", src), src)
     run = _take(d, "run", src)
-    bad = sorted(set(run) - {"workers", "backend"})
+    bad = sorted(set(run) - {"workers", "backend", "address"})
     if bad:
-        raise ConfigError(f"{src}: unknown field 'run.{bad[0]}'; known fields: backend, workers")
+        raise ConfigError(f"{src}: unknown field 'run.{bad[0]}'; known fields: address, backend, workers")
     if d:
         raise ConfigError(
             f"{src}: unknown key {min(d)!r}; known: name, table, [grid], [methods.NAME], "
@@ -321,6 +321,7 @@ def experiment_from_dict(
         lr_schedule=schedule,
         workers=int(run.get("workers", 1)),
         backend=str(run.get("backend", "process")),
+        address=run.get("address"),
         source=str(source),
         base_dir=str(Path(base_dir)),
     )

@@ -7,8 +7,10 @@ the same for every method. Each entry maps onto the loss registry (`simgrasp.los
 parameter that will run (the loss function's defaults filled in), which keys the cell and is printed
 in every table.
 
-Adapting to a change of the loss registry (new variant names, new defaults, a registry function that
-returns the resolved record) touches only this module: the `METHODS` table and `_loss_defaults`.
+Adapting to a change of the loss registry touches only this module: the `METHODS` table and
+`_resolve`, which uses the registry's `simgrasp.losses.resolve_loss` where it exists (explicit variant
+names such as "robust" -> "robust-hard", every default filled, the registry's own record kept under
+"registry") and otherwise reads the defaults of the functions the registry wraps.
 
 Parameter values are the paper's where it states them (γ and ξ of Eq. (1)-(2), λ1 = λ2 = 1) and the
 reference papers' otherwise (FixMatch γ = 0.95; SCE α = 0.1, β = 1.0 on CIFAR-10; GCE q = 0.7); the
@@ -22,7 +24,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from simgrasp.core.errors import ConfigError
+from simgrasp.core.errors import ConfigError, InputError
 
 # Arguments of a registered loss that are data, not parameters.
 _DATA_ARGS = frozenset({"logits", "labels", "mask", "reduction", "teacher_logits", "logits_unlabeled"})
@@ -111,10 +113,8 @@ def get_method(name: str) -> Method:
 
 
 def _loss_defaults(loss: str) -> dict[str, Any]:
-    """Every parameter of registry loss `loss` with its default (what runs when nothing is overridden).
-
-    Today's registry wraps the baselines, so the defaults are read from the functions it wraps.
-    """
+    """Every parameter of registry loss `loss` with its default (what runs when nothing is overridden),
+    read from the functions the registry wraps (for a registry without `resolve_loss`)."""
     from simgrasp import losses as L
 
     fns = {
@@ -136,35 +136,64 @@ def _loss_defaults(loss: str) -> dict[str, Any]:
     return out
 
 
-def resolve_method(method: Method | str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The resolved record of a method: loss, every parameter (defaults filled in), δ of L_n.
+def _resolve(
+    m: Method, given: dict[str, Any], delta: float | None
+) -> tuple[str, dict[str, Any], dict | None]:
+    """(registry loss that runs, every parameter, the registry's own record or None).
 
-    `overrides` (an experiment's `[methods.NAME]` table) change parameters of the loss; unknown names are
-    an error. The record is JSON-ready, keys sorted.
+    Through `simgrasp.losses.resolve_loss` where the registry has it (it names the variant, e.g.
+    "robust" -> "robust-hard", and fills every default); otherwise from the wrapped functions' defaults.
     """
-    m = get_method(method) if isinstance(method, str) else method
+    from simgrasp import losses as L
+
+    resolve = getattr(L, "resolve_loss", None)
+    if resolve is not None:
+        try:
+            res = resolve(m.loss, given, delta)
+        except InputError as exc:
+            raise ConfigError(f"experiment: method {m.name!r}: {exc}") from None
+        return res.name, dict(res.params), res.as_dict()
     params = _loss_defaults(m.loss)
-    given = {**dict(m.params), **dict(overrides or {})}
-    delta = given.pop("noisy_delta", m.noisy_delta)
     bad = sorted(set(given) - set(params))
     if bad:
         raise ConfigError(
             f"experiment: method {m.name!r} (loss {m.loss!r}) has no parameter {bad[0]!r}; "
             f"its parameters: {', '.join(sorted(params)) or 'none'}"
         )
-    params.update(given)
     if delta is not None and m.loss != "robust":
         raise ConfigError(
             f"experiment: method {m.name!r}: noisy_delta applies the paper's L_n of loss 'robust'"
         )
-    return {
+    return m.loss, {**params, **given}, None
+
+
+def resolve_method(method: Method | str, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The resolved record of a method: the loss that runs, every parameter (defaults filled in), δ of L_n.
+
+    `overrides` (an experiment's `[methods.NAME]` table) change parameters of the loss; unknown names are
+    an error. The record is JSON-ready, keys sorted.
+    """
+    m = get_method(method) if isinstance(method, str) else method
+    given = {**dict(m.params), **dict(overrides or {})}
+    delta = given.pop("noisy_delta", m.noisy_delta)
+    loss, params, registry = _resolve(m, given, None if delta is None else float(delta))
+    rec = {
         "method": m.name,
-        "loss": m.loss,
+        "loss": loss,
         "params": dict(sorted(params.items())),
         "noisy_delta": None if delta is None else float(delta),
         "table": m.table,
         "summary": m.summary,
     }
+    if registry is not None:
+        rec["registry"] = registry
+    return rec
+
+
+def target_of(record: Mapping[str, Any]) -> str | None:
+    """The pseudo-target variant a resolved robust method runs ("paper", "hard", "teacher"; else None)."""
+    reg = record.get("registry") or {}
+    return reg.get("target") or record["params"].get("target")
 
 
 def train_fields(record: Mapping[str, Any]) -> dict[str, Any]:

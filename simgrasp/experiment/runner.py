@@ -23,6 +23,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -69,29 +70,52 @@ def map_cells(
     tasks: Iterable[CellTask],
     workers: int,
     backend: str = "process",
+    address: str | None = None,
 ) -> Iterator[dict[str, Any]]:
     """`fn(task)` for every task, yielded as they finish, at most `workers` at once.
 
-    backend "process": the bounded process pool of `simgrasp.core.parallel` (in this process for one
-    worker); any other backend goes through `simgrasp.core.parallel`'s backend map (scale-out issue).
+    Through `simgrasp.core.parallel.parallel_map` (backend "process": a local pool, inline for one
+    worker; "ray": Ray tasks, `address` a cluster) where it exists; otherwise its bounded process pool.
+    Each worker runs `_init_worker` once before its first cell.
     """
     from simgrasp.core import parallel
 
-    if backend == "process" and workers == 1:
+    pmap = getattr(parallel, "parallel_map", None)
+    if pmap is not None:
+        yield from pmap(
+            fn,
+            tasks,
+            workers=workers,
+            backend=backend,
+            address=address,
+            initializer=_init_worker,
+            max_in_flight=workers,
+        )
+        return
+    if backend != "process":
+        raise ConfigError(
+            f"backend {backend!r} needs simgrasp.core.parallel.parallel_map (the scale-out "
+            "backend); use backend = 'process'"
+        )
+    if workers == 1:
         _init_worker()
         yield from map(fn, tasks)
         return
-    if backend != "process":
-        backend_map = getattr(parallel, "parallel_map", None)
-        if backend_map is None:
-            raise ConfigError(
-                f"backend {backend!r} needs simgrasp.core.parallel.parallel_map (the scale-out "
-                "issue); use backend = 'process'"
-            )
-        yield from backend_map(fn, tasks, workers=workers, backend=backend, initializer=_init_worker)
-        return
     with parallel.process_pool(workers, _init_worker) as pool:
         yield from parallel.imap_bounded(pool, fn, tasks, workers)
+
+
+@contextmanager
+def _output_lock(out: Path) -> Iterator[None]:
+    """One run per output folder: `simgrasp.io.lock.output_lock` where it exists (released by the kernel
+    when its process dies), else nothing."""
+    try:
+        from simgrasp.io.lock import output_lock
+    except ImportError:
+        yield
+        return
+    with output_lock(out, what="experiment output"):
+        yield
 
 
 def _eval_inputs(evaluate: Any) -> dict[str, Any]:
@@ -190,7 +214,7 @@ def _overlays(
         got = [out[(row.slug, s)]["ratios"] or {} for s in cfg.grid.seeds]
         missing = ", ".join(f"{r.get('missing', 0.0):.3f}" for r in got)
         changed = ", ".join(f"{r.get('changed', 0.0):.3f}" for r in got)
-        say(f"overlays: {row.slug} x {len(got)} seed(s): missing {missing}, changed {changed} of the label rows")
+        say(f"overlays: {row.slug} x {len(got)} seed(s): missing {missing}, changed {changed} of the rows")
     return out
 
 
@@ -217,27 +241,13 @@ class _Progress:
         self.say(f"cells {self.done}/{self.total}: {rec['cell']} {what} in {_fmt_s(rec['wall_s'])}; {eta}")
 
 
-def run_experiment(
-    cfg: ExperimentConfig,
-    out: str | Path,
-    workers: int | None = None,
-    progress: Callable[[str], None] | None = None,
-) -> ExperimentReport:
-    """Run (or resume) experiment `cfg` into `out`; see the module docstring."""
-    from simgrasp.experiment.aggregate import write_aggregate
+def _prepare(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str], None]) -> tuple[Any, ...]:
+    """Phases 1-2: data, methods, overlays; experiment.json; the grid's tasks."""
     from simgrasp.experiment.stages import prepare_data
 
-    t_start = time.perf_counter()
-    say = progress or (lambda m: print(f"[experiment] {m}", file=sys.stderr, flush=True))
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    workers = int(workers or cfg.workers)
-    if workers < 1:
-        raise ConfigError(f"--workers {workers}: use at least 1")
     methods = {m: resolve_method(m, dict(dict(cfg.grid.method_params).get(m, ()))) for m in cfg.grid.methods}
     data = prepare_data(cfg, out / "data", workers=workers, say=say)
-    rows = corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor)
-    overlays = _overlays(cfg, data, rows, say)
+    overlays = _overlays(cfg, data, corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor), say)
     atomic_write_json(
         out / "experiment.json",
         {
@@ -248,35 +258,53 @@ def run_experiment(
             "overlays": {f"{k[0]}/s{k[1]}": v for k, v in sorted(overlays.items())},
         },
     )
-    tasks = build_tasks(cfg, out, data, overlays, methods, workers)
-    results = {t.cell_id: r for t in tasks if (r := read_result(t.directory, t.key)) is not None}
-    rep = ExperimentReport(out, total=len(tasks), reused=len(results))
-    todo = [t for t in tasks if t.cell_id not in results]
-    say(
-        f"cells: {len(tasks)} in the grid, {len(results)} already finished, {len(todo)} to run on {workers} "
-        f"worker(s)"
-    )
-    rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=False)
-    prog = _Progress(len(tasks), len(results), workers, say)
-    log: dict[str, Any] = {"workers": workers, "reused": sorted(results), "cells": {}}
-    last_plot = time.perf_counter()
-    for rec in map_cells(run_cell_safely, todo, workers, cfg.backend):
-        prog.update(rec)
-        if rec["status"] == "done":
-            results[rec["cell"]] = rec["result"]
-        else:
-            rep.failed[rec["cell"]] = rec["reason"]
-            say(rec["traceback"].rstrip())
-        log["cells"][rec["cell"]] = {k: rec[k] for k in ("status", "wall_s")} | _timing(out, rec["cell"])
-        atomic_write_json(out / "run.json", log)
-        plot = time.perf_counter() - last_plot > 600.0  # the PNG every 10 minutes at most, the tables every cell
-        rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=plot)
-        last_plot = time.perf_counter() if plot else last_plot
-    rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=True)
-    rep.done = len(results)
-    rep.wall_s = time.perf_counter() - t_start
-    log["wall_s"] = rep.wall_s
-    atomic_write_json(out / "run.json", log)
+    return data, methods, build_tasks(cfg, out, data, overlays, methods, workers)
+
+
+def run_experiment(
+    cfg: ExperimentConfig,
+    out: str | Path,
+    workers: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> ExperimentReport:
+    """Run (or resume) experiment `cfg` into `out`; see the module docstring."""
+    from simgrasp.experiment.aggregate import write_aggregate
+
+    t_start = time.perf_counter()
+    say = progress or (lambda m: print(f"[experiment] {m}", file=sys.stderr, flush=True))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = int(workers or cfg.workers)
+    if workers < 1:
+        raise ConfigError(f"--workers {workers}: use at least 1")
+    with _output_lock(out):
+        data, methods, tasks = _prepare(cfg, out, workers, say)
+        results = {t.cell_id: r for t in tasks if (r := read_result(t.directory, t.key)) is not None}
+        rep = ExperimentReport(out, total=len(tasks), reused=len(results))
+        todo = [t for t in tasks if t.cell_id not in results]
+        say(
+            f"cells: {len(tasks)} in the grid, {len(results)} already finished, {len(todo)} to run on "
+            f"{workers} worker(s)"
+        )
+        rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=False)
+        prog = _Progress(len(tasks), len(results), workers, say)
+        log: dict[str, Any] = {"workers": workers, "reused": sorted(results), "cells": {}}
+        last_plot = time.perf_counter()
+        for rec in map_cells(run_cell_safely, todo, workers, cfg.backend, cfg.address):
+            prog.update(rec)
+            if rec["status"] == "done":
+                results[rec["cell"]] = rec["result"]
+            else:
+                rep.failed[rec["cell"]] = rec["reason"]
+                say(rec["traceback"].rstrip())
+            log["cells"][rec["cell"]] = {k: rec[k] for k in ("status", "wall_s")} | _timing(out, rec["cell"])
+            atomic_write_json(out / "run.json", log)
+            plot = time.perf_counter() - last_plot > 600.0  # the tables every cell, the PNG every 10 minutes
+            rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=plot)
+            last_plot = time.perf_counter() if plot else last_plot
+        rep.files = write_aggregate(out, cfg, data, methods, tasks, results, plot=True)
+        rep.done, rep.wall_s = len(results), time.perf_counter() - t_start
+        atomic_write_json(out / "run.json", {**log, "wall_s": rep.wall_s})
     say(
         f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed) in "
         f"{_fmt_s(rep.wall_s)}; tables in {rep.files.get('table')}"

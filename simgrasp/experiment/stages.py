@@ -226,15 +226,39 @@ def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]
     return json.loads(summary.read_text())
 
 
-def planner_record(planner: dict[str, Any]) -> dict[str, Any]:
-    """Every option of the network planner a cell evaluates with (GraspPlanner's defaults filled in)."""
+# Arguments of the network planner that are not planning options: the checkpoint, the row name, where
+# it runs, and the seed (set per cell).
+_PLANNER_RUNTIME = frozenset({"self", "checkpoint", "path", "name", "threads", "device", "seed"})
+
+
+def _network_planner() -> tuple[Any, Any]:
+    """(class to build, class whose signature holds the options): `simgrasp.train.planner.NetworkPlanner`
+    where the training package has one, else evaluate's adapter around `GraspPlanner`."""
+    from simgrasp.train import planner as tp
+
+    own = getattr(tp, "NetworkPlanner", None)
+    if own is not None:
+        return own, own
+    from simgrasp.evaluate.planners import NetworkPlanner
+
+    return NetworkPlanner, tp.GraspPlanner
+
+
+def planner_options() -> dict[str, Any]:
+    """The network planner's options and their defaults ([evaluate.planner] may set these)."""
     import inspect
 
-    from simgrasp.train.planner import GraspPlanner
+    sig = inspect.signature(_network_planner()[1].__init__).parameters.values()
+    return {
+        p.name: p.default
+        for p in sig
+        if p.default is not inspect.Parameter.empty and p.name not in _PLANNER_RUNTIME
+    }
 
-    sig = inspect.signature(GraspPlanner.__init__).parameters.values()
-    out = {p.name: p.default for p in sig if p.default is not inspect.Parameter.empty}
-    out.update(planner)
+
+def planner_record(planner: dict[str, Any]) -> dict[str, Any]:
+    """Every option a cell's network planner plans with (defaults filled in) and its seed."""
+    out = {**planner_options(), **planner}
     for k in ("threads", "device"):  # where it runs, not what it plans
         out.pop(k, None)
     return dict(sorted(out.items()))
@@ -259,10 +283,9 @@ def evaluate_run(
     run_dir: Path, test: TestSet, config: Any, planner: dict[str, Any], name: str
 ) -> dict[str, Any]:
     """The network of `run_dir` evaluated on one test split (`evaluate_dataset`); the results document."""
-    from simgrasp.evaluate.planners import NetworkPlanner
     from simgrasp.evaluate.runner import evaluate_dataset
 
-    net = NetworkPlanner(run_dir, name=name, **planner)
+    net = _network_planner()[0](run_dir, name=name, **planner)
     ecfg = dataclasses.replace(config, split=test.split)
     return evaluate_dataset(test.path, net, ecfg, progress=lambda m: log.debug(m))
 

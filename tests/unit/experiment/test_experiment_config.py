@@ -8,7 +8,7 @@ import pytest
 from simgrasp.core.errors import ConfigError
 from simgrasp.experiment import METHODS, experiment_from_dict, load_experiment, resolve_method
 from simgrasp.experiment.cells import corruptions
-from simgrasp.experiment.methods import train_fields
+from simgrasp.experiment.methods import target_of, train_fields
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -21,9 +21,8 @@ def test_every_method_resolves_and_builds_a_train_config():
         assert rec["method"] == name and isinstance(rec["params"], dict)
         TrainConfig(**train_fields(rec))  # the registry and TrainConfig accept it
     paper = resolve_method("robust-paper")
-    assert paper["params"]["target"] == "paper" and {"gamma", "xi", "lambda1", "lambda2"} <= set(
-        paper["params"]
-    )
+    assert target_of(paper) == "paper" and {"gamma", "xi", "lambda1", "lambda2"} <= set(paper["params"])
+    assert target_of(resolve_method("robust-hard")) == "hard" and target_of(resolve_method("sce")) is None
     noisy = resolve_method("robust-noisy")
     assert noisy["noisy_delta"] == 0.9 and noisy["params"]["alpha1"] == 1.0
     assert resolve_method("sce")["params"].keys() >= {"alpha", "beta"}
@@ -85,7 +84,7 @@ def test_cli_lists_methods_and_names_missing_arguments(capsys):
 
     assert main(["experiment", "--list-methods"]) == 0
     out = capsys.readouterr().out
-    assert "robust-paper" in out and "target=paper" in out and "noisy_delta=0.9" in out
+    assert "robust-paper" in out and "gamma=0.95" in out and "noisy_delta=0.9" in out
     assert (
         main(["experiment", str(ROOT / "experiments" / "table1_cpu.toml")]) == 2
     )  # no --out: one-line error

@@ -62,10 +62,10 @@ def test_grid_runs_end_to_end(tiny_run):
             assert got == want.to_json() and got["seeds"] == [0, 1]
         else:
             assert "paired" not in r
-    assert (
-        doc["methods"]["robust"]["params"]["target"] == "paper"
-        and doc["methods"]["robust"]["params"]["gamma"] == 0.2
-    )
+    from simgrasp.experiment.methods import describe_params, resolve_method
+
+    robust = resolve_method("robust", {"gamma": 0.2})  # the file's [methods.robust] override
+    assert doc["methods"]["robust"] == robust and robust["params"]["gamma"] == 0.2
     assert doc["test_views"] == {"seen": {"scenes": 1, "views": 1}, "novel": {"scenes": 1, "views": 1}}
     # Same seed, same overlay and initialisation across methods; the overlay differs between seeds.
     inp = {c: json.loads((out / "cells" / c / "cell.json").read_text())["inputs"] for c in CELLS}
@@ -79,7 +79,7 @@ def test_grid_runs_end_to_end(tiny_run):
     for text in (
         "| 0 (clean) | baseline | 2 |",
         "| 50 % | robust − baseline | 2 |",
-        "target=paper",
+        describe_params(robust),
         "gamma=0.2",
         "seen 1 scenes / 1 views",
     ):
