@@ -212,8 +212,9 @@ def _overlays(
                 data.train, row.model, row.params, int(seed), cfg.train.score, name
             )
         got = [out[(row.slug, s)]["ratios"] or {} for s in cfg.grid.seeds]
-        missing = ", ".join(f"{r.get('missing', 0.0):.3f}" for r in got)
-        changed = ", ".join(f"{r.get('changed', 0.0):.3f}" for r in got)
+        # Row overlays report "missing" / "changed", (point, view) unit overlays "hidden" / "scaled".
+        missing = ", ".join(f"{r.get('missing', r.get('hidden', 0.0)):.3f}" for r in got)
+        changed = ", ".join(f"{r.get('changed', r.get('scaled', 0.0)):.3f}" for r in got)
         say(f"overlays: {row.slug} x {len(got)} seed(s): missing {missing}, changed {changed} of the rows")
     return out
 
