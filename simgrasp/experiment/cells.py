@@ -99,20 +99,34 @@ def read_result(directory: str | Path, key: str) -> dict[str, Any] | None:
     return doc if doc.get("key") == key else None
 
 
+def train_key(inputs: dict[str, Any]) -> str:
+    """The hash of what a cell's training depends on (its training set, overlay, method, seed, config)."""
+    keep = {k: inputs.get(k) for k in ("overlay", "method", "seed", "train", "versions")}
+    return sha256_json({"cell_schema": CELL_SCHEMA_VERSION, "train_set": inputs["dataset"]["train"], **keep})
+
+
 def _start(task: CellTask) -> Path:
-    """The cell directory, emptied first when it holds another key's work (its inputs changed)."""
+    """The cell directory, emptied first when it holds another key's work (its inputs changed); a
+    finished training run is kept when only the evaluation's inputs changed."""
     d = Path(task.directory)
     cj = d / "cell.json"
+    new_train = train_key(task.inputs)
     if cj.is_file():
         try:
-            old = json.loads(cj.read_text()).get("key")
+            old = json.loads(cj.read_text())
         except (OSError, json.JSONDecodeError):
-            old = None
-        if old != task.key:
-            shutil.rmtree(d)
+            old = {}
+        if old.get("key") != task.key:
+            if old.get("train_key") == new_train and (d / "run" / "summary.json").is_file():
+                for p in d.iterdir():
+                    if p.name != "run":
+                        shutil.rmtree(p) if p.is_dir() else p.unlink()
+            else:
+                shutil.rmtree(d)
     d.mkdir(parents=True, exist_ok=True)
     if not cj.is_file():
-        atomic_write_json(cj, {"cell": task.cell_id, "key": task.key, "inputs": task.inputs})
+        doc = {"cell": task.cell_id, "key": task.key, "train_key": new_train, "inputs": task.inputs}
+        atomic_write_json(cj, doc)
     return d
 
 

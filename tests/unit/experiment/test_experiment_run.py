@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from simgrasp.experiment.cells import _start as _start_cell
 from simgrasp.experiment.stats import paired_difference, t_interval
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -123,7 +124,8 @@ def test_rerun_reuses_every_finished_cell(tiny_run):
 
 
 def test_a_cell_is_keyed_by_its_inputs(tiny_run):
-    """Changing a method's parameter changes only that method's keys; more seeds keep the old keys."""
+    """Changing a method's parameter changes only that method's keys, more seeds keep the old keys, a
+    changed evaluation keeps the finished training."""
     import dataclasses
 
     from simgrasp.experiment.runner import build_tasks
@@ -135,8 +137,11 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     overlays = {tuple(k.split("/s")): v for k, v in doc["overlays"].items()}
     overlays = {(k[0], int(k[1])): v for k, v in overlays.items()}
 
+    def tasks(c, methods):
+        return {t.cell_id: t for t in build_tasks(c, tiny_run.out, data, overlays, methods, 1)}
+
     def keys(c, methods):
-        return {t.cell_id: t.key for t in build_tasks(c, tiny_run.out, data, overlays, methods, 1)}
+        return {k: t.key for k, t in tasks(c, methods).items()}
 
     base = keys(cfg, doc["methods"])
     assert base == {
@@ -148,10 +153,21 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     assert {c for c in CELLS if changed[c] != base[c]} == {c for c in CELLS if "/robust/" in c}
     more = keys(dataclasses.replace(cfg, grid=dataclasses.replace(cfg.grid, seeds=(0, 1, 2))), doc["methods"])
     assert all(more[c] == base[c] for c in CELLS) and len(more) == 12
-    views = keys(
+    views = tasks(
         dataclasses.replace(cfg, evaluate=dataclasses.replace(cfg.evaluate, views=(0, 1))), doc["methods"]
     )
-    assert all(views[c] != base[c] for c in CELLS)
+    assert all(views[c].key != base[c] for c in CELLS)
+    # A changed evaluation keeps the cell's finished training and drops its evaluations; a changed
+    # method starts the cell over.
+    gamma = tasks(cfg, {**doc["methods"], "robust": resolve_method("robust", {"gamma": 0.5})})
+    for cid, task, kept in (("clean/robust/s0", views["clean/robust/s0"], True),
+                            ("clean/robust/s1", gamma["clean/robust/s1"], False)):
+        d = tiny_run.work / "restart" / cid
+        shutil.copytree(tiny_run.out / "cells" / cid, d)
+        _start_cell(dataclasses.replace(task, directory=str(d)))
+        assert (d / "run" / "summary.json").is_file() == kept
+        assert not (d / "result.json").is_file() and not (d / "eval_seen.json").is_file()
+        assert json.loads((d / "cell.json").read_text())["key"] == task.key
 
 
 def _start(toml: Path, out: Path, workers: int) -> subprocess.Popen:
