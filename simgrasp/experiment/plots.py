@@ -70,8 +70,11 @@ def plot_results(doc: dict[str, Any], path: str | Path, dpi: int = 100) -> str:
                 if one:  # one seed: the mean alone, hollow (no interval exists)
                     h = ax.plot([p[0] for p in one], [p[1] for p in one], "o", mfc="none", color=c, ms=6)[0]
                     handles.setdefault(m, h)
-            lows = [r["metrics"][split][metric]["low"] for r in doc["rows"]]
-            ax.set_ylim(bottom=min([0.0] + [x for x in lows if x is not None]))  # percentages: from 0
+            ivs = [r["metrics"][split][metric] for r in doc["rows"]]
+            lo = min([0.0] + [iv["low"] for iv in ivs if iv["low"] is not None])  # percentages: from 0 ...
+            hi = max([1.0] + [iv["high"] if iv["high"] is not None else iv["mean"] for iv in ivs
+                              if iv["mean"] is not None])
+            ax.set_ylim(lo - 0.04 * (hi - lo), hi + 0.04 * (hi - lo))  # ... or the lowest interval, whole
             ax.set_xticks(range(len(groups)), groups, fontsize=8)
             ax.set_xlim(-0.6, len(groups) - 0.4)
             ax.grid(axis="y", alpha=0.3)
