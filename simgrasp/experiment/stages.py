@@ -106,29 +106,25 @@ def _accepted(root: Path) -> int:
     return len(SceneDataset(root).scene_ids)
 
 
-def _generate(
-    cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str], None]
-) -> tuple[Path, dict]:
+def _generate(cfg: ExperimentConfig, out: Path, workers: int,
+              say: Callable[[str], None]) -> tuple[Path, dict]:
+    """The scenes and labels stages into OUT/data, on the experiment's backend and worker count."""
     from simgrasp.labels.stage import run_labels
     from simgrasp.sensing.stage import run_scenes
 
     d = cfg.data
+    where = {"workers": workers, "progress": False, "backend": cfg.backend, "address": cfg.address}
     train = out / "train"
     say(f"data: {d.train_scenes} training scenes (seen objects) -> {train}")
-    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, workers=workers, progress=False)
-    meta = run_labels(train, label_config(cfg), workers=workers, progress=False)
+    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, **where)
+    meta = run_labels(train, label_config(cfg), **where)
     if meta.get("scenes_failed"):
         say(f"data: {meta['scenes_failed']} training scene(s) failed to label: {meta.get('failed')}")
     tests = {}
     for k, split in enumerate(d.splits):
         root = out / f"test_{split}"
         say(f"data: {d.test_scenes} test scenes ({split} objects) -> {root}")
-        run_scenes(
-            scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)),
-            root,
-            workers=workers,
-            progress=False,
-        )
+        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, **where)
         tests[split] = root
     return train, tests
 
