@@ -143,6 +143,10 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     def keys(c, methods):
         return {k: t.key for k, t in tasks(c, methods).items()}
 
+    import pickle
+
+    every = tasks(cfg, doc["methods"])
+    assert pickle.loads(pickle.dumps(list(every.values()))) == list(every.values())  # cells travel to workers
     base = keys(cfg, doc["methods"])
     assert base == {
         c: json.loads((tiny_run.out / "cells" / c / "result.json").read_text())["key"] for c in CELLS
@@ -160,8 +164,10 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     # A changed evaluation keeps the cell's finished training and drops its evaluations; a changed
     # method starts the cell over.
     gamma = tasks(cfg, {**doc["methods"], "robust": resolve_method("robust", {"gamma": 0.5})})
-    for cid, task, kept in (("clean/robust/s0", views["clean/robust/s0"], True),
-                            ("clean/robust/s1", gamma["clean/robust/s1"], False)):
+    for cid, task, kept in (
+        ("clean/robust/s0", views["clean/robust/s0"], True),
+        ("clean/robust/s1", gamma["clean/robust/s1"], False),
+    ):
         d = tiny_run.work / "restart" / cid
         shutil.copytree(tiny_run.out / "cells" / cid, d)
         _start_cell(dataclasses.replace(task, directory=str(d)))
@@ -215,7 +221,7 @@ def test_killed_run_resumes_to_identical_results(tiny_run):
 
     out = tiny_run.work / "killed"
     shutil.copytree(tiny_run.out / "data", out / "data")  # the data phase is done (and resumable) already
-    proc = _start(tiny_run.toml, out, workers=2)
+    proc = _start(tiny_run.toml, out, workers=1)
     _kill_when(proc, lambda: len(_finished(out)) >= 1)  # at a cell boundary
     n1 = len(_finished(out))
     assert 1 <= n1 < 8
@@ -225,6 +231,24 @@ def test_killed_run_resumes_to_identical_results(tiny_run):
     assert partial and n1 <= n2 < 8
     rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
     assert (rep.done, rep.reused, rep.failed) == (8, n2, {})
+    assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["process", "ray"])
+def test_workers_and_backend_do_not_change_results(tiny_run, backend):
+    """The same grid on 2 local worker processes, or as Ray tasks, gives the same results.json bytes."""
+    import dataclasses
+
+    from simgrasp.experiment import run_experiment
+
+    if backend == "ray":
+        pytest.importorskip("ray")
+    out = tiny_run.work / f"parallel-{backend}"
+    shutil.copytree(tiny_run.out / "data", out / "data")
+    cfg = dataclasses.replace(tiny_run.cfg, backend=backend)
+    rep = run_experiment(cfg, out, workers=2, progress=lambda m: None)
+    assert (rep.done, rep.reused, rep.failed) == (8, 0, {})
     assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
 
 
