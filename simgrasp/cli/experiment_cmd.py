@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--backend",
         choices=("process", "ray"),
         default=None,
-        help="where cells run: local processes (default) or Ray (needs the scale-out backend)",
+        help="where cells and the data phase run: local processes (default) or Ray tasks (docs/scale-out.md)",
     )
     p.add_argument(
         "--address", default=None, help="with --backend ray: the cluster (default: a local instance)"
