@@ -48,19 +48,20 @@ def test_grid_runs_end_to_end(tiny_run):
             ap = r["metrics"][split]["AP"]
             vals = [ap["values"]["0"], ap["values"]["1"]]
             assert ap == {**t_interval(vals).to_json(), "values": {"0": vals[0], "1": vals[1]}}
-            assert (
-                r["metrics"][split]["phys_AP"]["n"] == 0
-            )  # physics AP off in this config: no number, no ± 0
+            for m, iv in r["metrics"][split].items():  # n counts the seeds where the metric is defined
+                assert iv["n"] == sum(v is not None for v in iv["values"].values()), (m, iv)
         if r["method"] == "robust":
             base = next(
                 b for b in doc["rows"] if b["corruption"] == r["corruption"] and b["method"] == "baseline"
             )
-            got = r["paired"]["seen"]["topk_success"]
-            want = paired_difference(
-                {int(k): v for k, v in r["metrics"]["seen"]["topk_success"]["values"].items()},
-                {int(k): v for k, v in base["metrics"]["seen"]["topk_success"]["values"].items()},
-            )
-            assert got == want.to_json() and got["seeds"] == [0, 1]
+            for split in ("seen", "novel"):  # the paired differences are those of the per-seed values
+                for m in ("AP", "topk_success"):
+                    want = paired_difference(
+                        {int(k): v for k, v in r["metrics"][split][m]["values"].items()},
+                        {int(k): v for k, v in base["metrics"][split][m]["values"].items()},
+                    )
+                    assert r["paired"][split][m] == want.to_json()
+            assert r["paired"]["seen"]["AP"]["seeds"] == [0, 1]
         else:
             assert "paired" not in r
     from simgrasp.experiment.methods import describe_params, resolve_method
@@ -85,6 +86,13 @@ def test_grid_runs_end_to_end(tiny_run):
         "seen 1 scenes / 1 views",
     ):
         assert text in table
+    partial = any(
+        iv["n"] < len(r["seeds_done"])
+        for r in doc["rows"]
+        for m in r["metrics"].values()
+        for iv in m.values()
+    )
+    assert ("[n=" in table) == partial  # a metric undefined for some seed says so in its cell
     assert len((out / "table.csv").read_text().splitlines()) == 1 + 4 * 2 * 5
     import matplotlib.image
 
