@@ -41,6 +41,7 @@ class TestSet:
     path: str
     hash: str
     scenes: int
+    library: str | None = None  # [dataset] library: where a moved dataset's custom library now lies
 
 
 @dataclass(frozen=True)
@@ -170,7 +171,7 @@ def prepare_data(
                 f"[dataset.test] {split} = {root} is the training dataset; test on other scenes"
             )
         n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.max_scenes))
-        sets.append(TestSet(split, str(root), scenes_hash(root), n))
+        sets.append(TestSet(split, str(root), scenes_hash(root), n, d.library))
     return Data(str(train), t_hash, len(ids), tuple(sets))
 
 
@@ -228,16 +229,10 @@ _PLANNER_RUNTIME = frozenset({"self", "checkpoint", "path", "name", "threads", "
 
 
 def _network_planner() -> tuple[Any, Any]:
-    """(class to build, class whose signature holds the options): `simgrasp.train.planner.NetworkPlanner`
-    where the training package has one, else evaluate's adapter around `GraspPlanner`."""
-    from simgrasp.train import planner as tp
+    """(class to build, class whose signature holds the options): `simgrasp.train.planner.NetworkPlanner`."""
+    from simgrasp.train.planner import NetworkPlanner
 
-    own = getattr(tp, "NetworkPlanner", None)
-    if own is not None:
-        return own, own
-    from simgrasp.evaluate.planners import NetworkPlanner
-
-    return NetworkPlanner, tp.GraspPlanner
+    return NetworkPlanner, NetworkPlanner
 
 
 def planner_options() -> dict[str, Any]:
@@ -283,7 +278,7 @@ def evaluate_run(
 
     net = _network_planner()[0](run_dir, name=name, **planner)
     ecfg = dataclasses.replace(config, split=test.split)
-    return evaluate_dataset(test.path, net, ecfg, progress=lambda m: log.debug(m))
+    return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
 
 
 def cell_metrics(doc: dict[str, Any], split: str) -> dict[str, Any]:

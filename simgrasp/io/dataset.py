@@ -251,6 +251,16 @@ def library_ref(library_root: Path, dataset_root: Path, builtin: bool) -> str:
     return Path(rel).as_posix()
 
 
+def content_meta(meta: dict[str, Any]) -> dict[str, Any]:
+    """meta.json without where the library lies (`library_ref`, `library_root`, `config.library`): what
+    dataset hashes cover. `library_hash` names the library, so a dataset copied or moved away from its
+    custom library keeps its hash."""
+    out = {k: v for k, v in meta.items() if k not in ("library_ref", "library_root")}
+    if isinstance(out.get("config"), dict):
+        out["config"] = {k: v for k, v in out["config"].items() if k != "library"}
+    return out
+
+
 def resolve_library_ref(meta: dict[str, Any], root: Path) -> str | None:
     """The library directory a dataset names (None: the built-in library)."""
     ref = meta.get("library_ref")

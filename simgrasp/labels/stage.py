@@ -46,10 +46,12 @@ log = logging.getLogger(__name__)
 def scenes_dataset_hash(root: Path) -> str:
     """Hash of a scenes dataset: its meta.json and every shard.json (which hold the shard files' hashes).
 
-    Label files are not part of it, so it stays the same while labels are added.
+    Label files are not part of it, so it stays the same while labels are added; nor is where the
+    library lies (`library_ref`, `library_root`, `config.library`): `library_hash` names the library, so
+    a dataset copied or moved away from its custom library keeps its hash.
     """
     root = Path(root)
-    meta = ds.read_meta(root, resolve=False)  # as stored: location-free
+    meta = ds.content_meta(ds.read_meta(root, resolve=False))
     shards = {str(k): v for k, v in sorted(ds.complete_shards(root).items())}
     return sha256_json({"meta": meta, "shards": shards})
 

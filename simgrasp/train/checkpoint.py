@@ -35,12 +35,15 @@ CHECKPOINT_KIND = "simgrasp-train-checkpoint"
 
 
 def dataset_hash(root: str | Path) -> str:
-    """Hash of a labeled dataset: its meta.json, every shard.json (which holds its files' sha256) and
-    the clean label files (labels_meta.json and each labels.npz)."""
+    """Hash of a labeled dataset: its meta.json (less where the library lies: `content_meta`), every
+    shard.json (which holds its files' sha256) and the clean label files (labels_meta.json and each
+    labels.npz)."""
+    from simgrasp.io.dataset import content_meta, read_meta
+
     root = Path(root)
     doc: dict[str, Any] = {}
     meta = root / "meta.json"
-    doc["meta"] = sha256_file(meta) if meta.is_file() else None
+    doc["meta"] = sha256_json(content_meta(read_meta(root, resolve=False))) if meta.is_file() else None
     sdir = root / "scenes"
     shards = sorted(sdir.glob("scene_*/shard.json")) if sdir.is_dir() else []
     doc["shards"] = {p.parent.name: sha256_file(p) for p in shards if ".tmp-" not in p.parent.name}

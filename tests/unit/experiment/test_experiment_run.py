@@ -114,7 +114,10 @@ def _config_on(tiny_run, data: Path, **kw):
     from simgrasp.experiment import experiment_from_dict
     from simgrasp.experiment.config import tomllib
 
-    section = f'[dataset]\npath = "{data}"\nsplits = ["seen", "novel"]\n\n'
+    # A copied dataset names its custom library relative to where it was made: [dataset] library says
+    # where it lies now.
+    lib = tiny_run.root / "lib"
+    section = f'[dataset]\npath = "{data}"\nlibrary = "{lib}"\nsplits = ["seen", "novel"]\n\n'
     text = tiny_experiment_toml(Path("unused"), Path("unused"), dataset=section, **kw)
     return experiment_from_dict(tomllib.loads(text), source="existing.toml")
 
@@ -274,7 +277,7 @@ def test_noisy_table_on_existing_datasets(tiny_run):
     )
     out = tiny_run.work / "noisy"
     rep = run_experiment(cfg, out, workers=1, progress=lambda m: None)
-    assert (rep.done, rep.failed) == (4, {})
+    assert (rep.done, rep.failed) == (4, {}), rep.failed
     doc = _results(out)
     assert [(r["corruption"]["slug"], r["method"]) for r in doc["rows"]] == [
         ("clean", "baseline"),
