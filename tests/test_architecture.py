@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_import_contracts_hold():
     exe = shutil.which("lint-imports", path=str(Path(sys.executable).parent)) or shutil.which("lint-imports")
     assert exe, "import-linter is a dev dependency; install with pip install -e .[dev]"
-    res = subprocess.run([exe, "--no-cache"], cwd=ROOT, capture_output=True, text=True)
+    res = subprocess.run([exe, "--no-cache"], check=False, cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
 
 
@@ -21,6 +21,6 @@ def test_cli_help_does_not_import_heavy_modules():
         "heavy = [m for m in ('torch', 'open3d', 'mujoco', 'coacd') if m in sys.modules];"
         "print(','.join(heavy))"
     )
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    res = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "", f"CLI start-up imported {res.stdout.strip()}"

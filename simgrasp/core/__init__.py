@@ -12,14 +12,14 @@ from simgrasp.core.grasp import GRASPGROUP_COLUMNS, GraspSet
 from simgrasp.core.rng import derive_seeds, make_rng
 
 __all__ = [
-    "SimgraspError",
-    "InputError",
-    "ConfigError",
-    "MeshError",
-    "DatasetError",
-    "SimulationError",
-    "GraspSet",
     "GRASPGROUP_COLUMNS",
+    "ConfigError",
+    "DatasetError",
+    "GraspSet",
+    "InputError",
+    "MeshError",
+    "SimgraspError",
+    "SimulationError",
     "derive_seeds",
     "make_rng",
 ]

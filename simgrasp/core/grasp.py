@@ -55,7 +55,7 @@ class GraspSet:
     def __len__(self) -> int:
         return int(self.score.shape[0])
 
-    def __getitem__(self, index) -> "GraspSet":
+    def __getitem__(self, index) -> GraspSet:
         """Subset by an index array, mask or slice (always returns a GraspSet)."""
         if isinstance(index, (int, np.integer)):
             index = [int(index)]
@@ -70,7 +70,7 @@ class GraspSet:
         )
 
     def check(self, source: str = "grasps", max_width: float | None = None,
-              tolerance: float = ROTATION_TOLERANCE) -> "GraspSet":
+              tolerance: float = ROTATION_TOLERANCE) -> GraspSet:
         """Validate grasps where they enter (files, planners, trials); returns self.
 
         Every rotation must be a proper rotation (R^T R = I and det R = +1 within `tolerance`), every
@@ -107,11 +107,11 @@ class GraspSet:
         return self
 
     @staticmethod
-    def empty() -> "GraspSet":
+    def empty() -> GraspSet:
         return GraspSet.from_graspgroup_array(np.zeros((0, GRASPGROUP_COLUMNS)))
 
     @staticmethod
-    def concatenate(sets: "list[GraspSet]") -> "GraspSet":
+    def concatenate(sets: list[GraspSet]) -> GraspSet:
         if not sets:
             return GraspSet.empty()
         return GraspSet.from_graspgroup_array(np.concatenate([s.to_graspgroup_array() for s in sets]))
@@ -144,7 +144,7 @@ class GraspSet:
         return out
 
     @staticmethod
-    def from_graspgroup_array(array: np.ndarray, source: str = "array") -> "GraspSet":
+    def from_graspgroup_array(array: np.ndarray, source: str = "array") -> GraspSet:
         """Read (N, 17) GraspGroup rows; `source` names the input in error messages."""
         a = np.asarray(array, dtype=np.float64)
         if a.ndim != 2 or a.shape[1] != GRASPGROUP_COLUMNS:

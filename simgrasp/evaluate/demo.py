@@ -217,7 +217,7 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), progress: Calla
     rep.files = write_outputs(eval_dir, docs)
     try:
         rep.files["executed_grasps"] = str(_render_executed(tests[0], docs, planners, eval_dir / "executed_grasps.png"))
-    except Exception as exc:  # a picture is not worth failing the demo for; say why
+    except Exception as exc:  # noqa: BLE001 -- a picture is not worth failing the demo for; say why
         say(f"render of executed grasps skipped: {exc}")
     from simgrasp.evaluate.report import json_safe, markdown_table, table_json
 

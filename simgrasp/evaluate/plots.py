@@ -106,8 +106,8 @@ def plot_precision(docs: list[dict[str, Any]], path: Path, title: str | None = N
     for ax in axes[:, 0]:
         ax.set_ylabel("precision@k")
     fig.suptitle(title or run_title(docs, "precision@k"), fontsize=11)
-    legend = dict(handles=handles, fontsize=9, frameon=False, title="success when force closure holds at",
-                  title_fontsize=9)
+    legend = {"handles": handles, "fontsize": 9, "frameon": False, "title": "success when force closure holds at",
+                  "title_fontsize": 9}
     if spare:  # the legend takes the first empty slot of the grid
         spare[0].set_visible(True)
         spare[0].axis("off")

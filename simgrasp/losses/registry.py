@@ -227,11 +227,12 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
         default = defaults[key]
         if isinstance(default, (int, float)) and not isinstance(default, bool):
             try:
-                if isinstance(value, bool):
-                    raise ValueError
                 float(value)
+                ok = not isinstance(value, bool)
             except (TypeError, ValueError):
-                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}") from None
+                ok = False
+            if not ok:
+                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}")
         if isinstance(default, str) and not isinstance(value, str):
             raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
     if noisy_delta is not None and name not in ROBUST_VARIANTS:

@@ -196,15 +196,15 @@ def scene_mjspec(
         body = wb.add_body(name=body_name(i), pos=list(obj.pos), quat=list(obj.quat))
         body.add_freejoint(name=joint_name(i))
         _set_inertial(body, rec, obj.mass_kg, spec.scene_id, i)
-        geom_kw = dict(
-            friction=[float(obj.friction), TORSIONAL_FRICTION, ROLLING_FRICTION],
-            condim=OBJECT_CONDIM,
-            solref=list(OBJECT_SOLREF),
-            solimp=list(OBJECT_SOLIMP),
-            rgba=list(object_rgba(i)),
+        geom_kw = {
+            "friction": [float(obj.friction), TORSIONAL_FRICTION, ROLLING_FRICTION],
+            "condim": OBJECT_CONDIM,
+            "solref": list(OBJECT_SOLREF),
+            "solimp": list(OBJECT_SOLIMP),
+            "rgba": list(object_rgba(i)),
             # Mass comes from the explicit inertial; geoms carry none (keeps CoACD inflation out of mass).
-            mass=0.0,
-        )
+            "mass": 0.0,
+        }
         if rec.primitive:
             ptype = rec.primitive.get("type")
             if ptype not in _PRIMITIVES:

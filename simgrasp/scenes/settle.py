@@ -80,7 +80,7 @@ def _run_until_rest(model, data, spec: SceneSpec, config: SceneConfig, cap_s: fl
     With `early_workspace`, an object resting on the table (low) farther than EARLY_OUT_M outside the
     workspace also stops the run: it will not roll back, and settling it would only cost time."""
     s = config.settle
-    chunk = max(1, int(round(s.check_every_s / model.opt.timestep)))
+    chunk = max(1, round(s.check_every_s / model.opt.timestep))
     n_chunks = max(1, int(np.ceil(cap_s / (chunk * model.opt.timestep))))
     adr, dof = object_qpos_adr(model), object_dof_adr(model)
     hx, hy = spec.table.size_xy[0] / 2, spec.table.size_xy[1] / 2
@@ -159,7 +159,7 @@ def settle_scene(spec: SceneSpec, library: Library, config: SceneConfig) -> tupl
     out = spec.with_poses(poses, settled=ok)
     report = SettleReport(
         accepted=ok, reason=reason, detail=detail, sim_time_s=round(float(data.time), 6),
-        steps=int(round(data.time / model.opt.timestep)),
+        steps=round(data.time / model.opt.timestep),
         max_lin_speed=float(lin.max()) if len(lin) else 0.0, max_ang_speed=float(ang.max()) if len(ang) else 0.0,
         wall_s=time.perf_counter() - t0, compile_s=t1 - t0, timings=timings,
     )

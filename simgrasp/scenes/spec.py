@@ -42,7 +42,7 @@ class SceneObject:
         }
 
     @staticmethod
-    def from_json(d: dict[str, Any]) -> "SceneObject":
+    def from_json(d: dict[str, Any]) -> SceneObject:
         return SceneObject(d["name"], tuple(d["pos"]), tuple(d["quat"]), float(d["friction"]), float(d["mass_kg"]))
 
 
@@ -72,7 +72,7 @@ class SceneSpec:
         if not self.objects:
             raise InputError(f"scene {self.scene_id}: a scene needs at least one object")
 
-    def with_poses(self, poses: list[tuple[np.ndarray, np.ndarray]], settled: bool) -> "SceneSpec":
+    def with_poses(self, poses: list[tuple[np.ndarray, np.ndarray]], settled: bool) -> SceneSpec:
         """A copy with object poses replaced by (pos, quat wxyz) pairs."""
         objs = tuple(
             SceneObject(o.name, tuple(float(x) for x in p), tuple(float(x) for x in q), o.friction, o.mass_kg)
@@ -102,7 +102,7 @@ class SceneSpec:
         }
 
     @staticmethod
-    def from_json(d: dict[str, Any]) -> "SceneSpec":
+    def from_json(d: dict[str, Any]) -> SceneSpec:
         t = d.get("table", {})
         return SceneSpec(
             scene_id=int(d["scene_id"]),

@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Self
 
 import mujoco
 import numpy as np
@@ -59,7 +59,7 @@ def _context_class() -> Any:
     if "glfw" in getattr(cls, "__module__", "") and not os.environ.get("DISPLAY"):
         try:
             from mujoco.egl import GLContext as cls
-        except Exception:  # no libEGL
+        except Exception:  # noqa: BLE001 -- no libEGL (an ImportError or a failed EGL init)
             from mujoco.osmesa import GLContext as cls
     return cls
 
@@ -135,7 +135,7 @@ class SceneRenderer:
             self._mjr.free()
             self._mjr = None
 
-    def __enter__(self) -> SceneRenderer:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

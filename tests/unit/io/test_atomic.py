@@ -15,10 +15,9 @@ def test_npz_bytes_are_deterministic(tmp_path):
 
 def test_failed_directory_write_leaves_nothing(tmp_path):
     target = tmp_path / "scene_0000"
-    with pytest.raises(RuntimeError):
-        with atomic_directory(target) as d:
-            atomic_write_json(d / "x.json", {"a": 1})
-            raise RuntimeError("killed")
+    with pytest.raises(RuntimeError), atomic_directory(target) as d:
+        atomic_write_json(d / "x.json", {"a": 1})
+        raise RuntimeError("killed")
     assert not target.exists()
     assert list(tmp_path.iterdir()) == []
 

@@ -96,7 +96,7 @@ def test_reader_does_not_import_mujoco(dataset):
         "import sys; from simgrasp.io.dataset import SceneDataset; d = SceneDataset(sys.argv[1]);"
         "d.views(0); d.cloud(0); print('mujoco' in sys.modules, 'open3d' in sys.modules)"
     )
-    res = subprocess.run([sys.executable, "-c", code, str(out)], capture_output=True, text=True, cwd=ROOT)
+    res = subprocess.run([sys.executable, "-c", code, str(out)], check=False, capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["False", "False"]
 
@@ -148,7 +148,7 @@ def test_sigkill_then_resume(tiny_toml, small_library_dir, tmp_path):
     kept = _shard_bytes(out, first)
     mtime = (ds.shard_dir(out, first) / "shard.json").stat().st_mtime_ns
     assert json.loads((out / "meta.json").read_text())["status"] == "incomplete"
-    res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    res = subprocess.run(cmd, check=False, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-2000:]
     after = ds.complete_shards(out)
     assert sorted(after) == list(range(count))

@@ -26,7 +26,7 @@ TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
                  num_view=12, crop_nsample=8, crop_mlp=(16, 32), approach_hidden=64, op_hidden=32,
                  view_bins=BinSpec(0.0, 1.0, 4))
-FAST = dict(net=TINY, batch_size=2, threads=1, views=(0,), lr_decay_steps=(1,), lr_decay_rates=(0.5,))
+FAST = {"net": TINY, "batch_size": 2, "threads": 1, "views": (0,), "lr_decay_steps": (1,), "lr_decay_rates": (0.5,)}
 
 
 def _batch(root, corruption=None):
