@@ -5,11 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def tiny_scene_toml(family: str = "pile", split: str = "all", unique_objects: bool = False, views: int = 3) -> str:
-    """A scene-family TOML of 3-4 objects, `views` rendered views of 160x120 (the generated test datasets)."""
-    return (f'family = "{family}"\nsplit = "{split}"\nn_objects = [3, 4]\n'
+def tiny_scene_toml(family: str = "pile", split: str = "all", unique_objects: bool = False, views: int = 3,
+                    camera: tuple[int, int, float] = (160, 120, 150.0), ply: bool | None = False) -> str:
+    """A scene-family TOML of 3-4 objects, `views` rendered views of `camera` = (width, height, focal px);
+    `ply` None leaves the [output] section out (the stage's default)."""
+    w, h, f = camera
+    text = (f'family = "{family}"\nsplit = "{split}"\nn_objects = [3, 4]\n'
             f"unique_objects = {str(unique_objects).lower()}\n[views]\ncount = {views}\n"
-            "[camera]\nwidth = 160\nheight = 120\nfx = 150.0\nfy = 150.0\n[output]\nply = false\n")
+            f"[camera]\nwidth = {w}\nheight = {h}\nfx = {f}\nfy = {f}\n")
+    return text if ply is None else text + f"[output]\nply = {str(ply).lower()}\n"
 
 
 def generate_tiny_dataset(work: Path, library_dir: Path, toml_text: str, count: int, seed: int, n_points: int,

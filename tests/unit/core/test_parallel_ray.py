@@ -17,22 +17,11 @@ import trimesh
 
 pytest.importorskip("ray")
 import ray  # after the skip
+from dataset_helpers import tiny_scene_toml
 
 pytestmark = pytest.mark.xdist_group("ray")  # one local instance per test session, not one per xdist worker
 
-TINY = """
-family = "pile"
-split = "all"
-n_objects = [3, 4]
-unique_objects = false
-[views]
-count = 2
-[camera]
-width = 120
-height = 90
-fx = 115.0
-fy = 115.0
-"""
+TINY = tiny_scene_toml(views=2, camera=(120, 90, 115.0), ply=None)
 
 
 @pytest.fixture(scope="module")

@@ -10,27 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from dataset_helpers import tiny_scene_toml
 
 from simgrasp.core.errors import DatasetError
 from simgrasp.io import dataset as ds
 
 ROOT = Path(__file__).resolve().parents[3]
 
-TINY = """
-family = "pile"
-split = "all"
-n_objects = [3, 4]
-unique_objects = false
-[views]
-count = 2
-[camera]
-width = 120
-height = 90
-fx = 115.0
-fy = 115.0
-[output]
-ply = true
-"""
+TINY = tiny_scene_toml(views=2, camera=(120, 90, 115.0), ply=True)
 
 
 @pytest.fixture(scope="module")
