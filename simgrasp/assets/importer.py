@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import logging
 import shutil
-import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -43,6 +42,7 @@ from simgrasp.assets.sources import Source, discover, object_name
 from simgrasp.assets.urdf import resolve_urdf_filename, urdf_object_name
 from simgrasp.core.errors import DatasetError, InputError, MeshError
 from simgrasp.core.parallel import check_backend, parallel_map
+from simgrasp.core.progress import stage_bar
 from simgrasp.io.atomic import (
     TMP_MARK,
     atomic_write_bytes,
@@ -340,13 +340,11 @@ def _run(out: Path, todo: list[tuple[int, _Task]], config: ImportConfig, results
          existing: dict[str, ObjectRecord], workers: int | None, backend: str,
          address: str | None) -> dict[str, ObjectRecord]:
     """Make the objects of `todo` in workers and install each as it arrives; returns the new records."""
-    from tqdm import tqdm
-
+    
     index = {task.name: (k, task) for k, task in todo}
     new_records: dict[str, ObjectRecord] = {}
     staging = Path(tempfile.mkdtemp(prefix="import" + TMP_MARK, dir=out))
-    bar = tqdm(total=len(results) + len(todo), initial=len(results), desc="import", unit="file", file=sys.stderr,
-               disable=not config.progress, dynamic_ncols=True)
+    bar = stage_bar(len(results) + len(todo), "import", "file", config.progress, initial=len(results))
     try:
         n = workers if len(todo) > 1 or backend == "ray" else 1
         for name, item, files in parallel_map(_make_object_by_name, [t.name for _, t in todo], workers=n, backend=backend,

@@ -31,6 +31,7 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError
 from simgrasp.core.parallel import check_backend, parallel_map
+from simgrasp.core.progress import stage_bar
 from simgrasp.core.rng import derive_seed
 from simgrasp.io import dataset as ds
 from simgrasp.io import labels as fmt
@@ -205,8 +206,7 @@ def _run_locked(
     overwrite: bool,
     progress: bool,
 ) -> dict[str, Any]:
-    from tqdm import tqdm
-
+    
     root = dset.root
     workers, backend, address = parallel
     lib = _library_for(dset, library)
@@ -254,16 +254,7 @@ def _run_locked(
         )
 
     atomic_write_json(meta_path, meta("incomplete", {}, _summary(root, ids, chash)))
-    bar = tqdm(
-        total=len(ids),
-        initial=len(ids) - len(todo),
-        desc="labels",
-        unit="scene",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-        smoothing=0.1,
-    )
+    bar = stage_bar(len(ids), "labels", "scene", progress, initial=len(ids) - len(todo))
     results: list[dict[str, Any]] = []
     failed: dict[str, str] = {}
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.parallel import check_backend, parallel_map
+from simgrasp.core.progress import stage_bar
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.io import dataset as ds
 from simgrasp.io.lock import output_lock
@@ -303,8 +303,7 @@ def _run_locked(
     library: Library,
     lib_ref: str,
 ) -> dict[str, Any]:
-    from tqdm import tqdm
-
+    
     cfg_dict = config_to_dict(config)
     cfg_dict["library"] = lib_ref
     if (out / ds.META).exists():
@@ -345,16 +344,7 @@ def _run_locked(
     done = ds.complete_shards(out)
     ds.write_meta(out, meta("incomplete", summarize(out)))
     todo = [i for i in range(config.count) if i not in done]
-    bar = tqdm(
-        total=config.count,
-        initial=config.count - len(todo),
-        desc="scenes",
-        unit="scene",
-        file=sys.stderr,
-        disable=not progress,
-        dynamic_ncols=True,
-        smoothing=0.1,
-    )
+    bar = stage_bar(config.count, "scenes", "scene", progress, initial=config.count - len(todo))
     results = []
     try:
         # Output is per scene and seeded per scene, so any order / worker count / backend writes the same bytes.
