@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,9 +23,12 @@ def test_scenes_random_kills(tmp_path):
     cfg.write_text(TINY_TOML)
     args = ("scenes", "--config", cfg, "--count", "8", "--no-progress", "--workers", "2", "--out")
     ref = tmp_path / "ref"
+    t0 = time.monotonic()
     assert run_cli(*args, ref).returncode == 0
+    # Kill within the first half of a whole run's time: a fixed delay outlasts the run on a fast machine.
+    max_delay = min(8.0, max(1.0, 0.5 * (time.monotonic() - t0)))
     out = tmp_path / "ds"
-    rec = kill_randomly(cli_argv(*args, out), np.random.default_rng(1), max_delay=8.0, kills=6)
+    rec = kill_randomly(cli_argv(*args, out), np.random.default_rng(1), max_delay=max_delay, kills=6)
     assert rec.kills >= 3
     assert tree_bytes(out) == tree_bytes(ref) and temporaries(out) == []
 

@@ -159,7 +159,7 @@ def test_cli_trains_one_epoch(synth_dataset, tmp_path):
 
 @pytest.mark.slow
 def test_cpu_config_overfits_two_scenes(synth_dataset, tmp_path):
-    cfg = TrainConfig(net="cpu", loss="baseline", epochs=40, lr=1e-2, augment=False, bn_momentum_init=0.1,
+    cfg = TrainConfig(net="cpu", loss="baseline", epochs=40, lr=3e-3, augment=False, bn_momentum_init=0.1,
                       bn_decay_rate=1.0, batch_size=2, views=(0,), lr_decay_steps=(), lr_decay_rates=())
     ds = GraspDataset(synth_dataset, CPU, data_config(cfg).replace(fixed_sampling=True), views=[0])
     train(ds, cfg, tmp_path / "of", progress=False)
