@@ -44,7 +44,7 @@ SCRIPT = textwrap.dedent("""
 
 @pytest.fixture(scope="module")
 def graspnet_grid_export(small_library_dir, tmp_path_factory) -> tuple[Path, Path]:
-    from conftest import TINY  # tests/unit/conftest.py
+    from dataset_helpers import tiny_scene_toml
 
     from simgrasp.candidates import CandidateConfig
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
@@ -53,7 +53,7 @@ def graspnet_grid_export(small_library_dir, tmp_path_factory) -> tuple[Path, Pat
     from simgrasp.sensing.stage import load_stage_config, run_scenes
 
     d = tmp_path_factory.mktemp("gn_full")
-    (d / "tiny.toml").write_text(TINY)
+    (d / "tiny.toml").write_text(tiny_scene_toml(split="seen", unique_objects=True))
     root = d / "dataset"
     run_scenes(load_stage_config(d / "tiny.toml", count=2, seed=5, library=str(small_library_dir)), root,
                workers=1, progress=False)
