@@ -48,6 +48,10 @@ def _stats(args: argparse.Namespace) -> int:
     from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
     from simgrasp.labels.quality import dataset_quality, format_table
 
+    if args.corruption is not None:  # a missing overlay is named before any figure is computed
+        from simgrasp.io.overlays import read_overlay_meta
+
+        read_overlay_meta(args.dataset, args.corruption)
     quiet = args.json is not None and str(args.json) == "-"
     out = (lambda *a: None) if quiet else print
     q = dataset_quality(args.dataset)
