@@ -125,7 +125,7 @@ def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: 
     go to `stats["coacd_child_cpu_s"]`."""
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)
+    proc = ctx.Process(target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)  # type: ignore[attr-defined]  # mp.get_context() returns a concrete context with Process
     t0 = time.monotonic()
     proc.start()
     send.close()
@@ -170,7 +170,7 @@ def _save(cpath: Path, hulls: list[trimesh.Trimesh]) -> None:
         arrays[f"v{i}"] = np.asarray(h.vertices, dtype=np.float64)
         arrays[f"f{i}"] = np.asarray(h.faces, dtype=np.int64)
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub matches a **dict of arrays against savez's allow_pickle
     atomic_write_bytes(cpath, buf.getvalue())
 
 
@@ -210,9 +210,9 @@ def convex_decomposition(
     t0 = time.perf_counter()
     try:
         if time_limit_s is None:
-            parts = _coacd_parts(np.asarray(mesh.vertices), np.asarray(mesh.faces), config)
+            parts = _coacd_parts(np.asarray(mesh.vertices), np.asarray(mesh.faces), config)  # type: ignore[assignment]  # parts are (vertices, faces) pairs until _hulls_of makes meshes
         else:
-            parts = _coacd_limited(mesh, config, time_limit_s, stats)
+            parts = _coacd_limited(mesh, config, time_limit_s, stats)  # type: ignore[assignment]  # parts are (vertices, faces) pairs until _hulls_of makes meshes
     except DecompositionTimeout as exc:
         if marker is not None and "still running" in str(exc):
             atomic_write_text(marker, f"{exc}\n")
@@ -222,7 +222,7 @@ def convex_decomposition(
             stats["coacd_s"] += time.perf_counter() - t0
     if stats is not None:
         stats["cache_misses"] += 1
-    hulls = _hulls_of(parts)
+    hulls = _hulls_of(parts)  # type: ignore[arg-type]  # parts are (vertices, faces) pairs until _hulls_of makes meshes
     _save(cpath, hulls)
     return hulls
 

@@ -199,7 +199,9 @@ def nonconvex_blob(params: dict[str, Any], rng: np.random.Generator) -> Shape:
     _require(2 <= n <= 6, f, f"n_lobes={n} must be between 2 and 6")
     # Centres closer than the sum of the lobes' smallest semi-axes keep the union one piece.
     _require(0.3 <= spread <= 1.8, f, f"spread={spread} must be in [0.3, 1.8] (x radius; larger splits the lobes)")
-    lobes, centres, radii = [], [], []
+    lobes: list[Any] = []
+    centres: list[np.ndarray] = []
+    radii: list[float] = []
     for k in range(n):
         axes = radius * rng.uniform(0.55, 1.0, size=3)
         if k == 0:

@@ -205,4 +205,4 @@ def _hulls(collision: trimesh.Trimesh, com: np.ndarray, primitive: dict[str, Any
 
 def load_mesh(library_root: Path, relpath: str) -> trimesh.Trimesh:
     """Load a library mesh file exactly as written (no merging or reordering)."""
-    return trimesh.load(Path(library_root) / relpath, force="mesh", process=False)
+    return trimesh.load(Path(library_root) / relpath, force="mesh", process=False)  # type: ignore[return-value]  # force='mesh' makes trimesh.load return a Trimesh

@@ -128,9 +128,9 @@ def _prepare_urdf(src: Source, cfg: ImportConfig, timings: dict[str, float]) -> 
                 check_finite(p, what)
                 p.apply_scale(scale)
             raw = trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
-            check_size(raw, what, cfg, scale, params["units"])
+            check_size(raw, what, cfg, scale, params["units"])  # type: ignore[arg-type]  # a mesh file loads as a Trimesh (force='mesh')
             t1 = time.perf_counter()
-            collision, notes, pieces = _with_pieces(parts, raw, what, cfg)
+            collision, notes, pieces = _with_pieces(parts, raw, what, cfg)  # type: ignore[arg-type]  # a mesh file loads as a Trimesh (force='mesh')
             timings["repair"] = time.perf_counter() - t1
             if first_error is not None:
                 notes.insert(0, f"collision geometry unusable ({first_error}); used visual")

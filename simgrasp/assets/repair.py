@@ -259,7 +259,7 @@ def repair_surface(mesh: trimesh.Trimesh, what: str, cfg: ImportConfig) -> tuple
                 raise MeshError(f"{text}{hint}, or --convex-hull-fallback") from None
             return hull, [f"replaced by its convex hull ({why}; convex_hull_fallback)"]
         return m, notes
-    m, note = simplify(m, what, cfg)
+    m, note = simplify(m, what, cfg)  # type: ignore[arg-type]  # m is a mesh on this path (None returns earlier)
     return m, notes + ([note] if note else [])
 
 

@@ -61,7 +61,7 @@ def ray_intersector(mesh: trimesh.Trimesh, engine: str):
         from trimesh.ray.ray_pyembree import RayMeshIntersector
 
         return RayMeshIntersector(mesh)
-    from trimesh.ray.ray_triangle import RayMeshIntersector
+    from trimesh.ray.ray_triangle import RayMeshIntersector  # type: ignore[assignment]  # embree's intersector, else trimesh's: one name for both classes
 
     return RayMeshIntersector(mesh)
 

@@ -70,7 +70,8 @@ class ObjectCandidates:
 
     @property
     def grid_shape(self) -> tuple[int, int, int, int]:
-        return tuple(self.width.shape)  # type: ignore[return-value]
+        p, v, a, d = self.width.shape
+        return p, v, a, d
 
     @property
     def n_candidates(self) -> int:
@@ -148,7 +149,7 @@ def object_candidates(
 
 
 def _from_arrays(name: str, mesh_hash: str, arrays: dict[str, np.ndarray]) -> ObjectCandidates:
-    return ObjectCandidates(name=name, mesh_hash=mesh_hash, **arrays)
+    return ObjectCandidates(name=name, mesh_hash=mesh_hash, **arrays)  # type: ignore[arg-type]  # ObjectCandidates(**arrays): one dict for fields of several types
 
 
 def compute_object_candidates(
@@ -203,7 +204,7 @@ def compute_object_candidates(
                     count_closing=True, group=group)
     collides = hits.collides.reshape(shape)
     path = hits.collides_path.reshape(shape)
-    count = hits.closing_count.reshape(shape)
+    count = hits.closing_count.reshape(shape)  # type: ignore[union-attr]  # closing_count is set when counts are requested (here)
     # Fingers can lie wholly inside the object (no surface sample in them) only where the grasp line
     # starts inside it, i.e. too-wide candidates: test their finger centres for containment.
     too_wide = lc.too_wide.reshape(shape)

@@ -355,7 +355,7 @@ def label_grasps_analytic(
         c, p = hits.collides.copy(), hits.collides_path | hits.collides
         _scene_collision(scene, int(i), R_obj, t_obj, w[:, None], d[:, None], c, p, config, geometry, reach)
         width[rows], contact_width[rows], too_wide[rows], fc[rows] = w, lc.contact_width, lc.too_wide, lc.fc_score
-        empty[rows] = hits.closing_count[:, 0] < config.empty_min_points
+        empty[rows] = hits.closing_count[:, 0] < config.empty_min_points  # type: ignore[index]  # closing_count is set when counts are requested (here)
         collides[rows], path[rows] = c[:, 0], p[:, 0]
     minus = np.full(n, -1, dtype=np.int32)
     return AnalyticLabels(

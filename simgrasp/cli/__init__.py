@@ -15,6 +15,7 @@ import argparse
 import importlib
 import logging
 import sys
+from typing import NoReturn
 
 from simgrasp import __version__
 from simgrasp.cli.guard import EXIT_USER_ERROR, OUTPUTS, command_key, run_guarded
@@ -40,7 +41,7 @@ COMMAND_MODULES = [
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (argparse prints the usage block first)."""
 
-    def error(self, message: str):  # type: ignore[override]
+    def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
 
 

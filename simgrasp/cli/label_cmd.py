@@ -77,7 +77,7 @@ def _print_run(meta: dict) -> int:
 def _label(args: argparse.Namespace) -> int:
     from simgrasp.labels.stage import run_labels
 
-    meta = run_labels(args.dataset, _config(args), workers=workers_of(args), threads=args.threads,
+    meta = run_labels(args.dataset, _config(args), workers=workers_of(args), threads=args.threads,  # type: ignore[arg-type]  # run_labels resolves workers=None (its default rule)
                       library=args.library, overwrite=args.overwrite, progress=not args.no_progress,
                       backend=args.backend, address=args.address)
     return _print_run(meta)
@@ -92,7 +92,7 @@ def _generate(args: argparse.Namespace) -> int:
     smeta = run_scenes(cfg, args.out, workers=workers_of(args), progress=not args.no_progress, backend=args.backend,
                        address=args.address)
     print(json.dumps({k: smeta[k] for k in ("status", "scenes_accepted", "scenes_failed")} | {"stage": "scenes"}))
-    meta = run_labels(args.out, _config(args), workers=workers_of(args), threads=args.threads,
+    meta = run_labels(args.out, _config(args), workers=workers_of(args), threads=args.threads,  # type: ignore[arg-type]  # run_labels resolves workers=None (its default rule)
                       overwrite=args.overwrite, progress=not args.no_progress, backend=args.backend,
                       address=args.address)
     rc = _print_run(meta)

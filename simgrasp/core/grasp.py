@@ -12,6 +12,7 @@ Conversions in both directions are lossless (float64, object ids as exact intege
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -55,7 +56,7 @@ class GraspSet:
     def __len__(self) -> int:
         return int(self.score.shape[0])
 
-    def __getitem__(self, index) -> GraspSet:
+    def __getitem__(self, index: int | np.integer[Any] | slice | np.ndarray | list[int]) -> GraspSet:
         """Subset by an index array, mask or slice (always returns a GraspSet)."""
         if isinstance(index, (int, np.integer)):
             index = [int(index)]

@@ -8,6 +8,7 @@ Quaternions are `wxyz` (MuJoCo's order) everywhere. Functions accept batches (le
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 
@@ -106,16 +107,17 @@ def invert_T(T: np.ndarray) -> np.ndarray:
 def transform_points(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
     """Points (N, 3) in frame b mapped to frame a by a single transform `T_a_b`."""
     T_a_b = np.asarray(T_a_b, dtype=np.float64)
-    return np.asarray(p_b, dtype=np.float64) @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+    p_a: np.ndarray = np.asarray(p_b, dtype=np.float64) @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+    return p_a
 
 
 def rotation_angle(R: np.ndarray) -> np.ndarray:
     """Rotation angle(s) in radians of rotation matrices (..., 3, 3)."""
     c = (np.trace(np.asarray(R), axis1=-2, axis2=-1) - 1.0) / 2.0
-    return np.arccos(np.clip(c, -1.0, 1.0))
+    return np.asarray(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(eye: ArrayLike, target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """`T_world_camera` for an OpenCV-style camera (z forward, x right, y down) at `eye` looking at `target`."""
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye

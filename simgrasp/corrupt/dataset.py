@@ -129,7 +129,7 @@ def _row_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: Corrup
     w.write_scene(sid, {"observed": obs.observed, "angle_index": obs.angle_index, "width": obs.width,
                         "score": obs.score, "changed": obs.changed, "center_offset": obs.center_offset})
     counts = compare_counts(clean.angle_index, clean.width, clean.score, clean.n_angles, obs.observed,
-                            obs.angle_index, obs.width, obs.score, obs.changed, obs.selected, obs.center_offset)
+                            obs.angle_index, obs.width, obs.score, obs.changed, obs.selected, obs.center_offset)  # type: ignore[arg-type]  # center_offset is set for row overlays, the only callers
     counts["verified"] = int(table.verified.sum())
     counts["changed_verified"] = int((obs.changed & table.verified).sum())
     return counts
@@ -211,7 +211,7 @@ def corrupt_dataset(dataset: str | Path, name: str, model: str, params: Mapping[
         summary, counts_out = _summary(total, unit, config, len(ids))
         meta = artifact_meta(OVERLAY_KIND, config, int(seed), parent_hash,
                              overlay_schema_version=OVERLAY_SCHEMA_VERSION, name=name, unit=unit,
-                             n_angles=int(n_angles), selection_note=_selection_note(config, unit),
+                             n_angles=int(n_angles), selection_note=_selection_note(config, unit),  # type: ignore[arg-type]  # n_angles is set by the first labelled scene (ids is not empty)
                              scenes_without_labels=unlabelled, ratios=summary, counts=counts_out, scenes=scenes)
         w.write_meta(meta)
     return {**meta, "timing_s": time.perf_counter() - t0}

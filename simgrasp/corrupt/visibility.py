@@ -29,9 +29,9 @@ def seen_by_views(points_world: np.ndarray, depth: np.ndarray, K: np.ndarray, T_
                          f"{depth.shape}, {np.shape(T_world_camera)}, {np.shape(K)}")
     n_views, h, w = depth.shape
     use_seg = segmentation is not None and object_id is not None
-    if use_seg and (np.shape(segmentation) != depth.shape or np.shape(object_id) != (len(pts),)):
-        raise InputError(f"visibility: segmentation {np.shape(segmentation)} must match depth {depth.shape} and "
-                         f"object_id {np.shape(object_id)} the points ({len(pts)},)")
+    if use_seg and (np.shape(segmentation) != depth.shape or np.shape(object_id) != (len(pts),)):  # type: ignore[arg-type]  # narrowed by use_seg
+        raise InputError(f"visibility: segmentation {np.shape(segmentation)} must match depth {depth.shape} and "  # type: ignore[arg-type]  # narrowed by use_seg
+                         f"object_id {np.shape(object_id)} the points ({len(pts)},)")  # type: ignore[arg-type]  # narrowed by use_seg
     out = np.zeros((n_views, len(pts)), dtype=bool)
     for v in range(n_views):
         T = np.asarray(T_world_camera[v], dtype=np.float64)
@@ -51,7 +51,7 @@ def seen_by_views(points_world: np.ndarray, depth: np.ndarray, K: np.ndarray, T_
                 ok = inside & (d > 0) & (np.abs(d - z) <= tolerance)
                 if use_seg:
                     sid = np.full(len(pts), -2, dtype=np.int64)
-                    sid[inside] = segmentation[v, rr[inside], uu[inside]]
+                    sid[inside] = segmentation[v, rr[inside], uu[inside]]  # type: ignore[index]  # narrowed by use_seg
                     ok &= sid == np.asarray(object_id)
                 seen |= ok
         out[v] = seen
@@ -62,4 +62,4 @@ def point_visibility(points_world: np.ndarray, depth: np.ndarray, K: np.ndarray,
                      tolerance: float = 0.01, segmentation: np.ndarray | None = None,
                      object_id: np.ndarray | None = None) -> np.ndarray:
     """(P,) bool: the points some view sees."""
-    return seen_by_views(points_world, depth, K, T_world_camera, tolerance, segmentation, object_id).any(axis=0)
+    return np.asarray(seen_by_views(points_world, depth, K, T_world_camera, tolerance, segmentation, object_id).any(axis=0))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 from simgrasp.core.errors import ConfigError
 from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
@@ -68,5 +68,5 @@ class DataConfig:
         if self.point_subsets < 0:
             raise ConfigError(f"DataConfig.point_subsets={self.point_subsets}; use 0 (fresh subsets) or K >= 1")
 
-    def replace(self, **changes) -> DataConfig:
+    def replace(self, **changes: Any) -> DataConfig:
         return replace(self, **changes)

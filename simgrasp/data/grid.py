@@ -138,7 +138,7 @@ def source_codes(labels: LabelRows) -> np.ndarray:
     src = np.full(shape, SOURCE_GEOMETRY, dtype=np.int8)
     flat = np.ravel_multi_index((labels.point_index, labels.view_index, labels.angle_clean, labels.depth_index),
                                 shape)
-    src.reshape(-1)[flat] = np.where(labels.score_from_physics, SOURCE_PHYSICS, SOURCE_ANALYTIC)
+    src.reshape(-1)[flat] = np.where(labels.score_from_physics, SOURCE_PHYSICS, SOURCE_ANALYTIC)  # type: ignore[arg-type]  # score_from_physics is set for label rows read from disk
     return src
 
 
@@ -186,7 +186,7 @@ def best_angle_targets(score: np.ndarray, width: np.ndarray, tol: np.ndarray, la
     }
     for k in ("angle", "cell", "width", "tol"):
         out[k] = np.where(unknown, MISSING, out[k])
-    scaled = labels.scaled_units[:, :, None] & graspable
+    scaled = labels.scaled_units[:, :, None] & graspable  # type: ignore[index]  # scaled_units is set for unit overlays, the only callers
     if version == "obs" and scaled.any():
         a_l = len(labels.angles)
         f = labels.noise_factor

@@ -94,7 +94,7 @@ class PlannedBatches(TorchDataset):
                  cloud_cache_mb: float = 1024.0) -> None:
         self.ds, self.net, self.plans = ds, net, bool(plans)
         if cloud_cache_mb > 0 and not isinstance(ds.scenes, CachedClouds):
-            ds.scenes = CachedClouds(ds.scenes, cloud_cache_mb)  # the dataset reads clouds through it
+            ds.scenes = CachedClouds(ds.scenes, cloud_cache_mb)  # type: ignore[assignment]  # CachedClouds stands in for SceneDataset (the reads the dataset makes); the dataset reads clouds through it
         self._cache: OrderedDict[tuple[int, int], dict[str, torch.Tensor]] = OrderedDict()
         self._cache_bytes, self._max_bytes = 0, int(plan_cache_mb * 2**20)
         self.hits = self.misses = 0

@@ -81,13 +81,13 @@ class LabelRows:
             v = np.asarray(getattr(self, name))
             if v.shape != (n,):
                 raise InputError(f"LabelRows.{name} has shape {v.shape}, expected ({n},) like point_index")
-        if np.shape(self.score_from_physics) != (n,):
-            raise InputError(f"LabelRows.score_from_physics has shape {np.shape(self.score_from_physics)}, "
+        if np.shape(self.score_from_physics) != (n,):  # type: ignore[arg-type]  # optional field checked where it is set
+            raise InputError(f"LabelRows.score_from_physics has shape {np.shape(self.score_from_physics)}, "  # type: ignore[arg-type]  # optional field checked where it is set
                              f"expected ({n},)")
         p = len(self.point_object_id)
         if self.points_world.shape != (p, 3):
             raise InputError(f"LabelRows.points_world has shape {self.points_world.shape}, expected ({p}, 3)")
-        v, a, d = len(self.views), len(self.angles), len(self.depths)
+        v, a, d = len(self.views), len(self.angles), len(self.depths)  # type: ignore[assignment]  # v is reused for a count after the loop over arrays
         for name, hi in (("point_index", p), ("view_index", v), ("depth_index", d), ("angle_clean", a),
                          ("angle_obs", a)):
             arr = np.asarray(getattr(self, name))
@@ -105,7 +105,7 @@ class LabelRows:
         """Rows the overlay hid or changed: hidden rows, rows of hidden or scaled units, rows whose observed
         values differ from the clean ones."""
         same_score = (self.score_obs == self.score_clean) | (np.isnan(self.score_obs) & np.isnan(self.score_clean))
-        units = (self.hidden_units | self.scaled_units)[self.point_index, self.view_index]
+        units = (self.hidden_units | self.scaled_units)[self.point_index, self.view_index]  # type: ignore[operator]  # unit masks are set for unit overlays, the only callers
         return (~self.observed | units | (self.angle_obs != self.angle_clean) | (self.width_obs != self.width_clean)
                 | ~same_score)
 
@@ -119,7 +119,7 @@ class LabelRows:
         a.setdefault("width_obs", a["width_clean"])
         a.setdefault("score_obs", a["score_clean"])
         a.setdefault("score_known", np.ones(n, dtype=bool))
-        return LabelRows(**a)
+        return LabelRows(**a)  # type: ignore[arg-type]  # LabelRows(**arrays): one dtype-less dict for fields of several types
 
 
 LabelProvider = Callable[[int], LabelRows]
@@ -166,10 +166,10 @@ class DatasetLabels:
         angle_obs, width_obs, score_obs = table.angle_index, table.width, table.score
         units: dict[str, object] = {}
         if self.unit == self._overlays.UNIT_POINT_VIEW:
-            m = self._overlays.unit_masks(self.root, scene_id, self.corruption)
+            m = self._overlays.unit_masks(self.root, scene_id, self.corruption)  # type: ignore[arg-type]  # corruption is not None on this branch
             units = {"hidden_units": m.hidden, "scaled_units": m.scaled, "noise_factor": m.factor}
         elif self.unit == self._overlays.UNIT_ROW:
-            ol = self._overlays.observed_labels(self.root, scene_id, corruption=self.corruption)
+            ol = self._overlays.observed_labels(self.root, scene_id, corruption=self.corruption)  # type: ignore[arg-type]  # corruption is not None on this branch
             obs = ol.observed.astype(bool)
             # Missing rows carry -1 / NaN observed values; the clean ones stand in (never read: observed=False).
             angle_obs = np.where(obs, ol.angle_index, table.angle_index)
@@ -186,5 +186,5 @@ class DatasetLabels:
             width_clean=table.width.astype(np.float32), score_clean=table.score.astype(np.float32),
             score_known=known, observed=obs, angle_obs=np.asarray(angle_obs).astype(np.int64),
             width_obs=np.asarray(width_obs).astype(np.float32), score_obs=np.asarray(score_obs).astype(np.float32),
-            score_from_physics=physics, **units,
+            score_from_physics=physics, **units,  # type: ignore[arg-type]  # LabelRows(**units): one dict for fields of several types
         )

@@ -91,7 +91,7 @@ def select_top(score: np.ndarray, assigned: np.ndarray, top_per_object: int, top
         pool.append(rows[score_order(score[rows])][:top_per_object])
     if not pool:
         return np.zeros(0, dtype=np.int64)
-    pool = np.concatenate(pool)
+    pool = np.concatenate(pool)  # type: ignore[assignment]  # the list of picks becomes one array
     ranked = pool[score_order(score[pool])]
     min_score = score[ranked[min(top_k, len(ranked)) - 1]]
     keep = ranked[score[ranked] >= min_score]

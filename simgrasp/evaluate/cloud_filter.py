@@ -112,7 +112,7 @@ def cloud_collisions(observation: Observation, grasps: GraspSet, config: Collisi
     if len(grasps) == 0:
         return np.zeros(0, dtype=bool)
     T = observation.T_world_camera
-    down_camera = voxel_downsample(observation.points_camera, config.voxel_size)
+    down_camera = voxel_downsample(observation.points_camera, config.voxel_size)  # type: ignore[arg-type]  # filled in by Observation.__post_init__
     down_world = down_camera @ T[:3, :3].T + T[:3, 3]  # voxels of the camera frame, like graspnet-baseline
     return hand_iou(down_world, grasps, config) > config.collision_thresh
 

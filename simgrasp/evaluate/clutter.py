@@ -72,7 +72,7 @@ def scene_from_poses(spec: SceneSpec, poses: np.ndarray,
     None when nothing is left; not yet re-settled (`settled=False`, no drop box: it re-settles from
     these poses)."""
     poses = np.asarray(poses, dtype=np.float64)
-    objs = tuple(SceneObject(o.name, tuple(float(x) for x in poses[i, :3]), tuple(float(x) for x in poses[i, 3:7]),
+    objs = tuple(SceneObject(o.name, tuple(float(x) for x in poses[i, :3]), tuple(float(x) for x in poses[i, 3:7]),  # type: ignore[arg-type]  # tuple() of fixed-size slices: mypy cannot see their length
                              o.friction, o.mass_kg)
                  for i, o in enumerate(spec.objects) if i not in drop)
     if not objs:
@@ -131,6 +131,7 @@ def next_scene(spec: SceneSpec, end_poses: np.ndarray, gone: int, library: Libra
             break
         drop = set(range(n)) - set(keep)
         nxt = scene_from_poses(spec, poses, drop)
+        assert nxt is not None  # `keep` is not empty
         try:
             settled, rep = settle_scene(nxt, library, scfg)  # accepted or not: where things came to rest
             info["settle"] = {"accepted": bool(rep.accepted), "reason": rep.reason}
@@ -181,7 +182,8 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
     tc = physics.trial_config()
     removed, successes, fails_in_row, n_fell, n_left = 0, 0, 0, 0, 0
     stop = "max_attempts"
-    cur: SceneSpec | None = spec
+    cur: SceneSpec = spec
+    remaining = n_objects
     for attempt in range(config.n_objects * config.max_attempts_factor):
         obs = observe(cur, library, config)
         grasps = plan_view(planner, obs, SceneTruth(cur, library), collision_filter).grasps
@@ -203,6 +205,8 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
             "score": float(best.score[0]), "target": names[target], "reason": reason, "success": ok,
             "removed": names[gone] if gone >= 0 else None, "fell_off": [], "left_workspace": [],
         }
+        nxt: SceneSpec | None
+        info: dict[str, Any]
         if res.outcome[0] == INVALID or not np.all(np.isfinite(end[0])):
             nxt, info = cur, {"fell_off": [], "left_workspace": [], "settle": None}  # nothing to continue from
             entry["scene_kept"] = True
@@ -228,14 +232,13 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
             fails_in_row = 0
         else:
             fails_in_row += 1
-        cur = nxt
-        if cur is None:
-            stop = "clear"
+        if nxt is None:
+            stop, remaining = "clear", 0
             break
+        cur, remaining = nxt, len(nxt.objects)
         if not ok and fails_in_row >= config.max_consecutive_failures:
             stop = "consecutive_failures"
             break
-    remaining = 0 if cur is None else len(cur.objects)
     record.update({"status": stop, "n_attempts": len(record["attempts"]), "successes": successes, "removed": removed,
                    "fell_off": n_fell, "left_workspace": n_left, "remaining": remaining,
                    "wall_s": time.perf_counter() - t0})

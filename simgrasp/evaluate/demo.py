@@ -79,7 +79,7 @@ def _scenes(out: Path, split: str, count: int, cfg: DemoConfig, seed: int, say: 
     toml = repo / "scenes" / "pile.toml"
     base = load_stage_config(toml, count=count, seed=seed, views=cfg.views) if toml.is_file() else \
         ScenesStageConfig(count=count, seed=seed)
-    scene = dataclasses.replace(base.scene, split=split, n_objects=tuple(cfg.n_objects))
+    scene = dataclasses.replace(base.scene, split=split, n_objects=tuple(cfg.n_objects))  # type: ignore[arg-type]  # n_objects is a (min, max) pair
     stage = dataclasses.replace(base, scene=scene, ply=False)
     say(f"scenes: {count} {split} piles of {cfg.n_objects[0]}-{cfg.n_objects[1]} objects -> {out}")
     meta = run_scenes(stage, out, workers=cfg.workers, progress=False)
@@ -265,7 +265,7 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
         spec = SceneSpec.from_json(dset.scene_json(sid))
         pts, _ = dset.cloud(sid, view)
         obs = Observation(pts, dset.views(sid)["T_world_camera"][view], scene_id=sid, view=view)
-        cf = CollisionFilterConfig(**{f: v for f, v in (doc["config"].get("collision_filter") or {}).items()
+        cf = CollisionFilterConfig(**{f: v for f, v in (doc["config"].get("collision_filter") or {}).items()  # type: ignore[index]  # results documents always carry config
                                       if f in CollisionFilterConfig.__dataclass_fields__})
         planned = plan_view(planner, obs, SceneTruth(spec, lib, dset.root), cf)
         va = evaluate_view_ap(planned.grasps, SceneGeometry(spec, lib))
@@ -278,7 +278,7 @@ def _render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[t
             from simgrasp.physics.results import SUCCESS
             from simgrasp.physics.trials import run_trials
 
-            pcfg = PhysicsEvalConfig(**{f: v for f, v in doc["config"]["physics"].items()
+            pcfg = PhysicsEvalConfig(**{f: v for f, v in doc["config"]["physics"].items()  # type: ignore[index]  # results documents always carry config
                                         if f in PhysicsEvalConfig.__dataclass_fields__})
             ok = run_trials(TrialModel(spec, lib, pcfg.trial_config()), g, g.object_id).outcome == SUCCESS
         panels.append(ExecutedPanel(render_outcomes(spec, lib, g, ok), label,

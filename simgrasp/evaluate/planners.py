@@ -54,7 +54,7 @@ def plan_view(planner: Planner, observation: Observation, truth: SceneTruth | No
     if oracle:
         if truth is None:
             raise InputError(f"planner {planner.name} reads the ground truth: pass the scene's SceneTruth")
-        planner.set_truth(truth)
+        planner.set_truth(truth)  # type: ignore[attr-defined]  # only an oracle has set_truth (checked above)
     where = f"planner {getattr(planner, 'name', planner)} (scene {observation.scene_id}, view {observation.view})"
     grasps = planner.plan(observation).check(where)  # proper rotations, widths >= 0
     return filter_planned(grasps, observation, cf, exempt=oracle)
@@ -299,16 +299,16 @@ def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
     """A planner from its command-line string: analytic | random | oracle | grasps:FOLDER | RUN_DIR."""
     s = str(spec)
     if s == "analytic":
-        return AnalyticPlanner(seed=seed, name=name or "analytic")
+        return AnalyticPlanner(seed=seed, name=name or "analytic")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
     if s == "random":
-        return RandomPlanner(seed=seed, name=name or "random")
+        return RandomPlanner(seed=seed, name=name or "random")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
     if s == "oracle":
         return OraclePlanner(name=name or "oracle")
     if s.startswith("grasps:"):
         folder = Path(s[len("grasps:"):])
         if not folder.is_dir():
             raise InputError(f"--planner {s}: {folder} is not a directory of GraspGroup .npy files")
-        return FolderPlanner(folder, name=name or f"grasps:{folder.name}")
+        return FolderPlanner(folder, name=name or f"grasps:{folder.name}")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
     if not Path(s).exists():
         raise InputError(f"--planner {s}: no such run directory or checkpoint; pass a RUN_DIR written by "
                          "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")

@@ -83,7 +83,7 @@ def plot_precision(docs: list[dict[str, Any]], path: Path, title: str | None = N
     docs = [d for d in docs if "all" in d["aggregate"]]
     rows, cols, w, h = _grid(len(docs), 4.4, 3.0)
     fig, axes = plt.subplots(rows, cols, figsize=(w, h), squeeze=False, sharex=True, sharey=True)
-    handles = []
+    handles: list[Any] = []
     for ax, d in zip(axes.flat, docs):
         p = np.array(d["aggregate"]["all"]["precision_mean"])
         fr = d["config"]["ap"]["friction"]

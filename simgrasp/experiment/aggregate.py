@@ -334,5 +334,5 @@ def write_aggregate(
     if plot:
         from simgrasp.experiment.plots import plot_results
 
-        files["plot"] = plot_results(doc, out / "table.png")
+        files["plot"] = Path(plot_results(doc, out / "table.png"))
     return {k: str(v) for k, v in files.items()}

@@ -128,7 +128,7 @@ def _loss_defaults(loss: str) -> dict[str, Any]:
     if loss not in fns or loss not in L.LOSSES:
         raise ConfigError(f"experiment: loss {loss!r} has no known parameters; losses: {sorted(L.LOSSES)}")
     out = {}
-    for p in inspect.signature(fns[loss]).parameters.values():
+    for p in inspect.signature(fns[loss]).parameters.values():  # type: ignore[arg-type]  # a function from a dict of losses
         if p.name not in _DATA_ARGS and p.default is not inspect.Parameter.empty:
             out[p.name] = p.default
     if loss == "robust":

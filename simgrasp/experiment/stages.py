@@ -117,15 +117,15 @@ def _generate(cfg: ExperimentConfig, out: Path, workers: int,
     where = {"workers": workers, "progress": False, "backend": cfg.backend, "address": cfg.address}
     train = out / "train"
     say(f"data: {d.train_scenes} training scenes (seen objects) -> {train}")
-    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, **where)
-    meta = run_labels(train, label_config(cfg), **where)
+    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
+    meta = run_labels(train, label_config(cfg), **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
     if meta.get("scenes_failed"):
         say(f"data: {meta['scenes_failed']} training scene(s) failed to label: {meta.get('failed')}")
     tests = {}
     for k, split in enumerate(d.splits):
         root = out / f"test_{split}"
         say(f"data: {d.test_scenes} test scenes ({split} objects) -> {root}")
-        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, **where)
+        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
         tests[split] = root
     return train, tests
 
@@ -145,7 +145,7 @@ def prepare_data(
         train, tests = _generate(cfg, out, workers, say)
     else:
         base = Path(cfg.base_dir)
-        train = Path(d.train) if Path(d.train).is_absolute() else base / d.train
+        train = Path(d.train) if Path(d.train).is_absolute() else base / d.train  # type: ignore[arg-type, operator]  # out is set for experiments that write files (validated)
         tests = {s: (Path(p) if Path(p).is_absolute() else base / p) for s, p in d.test}
     for p in (train, *tests.values()):
         if not (p / "meta.json").is_file():

@@ -218,7 +218,7 @@ def _object_files(out: Path, gid: int, arrays: GraspNetArrays, mode: str, config
 
         rec = library.get(name)
         mesh = trimesh.load(library.path(rec.collision_mesh), force="mesh", process=False)
-        atomic_write_bytes(mdir / "nontextured.ply", mesh.export(file_type="ply"))
+        atomic_write_bytes(mdir / "nontextured.ply", mesh.export(file_type="ply"))  # type: ignore[call-arg]  # trimesh returns bytes when no file object is given
         atomic_write_bytes(mdir / "textured.obj", library.path(rec.visual_mesh).read_bytes())
 
 
@@ -355,7 +355,7 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
         if _scene_done(out / "scenes" / name, rec):  # a rerun after a kill resumes here
             records[name] = json.loads((out / "scenes" / name / SCENE_RECORD).read_text())
             continue
-        _export_scene(out, root, dset, ldset, sid, specs[sid], library, obj_ids, config, first, rec)
+        _export_scene(out, root, dset, ldset, sid, specs[sid], library, obj_ids, config, first, rec)  # type: ignore[arg-type]  # labels are read for every exported scene (ldset is set)
         records[name] = rec
         # The directory's record after every scene: a killed export leaves a consistent, resumable directory.
         doc = _write_export_meta(out, meta, records, layout, config, root, source, len(want))

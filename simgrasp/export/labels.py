@@ -207,7 +207,7 @@ def tolerance_labels(points: np.ndarray, scores: np.ndarray, mu_thresh: float = 
                 with np.errstate(invalid="ignore", divide="ignore"):
                     passed = n_pos[k - 1] / n_seen[k - 1] >= pos_ratio_thresh
                 last_k = k
-            if not passed.any():
+            if not passed.any():  # type: ignore[union-attr]  # passed is set at the first radius (last_k starts unequal)
                 break
             tol[p, passed] = r
     tol[~seen] = np.nan

@@ -135,7 +135,9 @@ def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
     numpy's zip writer stamps entries with a fixed date, so the bytes depend only on the arrays.
     """
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v) for k, v in arrays.items()})
+    # Values typed Any: numpy's stub would match a **dict of arrays against savez's `allow_pickle: bool`.
+    named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
+    np.savez(buf, **named)
     atomic_write_bytes(path, buf.getvalue())
 
 

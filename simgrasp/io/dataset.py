@@ -357,7 +357,8 @@ class SceneDataset:
         p, digest = self._file(scene_id, SCENE_JSON)
         data = read_checked(p, digest, scenes_fix(self.root), manifest=str(p.parent / SHARD_FILE))
         try:
-            return json.loads(data)
+            doc: dict[str, Any] = json.loads(data)
+            return doc
         except ValueError as exc:
             raise DamagedFileError(
                 f"{p} is damaged (not valid JSON: {exc}); {scenes_fix(self.root)}"

@@ -89,7 +89,7 @@ SUCCESS, FAIL, INVALID = 0, 1, 2
 UNTESTED = -1
 
 # name: (dtype, shape symbols). Symbols: V A D Fa Fp O O+1 P M, and literal ints.
-GRID_ARRAYS: dict[str, tuple[str, tuple]] = {
+GRID_ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "views": ("float64", ("V", 3)),
     "angles": ("float64", ("A",)),
     "depths": ("float64", ("D",)),
@@ -98,7 +98,7 @@ GRID_ARRAYS: dict[str, tuple[str, tuple]] = {
     "physics_friction": ("float64", ("Fp",)),
     "grasp_height": ("float64", ()),
 }
-SCENE_ARRAYS: dict[str, tuple[str, tuple]] = {
+SCENE_ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "object_pose": ("float64", ("O", 4, 4)),
     "object_point_offsets": ("int64", ("O+1",)),
     "point_object_id": ("int32", ("P",)),
@@ -108,7 +108,7 @@ SCENE_ARRAYS: dict[str, tuple[str, tuple]] = {
     "width": ("float32", ("P", "V", "A", "D")),
     "flags": ("uint8", ("P", "V", "A", "D")),
 }
-PHYS_ARRAYS: dict[str, tuple[str, tuple]] = {
+PHYS_ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
     "phys_cell": ("int64", ("M",)),
     "phys_outcome": ("int8", ("M",)),
     "phys_reason": ("int8", ("M",)),
@@ -183,7 +183,8 @@ class SceneLabels:
     @property
     def grid_shape(self) -> tuple[int, int, int, int]:
         """(P, V, A, D) of the dense arrays."""
-        return tuple(self.flags.shape)  # type: ignore[return-value]
+        p, v, a, d = self.flags.shape
+        return p, v, a, d
 
     @property
     def n_cells(self) -> int:
@@ -196,11 +197,11 @@ class SceneLabels:
     @property
     def valid(self) -> np.ndarray:
         """(P,V,A,D) bool: cells with no FLAG_* bit (collision-free, not empty, in contact, not too wide)."""
-        return (self.flags & INVALID_FLAGS) == 0
+        return np.asarray((self.flags & INVALID_FLAGS) == 0)
 
     @property
     def collision_free(self) -> np.ndarray:
-        return (self.flags & (FLAG_COLLIDES | FLAG_COLLIDES_PATH)) == 0
+        return np.asarray((self.flags & (FLAG_COLLIDES | FLAG_COLLIDES_PATH)) == 0)
 
     def cell_indices(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(point, view, angle, depth) indices of flat cell indices."""

@@ -31,6 +31,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from simgrasp.core.errors import DestinationError, OutputLockedError
 
@@ -113,10 +114,11 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _holder(fd: int) -> dict:
+def _holder(fd: int) -> dict[str, Any]:
     try:
         os.lseek(fd, 0, os.SEEK_SET)
-        return json.loads(os.read(fd, 4096).decode() or "{}")
+        doc: dict[str, Any] = json.loads(os.read(fd, 4096).decode() or "{}")
+        return doc
     except (OSError, ValueError):
         return {}
 

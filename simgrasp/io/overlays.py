@@ -255,7 +255,7 @@ def overlay_unit(meta: dict[str, Any]) -> str:
     unit = meta.get("unit")
     if unit not in (UNIT_POINT_VIEW, UNIT_ROW):
         raise DatasetError(f"overlay {meta.get('name')!r}: unit {unit!r} is neither {UNIT_POINT_VIEW!r} nor {UNIT_ROW!r}")
-    return unit
+    return str(unit)
 
 
 def read_overlay_scene(dataset: str | Path, name: str, scene_id: int) -> dict[str, np.ndarray]:

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from simgrasp.candidates.config import GRASPNET_FRICTION, CandidateConfig
 from simgrasp.core.errors import ConfigError
 from simgrasp.io.hashing import sha256_json
 from simgrasp.io.labels import LABEL_SEMANTICS
 from simgrasp.io.meta import config_to_dict
+
+if TYPE_CHECKING:  # the stage imports it when it runs (physics sits below labels, but keep this module light)
+    from simgrasp.physics.config import TrialConfig
 
 TRIAL_PRESETS = ("fast", "reference", "fastest")
 SAMPLING_RULES = ("stratified", "all")
@@ -70,7 +73,7 @@ class LabelConfig:
     def replace(self, **changes: Any) -> LabelConfig:
         return dataclasses.replace(self, **changes)
 
-    def trial_config(self, threads: int = 1):
+    def trial_config(self, threads: int = 1) -> TrialConfig:
         """The TrialConfig of the physics stage (imports nothing heavy: config only)."""
         from simgrasp.physics.config import TrialConfig
 
@@ -79,7 +82,7 @@ class LabelConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config (with the trial protocol spelled out) as stored in labels_meta.json."""
-        d = config_to_dict(self)
+        d: dict[str, Any] = config_to_dict(self)
         # Execution-only fields: they change where and how fast, never what is labeled.
         for k in ("cache", "cache_dir", "ray_engine"):
             d["candidates"].pop(k, None)

@@ -71,7 +71,7 @@ def dataset_quality(dataset: str | Path) -> dict[str, Any]:
             a["nofc_fail"] += int((~fcm & ~phm).sum())
 
     def finish(c: dict[str, float]) -> dict[str, Any]:
-        row = {k: int(c.get(k, 0)) for k in COUNT_KEYS}
+        row: dict[str, Any] = {k: int(c.get(k, 0)) for k in COUNT_KEYS}
         row["success_rate"] = _ratio(c.get("success", 0), c.get("success", 0) + c.get("fail", 0))
         row["success_rate_weighted"] = _ratio(c.get("w_success", 0.0), c.get("w_decided", 0.0))
         return row

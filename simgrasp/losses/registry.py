@@ -107,7 +107,7 @@ def robust_loss(
     if teacher_logits is not None and teacher_logits.shape != logits.shape:
         raise InputError(f"teacher_logits has shape {tuple(teacher_logits.shape)}, expected "
                          f"{tuple(logits.shape)} (rows aligned with logits)")
-    unl, _ = unlabeled_loss(logits, gamma, xi, target=target, teacher_logits=teacher_logits,
+    unl, _ = unlabeled_loss(logits, gamma, xi, target=target, teacher_logits=teacher_logits,  # type: ignore[arg-type]  # target is validated by unlabeled_loss
                             unlabeled_mask=unlabeled, reduction=reduction)
     return _combine(lab, unl, lambda1, lambda2, reduction)
 
@@ -129,15 +129,15 @@ DEFAULT_ROBUST = "robust-hard"
 
 def _robust_variant(target: str) -> HeadLoss:
     fn = functools.partial(robust_loss, target=target)
-    fn.__doc__ = f"robust_loss with target={target!r} (DESIGN section 8)."  # type: ignore[attr-defined]
-    return fn  # type: ignore[return-value]
+    fn.__doc__ = f"robust_loss with target={target!r} (DESIGN section 8)."
+    return fn
 
 
 LOSSES: dict[str, HeadLoss] = {
     "baseline": _labeled_only(cross_entropy),
     "robust": _robust_variant(ROBUST_VARIANTS[DEFAULT_ROBUST]),
     **{name: _robust_variant(t) for name, t in ROBUST_VARIANTS.items()},
-    "fixmatch": fixmatch_loss,
+    "fixmatch": fixmatch_loss,  # type: ignore[dict-item]  # fixmatch's parameters differ from HeadLoss's names; called by keyword
     "sce": _labeled_only(symmetric_cross_entropy),
     "gce": _labeled_only(generalized_cross_entropy),
     "ls": _labeled_only(label_smoothing_cross_entropy),

@@ -23,6 +23,7 @@ centres (differentiable, for the baseline's regression losses) or the argmax cen
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from simgrasp.core.errors import ConfigError
 
@@ -96,7 +97,7 @@ class NetConfig:
     def seed_feature_dim(self) -> int:
         return self.fp_mlps[-1][-1]
 
-    def with_(self, **changes) -> NetConfig:
+    def with_(self, **changes: Any) -> NetConfig:
         """A copy with fields changed (configs are frozen)."""
         return replace(self, **changes)
 

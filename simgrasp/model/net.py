@@ -77,7 +77,7 @@ class GraspNet(nn.Module):
         elif view_index.shape != view_score.shape[:2]:
             raise InputError(f"view_index has shape {tuple(view_index.shape)}, expected "
                              f"{tuple(view_score.shape[:2])} (batch, seeds)")
-        approach = -self.views.to(points.dtype)[view_index.long()]
+        approach = -self.views.to(points.dtype)[view_index.long()]  # type: ignore[index]  # a registered buffer: torch's stub types it Tensor | Module
         rot = viewpoint_to_matrix(approach)
         crop = self.crop(points, out["seed_xyz"], rot,
                          None if plan is None else (plan["crop_cand"], plan["crop_count"]))

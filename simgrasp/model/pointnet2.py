@@ -178,8 +178,8 @@ class SharedMLP(nn.Module):
             if self.training or not bn.track_running_stats or bn.running_var is None:
                 x = F.relu(bn(lin(x)))
             else:
-                scale = bn.weight * torch.rsqrt(bn.running_var + bn.eps)
-                x = F.relu(F.linear(x, lin.weight * scale[:, None], bn.bias - bn.running_mean * scale))
+                scale = bn.weight * torch.rsqrt(bn.running_var + bn.eps)  # type: ignore[operator]  # BatchNorm buffers typed Tensor | Module by torch's stub
+                x = F.relu(F.linear(x, lin.weight * scale[:, None], bn.bias - bn.running_mean * scale))  # type: ignore[operator]  # BatchNorm buffers typed Tensor | Module by torch's stub
         return x.reshape(*lead, x.shape[-1])
 
 

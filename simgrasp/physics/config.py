@@ -21,6 +21,7 @@ mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -152,7 +153,7 @@ class TrialConfig:
     def active_phases(self) -> PhaseTimes:
         return SHORT_PHASES if self.short_protocol else self.phases
 
-    def with_levers(self, **kw) -> TrialConfig:
+    def with_levers(self, **kw: Any) -> TrialConfig:
         return replace(self, **kw)
 
     @staticmethod

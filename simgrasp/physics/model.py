@@ -93,7 +93,7 @@ def _apply_hull_budget(ms: mujoco.MjSpec, scene: SceneSpec, library: Library, bu
             if g.name.startswith(f"obj_{i}_g"):
                 template = template or (list(g.friction), g.condim, list(g.solref), list(g.solimp), list(g.rgba), g.group)
                 ms.delete(g)
-        fr, condim, solref, solimp, rgba, group = template
+        fr, condim, solref, solimp, rgba, group = template  # type: ignore[misc]  # template is set by the object's first geom (every object has one)
         for k, grp in enumerate(groups):
             verts = np.concatenate([meshes[j].vertices for j in grp])
             hull = trimesh.convex.convex_hull(verts)
@@ -126,7 +126,7 @@ class TrialModel:
         """The same compiled model and caches with other execution settings (speed only, same results)."""
         tm = copy.copy(self)
         changes = {k: v for k, v in (("threads", threads), ("batch_size", batch_size)) if v is not None}
-        tm.config = replace(self.config, **changes)
+        tm.config = replace(self.config, **changes)  # type: ignore[arg-type]  # only threads / batch_size, both ints
         return tm
 
     def _init_indices(self) -> None:

@@ -139,7 +139,7 @@ def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: s
     if config.sleep_carry:
         # Objects the gripper or the carried target can reach start awake, as in the reference.
         resting = tm.resting_objects(config.sleep_settle_steps)
-        asleep0 = np.stack([resting & ~np.isin(np.arange(tm.n_objects), list(s.reached)) for s in sets])
+        asleep0 = np.stack([resting & ~np.isin(np.arange(tm.n_objects), list(s.reached)) for s in sets])  # type: ignore[union-attr]  # crop sets exist when crops are on (this branch)
     states0 = np.empty((live.size, tm.layout.size))
     d = mujoco.MjData(tm.model)
     for j, k in enumerate(live):
@@ -224,7 +224,7 @@ class _Batch:
         t = self.targets[rows]
         lifted = rise >= self.cfg.lifted_fraction * self.cfg.lift_height
         lifted[np.arange(rows.size), t] = False
-        return rise[np.arange(rows.size), t], lifted.any(axis=1)
+        return rise[np.arange(rows.size), t], np.asarray(lifted.any(axis=1))
 
     def rel_pose(self, rows: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Target pose in the hand frame at states `s` of trials `rows`: (n, 3), (n, 3, 3)."""
@@ -293,7 +293,7 @@ class _Batch:
             open_ = self.reason[run] == classify.UNDECIDED
             self.causes[run[open_]] |= cause[open_]
             bad = (cause != 0) & open_
-            self._decide(run[bad], R_INVALID, si, end[bad], sens[bad])
+            self._decide(run[bad], R_INVALID, si, end[bad], sens[bad])  # type: ignore[arg-type]  # a reason code broadcast over the rows
             if seg == "close":
                 self.close_state[run], self.close_sens[run] = end, sens
                 if cfg.crop_after_close:

@@ -16,6 +16,7 @@ library, scene_id, spec.seed)` reproduces a spec exactly.
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from simgrasp.scenes.spec import SceneObject, SceneSpec, TableSpec
 
 @lru_cache(maxsize=1024)
 def _vertices(root: str, relpath: str) -> np.ndarray:
-    return np.asarray(load_mesh(root, relpath).vertices, dtype=np.float64)
+    return np.asarray(load_mesh(Path(root), relpath).vertices, dtype=np.float64)
 
 
 def object_vertices(library: Library, rec: ObjectRecord) -> np.ndarray:
@@ -47,8 +48,8 @@ def bounding_radius(library: Library, rec: ObjectRecord) -> float:
 def _upright_rotation(root: str, relpath: str, min_probability: float) -> tuple[tuple[float, ...], ...]:
     import trimesh  # noqa: F401 (loaded already by load_mesh; stable poses live on Trimesh)
 
-    mesh = load_mesh(root, relpath)
-    transforms, probs = mesh.compute_stable_poses(center_mass=[0.0, 0.0, 0.0], sigma=0.0, n_samples=1)
+    mesh = load_mesh(Path(root), relpath)
+    transforms, probs = mesh.compute_stable_poses(center_mass=np.zeros(3), sigma=0.0, n_samples=1)
     if len(transforms) == 0:
         return tuple(map(tuple, np.eye(3)))
     v = np.asarray(mesh.vertices)
@@ -62,7 +63,7 @@ def _upright_rotation(root: str, relpath: str, min_probability: float) -> tuple[
         key = (round(height * 1000.0), float(p))
         if best_key is None or key > best_key:
             best, best_key = np.asarray(T)[:3, :3], key
-    return tuple(map(tuple, best))
+    return tuple(map(tuple, best))  # type: ignore[arg-type]  # best is set in the first iteration (best is None)
 
 
 def upright_rotation(library: Library, rec: ObjectRecord, min_probability: float) -> np.ndarray:
@@ -133,7 +134,7 @@ def _drop(config: SceneConfig, library: Library, recs: list[ObjectRecord], inner
         placed.append((xy[0], xy[1], z, r))
         q = random_quat(rng)
         friction, mass = _material(config, rec, rng)
-        objs.append(SceneObject(rec.name, (xy[0], xy[1], z), tuple(float(x) for x in q), friction, mass))
+        objs.append(SceneObject(rec.name, (xy[0], xy[1], z), tuple(float(x) for x in q), friction, mass))  # type: ignore[arg-type]  # tuple() of a quaternion: mypy cannot see its length
     return objs
 
 
@@ -168,7 +169,7 @@ def _packed(config: SceneConfig, library: Library, recs: list[ObjectRecord], rng
             grown = fp.buffer(config.packed_gap)
             if region.contains(fp) and not any(grown.intersects(p) for p in placed):
                 placed.append(fp)
-                objs.append(SceneObject(rec.name, (x, y, z), tuple(float(c) for c in q), friction, mass))
+                objs.append(SceneObject(rec.name, (x, y, z), tuple(float(c) for c in q), friction, mass))  # type: ignore[arg-type]  # tuple() of a quaternion: mypy cannot see its length
                 ok = True
                 break
         if not ok:
@@ -188,7 +189,7 @@ def sample_scene(config: SceneConfig, library: Library, scene_id: int, seed: int
         extra["drop_box"] = box_walls(inner, config.wall_height, config.wall_thickness)
         objs = _drop(config, library, recs, inner, rng)
     elif config.family == "bin":
-        extra["walls"] = box_walls(tuple(ws), config.wall_height, config.wall_thickness)
+        extra["walls"] = box_walls(tuple(ws), config.wall_height, config.wall_thickness)  # type: ignore[arg-type]  # tuple() of a 4-tuple config field loses its length
         extra["bin_inner_xy"] = [float(x) for x in ws]
         objs = _drop(config, library, recs, tuple(ws), rng)
     elif config.family == "packed":
@@ -201,9 +202,9 @@ def sample_scene(config: SceneConfig, library: Library, scene_id: int, seed: int
             )
     else:  # validated in SceneConfig
         raise InputError(f"unknown scene family {config.family!r}")
-    table = TableSpec(tuple(config.table_size_xy), config.table_thickness, config.table_friction)
+    table = TableSpec(tuple(config.table_size_xy), config.table_thickness, config.table_friction)  # type: ignore[arg-type]  # tuple() of a 2-tuple config field loses its length
     return SceneSpec(
         scene_id=int(scene_id), seed=int(seed), family=config.family, split=config.split,
-        library_hash=library.hash, objects=tuple(objs), table=table, workspace_xy=tuple(ws),
+        library_hash=library.hash, objects=tuple(objs), table=table, workspace_xy=tuple(ws),  # type: ignore[arg-type]  # tuple() of a 4-tuple config field loses its length
         settled=False, extra=extra,
     )

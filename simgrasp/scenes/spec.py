@@ -75,7 +75,7 @@ class SceneSpec:
     def with_poses(self, poses: list[tuple[np.ndarray, np.ndarray]], settled: bool) -> SceneSpec:
         """A copy with object poses replaced by (pos, quat wxyz) pairs."""
         objs = tuple(
-            SceneObject(o.name, tuple(float(x) for x in p), tuple(float(x) for x in q), o.friction, o.mass_kg)
+            SceneObject(o.name, tuple(float(x) for x in p), tuple(float(x) for x in q), o.friction, o.mass_kg)  # type: ignore[arg-type]  # tuple() of a 3-/4-vector: mypy cannot see its length
             for o, (p, q) in zip(self.objects, poses)
         )
         return SceneSpec(

@@ -62,7 +62,7 @@ def grasp_overlays(grasps: GraspSet, geometry: GripperGeometry | None = None) ->
         rgba = tuple(float(x) for x in colors[k])
         mat = tuple(float(x) for x in R.reshape(-1))
         for c, h in parts:
-            out.append(OverlayGeom(box, tuple(h), tuple(float(x) for x in R @ np.array(c) + t), mat, rgba))
+            out.append(OverlayGeom(box, tuple(h), tuple(float(x) for x in R @ np.array(c) + t), mat, rgba))  # type: ignore[arg-type]  # tuple() of fixed-size vectors: mypy cannot see their length
     return out
 
 

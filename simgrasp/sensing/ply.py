@@ -33,16 +33,16 @@ def write_ply(path: str | Path, points: np.ndarray, object_id: np.ndarray | None
     path.parent.mkdir(parents=True, exist_ok=True)
     pts = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
     pc = o3d.t.geometry.PointCloud()
-    pc.point.positions = o3d.core.Tensor(pts)
+    pc.point.positions = o3d.core.Tensor(pts)  # type: ignore[call-overload]  # open3d's Tensor takes a numpy array (stub lists dtypes only)
     if object_id is not None:
         ids = np.asarray(object_id).reshape(-1)
-        pc.point.colors = o3d.core.Tensor(np.ascontiguousarray(object_colors(ids)))
-        pc.point.object_id = o3d.core.Tensor(np.ascontiguousarray(ids.astype(np.int32).reshape(-1, 1)))
+        pc.point.colors = o3d.core.Tensor(np.ascontiguousarray(object_colors(ids)))  # type: ignore[call-overload]  # open3d's Tensor takes a numpy array (stub lists dtypes only)
+        pc.point.object_id = o3d.core.Tensor(np.ascontiguousarray(ids.astype(np.int32).reshape(-1, 1)))  # type: ignore[call-overload]  # open3d's Tensor takes a numpy array (stub lists dtypes only)
     # open3d writes by file name, so write a temporary sibling and rename it into place.
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".tmp-", suffix=".ply", dir=path.parent)
     os.close(fd)
     try:
-        if not o3d.t.io.write_point_cloud(tmp, pc, write_ascii=False):
+        if not o3d.t.io.write_point_cloud(tmp, pc, write_ascii=False):  # type: ignore[arg-type]  # open3d takes a str path (its stub says PathLike)
             raise OSError(f"open3d could not write {path}")
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
@@ -56,7 +56,7 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     """(points (N, 3) float32, object ids (N,) or None) of a PLY written by `write_ply`."""
     import open3d as o3d
 
-    pc = o3d.t.io.read_point_cloud(str(path))
+    pc = o3d.t.io.read_point_cloud(str(path))  # type: ignore[arg-type]  # open3d takes a str path (its stub says PathLike)
     pts = pc.point.positions.numpy().astype(np.float32)
     ids = pc.point.object_id.numpy().reshape(-1) if "object_id" in pc.point else None
     return pts, ids

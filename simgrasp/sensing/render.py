@@ -58,9 +58,9 @@ def _context_class() -> Any:
     cls = mujoco.GLContext
     if "glfw" in getattr(cls, "__module__", "") and not os.environ.get("DISPLAY"):
         try:
-            from mujoco.egl import GLContext as cls
+            from mujoco.egl import GLContext as cls  # type: ignore[no-redef]  # one name for the GL context class of the chosen backend
         except Exception:  # noqa: BLE001 -- no libEGL (an ImportError or a failed EGL init)
-            from mujoco.osmesa import GLContext as cls
+            from mujoco.osmesa import GLContext as cls  # type: ignore[no-redef]  # one name for the GL context class of the chosen backend
     return cls
 
 

@@ -42,8 +42,8 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError, InputError
-from simgrasp.data.config import FAR_SEEDS, SCORE_SOURCES
-from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
+from simgrasp.data.config import FAR_SEEDS
+from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
 from simgrasp.losses import ResolvedLoss, resolve_loss
 from simgrasp.model.config import CONFIGS, NetConfig, get_config
 

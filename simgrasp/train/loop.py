@@ -295,7 +295,7 @@ def _epoch_steps(model: torch.nn.Module, opt: torch.optim.Optimizer, teacher: EM
             teacher.update(model, config.teacher_decay)
         step += 1
         metrics.add(loss.detach(), {k: v.detach() for k, v in terms.items()}, outputs, targets)
-        tb.step(step, loss.detach(), terms, opt.param_groups[0]["lr"])
+        tb.step(step, loss.detach(), terms, opt.param_groups[0]["lr"])  # type: ignore[arg-type]  # the TensorBoard logger takes a 0-d tensor (float() inside)
         if bar is not None:
             bar.update(1)
             rate = bar.format_dict.get("rate") or 0.0

@@ -123,7 +123,7 @@ class NetworkPlanner:
 
     def plan(self, observation: Observation) -> GraspSet:
         """World-frame grasps from the observation's camera-frame cloud (the `Planner` protocol)."""
-        return self.plan_cloud(observation.points_camera, observation.T_world_camera)
+        return self.plan_cloud(observation.points_camera, observation.T_world_camera)  # type: ignore[arg-type]  # filled in by Observation.__post_init__
 
     def crop(self, points_camera: np.ndarray, T_world_camera: np.ndarray) -> np.ndarray:
         """The camera-frame points inside the training workspace crop (all of them without a crop)."""

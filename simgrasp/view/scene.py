@@ -147,7 +147,7 @@ def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: SceneViewConfig)
         raise InputError(f"--planner-view {cfg.planner_view}: scene {sid} has views 0..{len(views['K']) - 1}")
     pts, _ = dset.cloud(sid, cfg.planner_view)
     obs = Observation(pts, views["T_world_camera"][cfg.planner_view], scene_id=sid, view=cfg.planner_view)
-    planned = plan_view(make_planner(cfg.planner), obs, SceneTruth(spec, library, dset.root))
+    planned = plan_view(make_planner(cfg.planner), obs, SceneTruth(spec, library, dset.root))  # type: ignore[arg-type]  # planner is set when a planner view is asked for
     va = evaluate_view_ap(planned.grasps, SceneGeometry(spec, library))
     return va.grasps[np.arange(min(cfg.top_k, len(va.grasps)))]
 
