@@ -71,7 +71,7 @@ def log_model(rec: Any, model: mujoco.MjModel, data: mujoco.MjData, root: str,
         if b not in bodies:
             bodies.append(b)
         path = f"{root}/{_body_name(model, b)}/g{int(g)}"
-        rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])), static=True)  # type: ignore[arg-type]  # rerun accepts an xyzw array where its stub names Quaternion
+        rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])), static=True)
         rec.log(path, arch, static=True)
     log_body_poses(rec, model, data, root, bodies, static=True)
     return bodies
@@ -84,4 +84,4 @@ def log_body_poses(rec: Any, model: mujoco.MjModel, data: mujoco.MjData, root: s
 
     for b in bodies:
         rec.log(f"{root}/{_body_name(model, b)}",
-                rr.Transform3D(translation=data.xpos[b], quaternion=_xyzw(data.xquat[b])), static=static)  # type: ignore[arg-type]  # rerun accepts an xyzw array where its stub names Quaternion
+                rr.Transform3D(translation=data.xpos[b], quaternion=_xyzw(data.xquat[b])), static=static)
