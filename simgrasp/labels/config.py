@@ -17,7 +17,7 @@ from simgrasp.io.hashing import sha256_json
 from simgrasp.io.labels import LABEL_SEMANTICS
 from simgrasp.io.meta import config_to_dict
 
-if TYPE_CHECKING:  # the stage imports it when it runs (physics sits below labels, but keep this module light)
+if TYPE_CHECKING:  # for the annotation only; `trial_config` imports it when called, as before
     from simgrasp.physics.config import TrialConfig
 
 TRIAL_PRESETS = ("fast", "reference", "fastest")
