@@ -9,6 +9,10 @@ are stored to 6 decimals). When the label semantics change on purpose (a bump of
 `LABELS_SCHEMA_VERSION` in simgrasp/io/labels.py), regenerate the file and commit it:
 
     MUJOCO_GL=egl .venv/bin/python scripts/make_golden_labels.py
+
+Marked slow: the golden pile is settled by MuJoCo, and another machine's floating-point bits can settle it
+into other poses, so its counts are exact only on machines like the one that wrote the file. Run it before
+changing label code (`python -m pytest -m slow tests/unit/labels/test_golden.py`).
 """
 
 from __future__ import annotations
@@ -48,6 +52,7 @@ def _compare(got: Any, want: Any, where: str = "") -> None:
         assert got == want and type(got) is type(want), f"{where}: {got!r} != {want!r}"
 
 
+@pytest.mark.slow
 def test_labels_of_the_golden_pile_are_unchanged(small_library_dir, tmp_path):
     want = json.loads(GOLDEN.read_text())
     got = json.loads(json.dumps(_script().golden_summary(small_library_dir, tmp_path)))  # as stored
