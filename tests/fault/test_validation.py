@@ -103,6 +103,25 @@ def test_meta_is_the_same_in_two_checkouts(tmp_path, small_library_dir):
     assert scenes_dataset_hash(a) == scenes_dataset_hash(b)
 
 
+def test_hashes_cover_content_not_where_the_library_lies(tmp_path):
+    """A dataset re-written at another depth from its library (another `library_ref`, `config.library`)
+    keeps its scenes and training hashes; another library (`library_hash`) changes them."""
+    from simgrasp.io import dataset as ds
+    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.train.checkpoint import dataset_hash
+
+    def write(root, ref, library_hash="abc"):
+        ds.write_meta(root, {"kind": ds.DATASET_KIND, "schema_version": 1, "library_ref": ref,
+                             "library_hash": library_hash, "config": {"library": ref, "count": 2}})
+        return root
+
+    a = write(tmp_path / "a", "../lib")
+    b = write(tmp_path / "deeper" / "b", "../../lib")
+    c = write(tmp_path / "c", "../lib", library_hash="other")
+    assert scenes_dataset_hash(a) == scenes_dataset_hash(b) != scenes_dataset_hash(c)
+    assert dataset_hash(a) == dataset_hash(b) != dataset_hash(c)
+
+
 def test_unexpected_error_is_one_line_and_debug_shows_the_traceback(capsys, monkeypatch):
     from simgrasp.cli.guard import run_guarded
 

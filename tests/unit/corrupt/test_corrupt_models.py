@@ -239,7 +239,8 @@ def test_old_overlays_are_refused_with_the_rerun_command(labelled_dataset, capsy
                 read(name)
             assert want in str(e.value) and "\n" not in str(e.value)
     assert main(["stats", str(root), "--corruption", "old-m", "--no-targets"]) == 2
-    assert want_m in capsys.readouterr().err
+    got = capsys.readouterr()
+    assert want_m in got.err and got.out == ""  # refused before any figure is printed
     assert main(["train", str(root), "--corruption", "old-n", "--loss", "baseline", "--out", str(tmp_path / "r"),
                  "--epochs", "1", "--no-progress"]) == 2
     assert want_n in capsys.readouterr().err
