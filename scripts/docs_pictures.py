@@ -25,7 +25,8 @@ def pile_picture(dataset: Path, scene: int, out: Path) -> Path:
     from simgrasp.assets.library import Library
     from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
     from simgrasp.io.dataset import SceneDataset
-    from simgrasp.io.labels import SUCCESS, load_scene_labels
+    from simgrasp.core.vocabulary import SUCCESS
+    from simgrasp.io.labels import load_scene_labels
     from simgrasp.scenes.spec import SceneSpec
 
     dset = SceneDataset(dataset)

@@ -40,12 +40,11 @@ def golden_summary(library_dir: Path, work: Path) -> dict[str, Any]:
     sys.path.insert(0, str(ROOT / "tests"))
     from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
+    from simgrasp.core.vocabulary import OUTCOMES, REASONS
     from simgrasp.io.labels import (
         FLAG_NAMES,
         LABEL_SEMANTICS,
         LABELS_SCHEMA_VERSION,
-        OUTCOMES,
-        REASONS,
         load_scene_labels,
     )
 

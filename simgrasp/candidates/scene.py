@@ -28,6 +28,7 @@ from simgrasp.candidates.objects import DEFAULT_CONFIG, DEFAULT_GEOMETRY, Object
 from simgrasp.candidates.surfaces import object_surface
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.vocabulary import graspnet_label_score
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.scenes.spec import SceneSpec
 
@@ -90,12 +91,11 @@ class AnalyticLabels:
                     height: float = DEFAULT_GEOMETRY.finger_height) -> GraspSet:
         """The rows (or `mask`'s rows) as a GraspSet (GraspGroup layout).
 
-        score: "graspnet" - 1.1 - mu for valid force-closed rows, 0 otherwise (graspnetAPI's label
-        score); "fc" - mu with -1 for none (graspnetAPI's evaluation quality); or an (N,) array.
+        score: "graspnet" - `graspnet_label_score` (1.1 - mu) of valid force-closed rows, 0 otherwise; "fc" - mu with -1 for none (graspnetAPI's evaluation quality); or an (N,) array.
         """
         if isinstance(score, str):
             if score == "graspnet":
-                s = np.where(self.valid & self.force_closed, 1.1 - self.fc_score.astype(np.float64), 0.0)
+                s = graspnet_label_score(np.where(self.valid & self.force_closed, self.fc_score.astype(np.float64), np.nan))
             elif score == "fc":
                 s = np.where(self.force_closed, self.fc_score.astype(np.float64), -1.0)
             else:

@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
+from simgrasp.core.vocabulary import graspnet_label_score
 from simgrasp.corrupt.spec import scaled_angle_index, scaled_width
 from simgrasp.io.labels import SceneLabels
 
 SOURCES = ("analytic", "physical", "hybrid")
-SCORE_OFFSET = 1.1  # GraspNet's label score = 1.1 - mu
 GROUPS = ("hidden", "observed")
 
 
@@ -49,8 +49,7 @@ def cell_scores(labels: SceneLabels, source: str) -> tuple[np.ndarray, np.ndarra
 
 
 def _positive(mu: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(mu) & (SCORE_OFFSET - mu > 0)
+    return graspnet_label_score(mu) > 0
 
 
 def _group_sums(pos_u: np.ndarray, known_u: np.ndarray) -> dict[str, float]:
@@ -78,7 +77,7 @@ def unit_counts(labels: SceneLabels, hidden: np.ndarray, scaled: np.ndarray, fac
         rec["graspable_hidden"] = int(graspable[hidden].sum())
         rec["graspable_observed"] = int(graspable[~hidden].sum())
         # Best angle per (point, view, depth): the largest label score, first angle on ties.
-        value = np.where(pos, SCORE_OFFSET - np.nan_to_num(mu, nan=SCORE_OFFSET), -1.0)
+        value = np.where(pos, graspnet_label_score(mu), -1.0)
         best = value.argmax(2)  # (P, V, D)
         sel = graspable & scaled[:, :, None]
         a_best = best[sel]

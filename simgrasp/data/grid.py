@@ -45,13 +45,13 @@ from __future__ import annotations
 import numpy as np
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.vocabulary import graspnet_label_score
 from simgrasp.corrupt.spec import scaled_angle_index
 from simgrasp.data.source import LabelRows
 from simgrasp.model.config import BinSpec, NetConfig
 
 MISSING = -1
 IGNORE = -2
-SCORE_OFFSET = 1.1  # GraspNet label score = 1.1 - mu
 # Where a cell's clean score comes from (`source_codes`): the geometry stage (an invalid cell is a
 # certain failure), the analytic force-closure score, or a physics trial.
 SOURCE_GEOMETRY, SOURCE_ANALYTIC, SOURCE_PHYSICS = 0, 1, 2
@@ -67,8 +67,7 @@ def to_bin(values: np.ndarray, spec: BinSpec) -> np.ndarray:
 
 def score_values(mu: np.ndarray) -> np.ndarray:
     """GraspNet's label score 1.1 - mu in [0, 1]; NaN mu (no friction of the list succeeds) -> 0."""
-    s = SCORE_OFFSET - np.asarray(mu, np.float64)
-    return np.clip(np.where(np.isnan(s), 0.0, s), 0.0, 1.0)
+    return np.clip(graspnet_label_score(mu), 0.0, 1.0)
 
 
 def fibonacci_templates(num_view: int) -> np.ndarray:

@@ -20,6 +20,7 @@ import numpy as np
 
 from simgrasp.core.rng import make_rng
 from simgrasp.core.transforms import look_at, make_T
+from simgrasp.core.vocabulary import scene_dir_name
 from simgrasp.data.grid import fibonacci_templates, frames_at_angle0
 from simgrasp.io.atomic import atomic_write_json
 from simgrasp.io.dataset import DATASET_KIND, shard_writer, write_meta
@@ -171,7 +172,7 @@ def write_synthetic_dataset(root: str | Path, n_scenes: int = 2, n_views: int = 
             np.savez(tmp / "clouds.npz", points=np.concatenate(all_pts).astype(np.float32),
                      object_id=np.concatenate(all_ids).astype(np.int16), view_offsets=np.asarray(offsets, np.int64))
             atomic_write_json(tmp / "scene.json", scene)
-        write_scene_labels(root / "scenes" / f"scene_{sid:05d}", lab, {"seed": sid, "config_hash": "synthetic"})
+        write_scene_labels(root / "scenes" / scene_dir_name(sid), lab, {"seed": sid, "config_hash": "synthetic"})
     meta = artifact_meta(LABELS_KIND, {"synthetic": True}, seed, None, schema_version=LABELS_SCHEMA_VERSION,
                          grid={"views": views.tolist(), "angles": angles.tolist(), "depths": list(DEPTHS)})
     atomic_write_json(root / LABELS_META, meta)

@@ -158,10 +158,10 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
               collision_filter: CollisionFilterConfig | None = None) -> dict[str, Any]:
     """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays);
     `collision_filter` defaults to `CollisionFilterConfig()` (graspnet-baseline's check, on)."""
+    from simgrasp.core.vocabulary import INVALID, REASONS, SUCCESS
     from simgrasp.evaluate.ap import SceneGeometry
     from simgrasp.evaluate.config import APConfig
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.results import INVALID, REASONS, SUCCESS
     from simgrasp.physics.trials import run_trials
     from simgrasp.scenes.config import SceneConfig
     from simgrasp.scenes.settle import make_scene

@@ -19,6 +19,7 @@ from simgrasp.assets.library import Library
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation
+from simgrasp.core.vocabulary import graspnet_label_score
 from simgrasp.scenes.spec import SceneSpec
 
 
@@ -89,7 +90,7 @@ class OraclePlanner:
                 cells = np.flatnonzero(lab.valid.reshape(-1) & np.isfinite(lab.fc_score.reshape(-1)))
                 fc = lab.fc_score.reshape(-1)[cells].astype(np.float64)
                 phys = lab.physical_score_dense().reshape(-1)[cells].astype(np.float64)
-                score = np.where(np.isfinite(phys), 2.0 + (1.1 - phys), 1.1 - fc)
+                score = np.where(np.isfinite(phys), 2.0 + graspnet_label_score(phys), graspnet_label_score(fc))
                 return lab.to_graspset(cells, score)
         from simgrasp.candidates.scene import label_scene_analytic
 

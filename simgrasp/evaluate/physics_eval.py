@@ -34,8 +34,8 @@ def evaluate_view_physics(view: ViewAP, spec: SceneSpec, library: Library, confi
     `trial_model` reuses a compiled `TrialModel` of this scene and `config.trial_config()` (one per
     scene, shared by its views).
     """
+    from simgrasp.core.vocabulary import REASONS, SUCCESS
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.results import REASONS, SUCCESS
     from simgrasp.physics.score import physical_scores
     from simgrasp.physics.trials import run_trials
 

@@ -32,6 +32,7 @@ from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation, Planner
 from simgrasp.core.rng import derive_seed
+from simgrasp.core.vocabulary import scene_dir_name, scene_file_name
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, FilteredGrasps, filter_planned
 from simgrasp.evaluate.oracle import GroundTruthPlanner, OraclePlanner, SceneTruth
 from simgrasp.gripper.geometry import GripperGeometry
@@ -277,8 +278,8 @@ class FolderPlanner:
         return {"name": self.name, "kind": "folder", "folder": str(self.folder)}
 
     def path_for(self, scene_id: int, view: int) -> Path:
-        a = Path(self.folder) / f"scene_{scene_id:05d}" / f"{view:04d}.npy"
-        b = Path(self.folder) / f"scene_{scene_id:05d}_{view:04d}.npy"
+        a = Path(self.folder) / scene_dir_name(scene_id) / f"{view:04d}.npy"
+        b = Path(self.folder) / scene_file_name(scene_id, f"_{view:04d}.npy")
         return a if a.is_file() or not b.is_file() else b
 
     def plan(self, observation: Observation) -> GraspSet:
@@ -290,7 +291,7 @@ class FolderPlanner:
         if not p.is_file():
             raise InputError(
                 f"grasps folder {self.folder}: no file for scene {observation.scene_id} view {observation.view}; "
-                f"write {Path(self.folder) / f'scene_{observation.scene_id:05d}' / f'{observation.view:04d}.npy'}"
+                f"write {p}"
             )
         return load_graspgroup(p)
 

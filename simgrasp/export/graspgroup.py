@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.vocabulary import graspnet_label_score
 from simgrasp.io.grasps import save_graspgroup
 from simgrasp.io.labels import load_scene_labels
 
@@ -28,8 +29,7 @@ def export_graspgroup(dataset: str | Path, scene_id: int, grasps: str | Path, sc
     else:
         cells = np.flatnonzero(L.valid)
         mu = L.fc_score.reshape(-1)[cells].astype(np.float64)
-    # graspnetAPI's label score: 1.1 - mu for a grasp that holds at mu, 0 for one that holds at none.
-    gs = L.to_graspset(cells, np.where(np.isfinite(mu), 1.1 - mu, 0.0))
+    gs = L.to_graspset(cells, graspnet_label_score(mu))
     save_graspgroup(grasps, gs)
     out: dict[str, Any] = {"grasps": str(grasps), "n": len(gs), "positive": int(np.isfinite(mu).sum()), "score": score}
     if ply is not None:

@@ -111,6 +111,12 @@ class GraspNet1BConfig:
         return "object" if self.overlay is None and self.score == "analytic" else "scene"
 
 
+def graspnet1b_scene_name(graspnet_id: int) -> str:
+    """GraspNet-1Billion's own scene folder name (`scene_0100`, four digits), not simgrasp's shard name
+    (`simgrasp.core.vocabulary.scene_dir_name`, five digits)."""
+    return f"scene_{int(graspnet_id):04d}"
+
+
 def library_object_ids(library: Library) -> dict[str, int]:
     """GraspNet object id of every library object: its index in the manifest (sorted by name)."""
     return {o.name: k for k, o in enumerate(library.objects)}
@@ -232,7 +238,7 @@ def _write_scene(out: Path, gid: int, dset: SceneDataset, sid: int, spec: Any, l
                  arrays: list[GraspNetArrays], ids: list[int], config: GraspNet1BConfig, record: dict[str, Any]
                  ) -> None:
     """Every per-scene file of one scene; the scene folder (with simgrasp.json) is renamed into place last."""
-    name = f"scene_{gid:04d}"
+    name = graspnet1b_scene_name(gid)
     atomic_write_bytes(out / "collision_label" / name / "collision_labels.npz",
                        npz_bytes({f"arr_{i}": a.collision for i, a in enumerate(arrays)}))
     if config.label_mode == "scene":
@@ -347,7 +353,7 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
         meta = _write_export_meta(out, None, {}, layout, config, root, source, 0)
         meta["exports"] = []
     for sid in want:
-        name = f"scene_{gids[sid]:04d}"
+        name = graspnet1b_scene_name(gids[sid])
         rec = {"source": source, "dataset": str(root.resolve()), "scene_id": int(sid), "graspnet_id": gids[sid],
                "split": splits[sid], "simgrasp_split": specs[sid].split, "overlay": config.overlay,
                "score": config.score, "rgb": config.rgb,

@@ -18,6 +18,7 @@ import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.vocabulary import scene_dir_name
 from simgrasp.io.grasps import load_graspgroup, save_graspgroup
 
 
@@ -59,7 +60,7 @@ def dump_to_folder(export_dir: str | Path, dump_dir: str | Path, out: str | Path
             T = T_table_cam[v]  # the table frame of the export is simgrasp's world frame
             world = GraspSet(g.score, g.width, g.height, g.depth, np.einsum("ij,njk->nik", T[:3, :3], g.rotation),
                              g.translation @ T[:3, :3].T + T[:3, 3], g.object_id)
-            save_graspgroup(out / f"scene_{int(rec['scene_id']):05d}" / f"{v:04d}.npy", world)
+            save_graspgroup(out / scene_dir_name(rec["scene_id"]) / f"{v:04d}.npy", world)
             n_views += 1
             n_grasps += len(world)
     if n_views == 0:

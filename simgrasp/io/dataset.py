@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import DamagedFileError, DatasetError
+from simgrasp.core.vocabulary import scene_dir_name, scene_id_of
 from simgrasp.io.atomic import (
     atomic_directory,
     atomic_write_json,
@@ -69,19 +70,12 @@ BUILTIN_LIBRARY = "builtin"
 MESH_DIR_FROM_SHARD = "../../meshes"
 
 
-def shard_name(scene_id: int) -> str:
-    return f"scene_{int(scene_id):05d}"
-
-
 def shard_dir(root: Path, scene_id: int) -> Path:
-    return Path(root) / SCENES_DIR / shard_name(scene_id)
+    return Path(root) / SCENES_DIR / scene_dir_name(scene_id)
 
 
 def _shard_id(name: str) -> int | None:
-    if is_temporary(Path(name)) or not name.startswith("scene_"):
-        return None
-    tail = name[len("scene_") :]
-    return int(tail) if tail.isdigit() else None
+    return None if is_temporary(Path(name)) else scene_id_of(name)
 
 
 def scenes_fix(root: Path) -> str:

@@ -29,9 +29,9 @@ Dense analytic arrays over cells (P,V,A,D), one cell = one candidate, flat index
 `analytic_friction` with force closure, NaN none), `width` float32 (label opening, m), `flags` uint8
 (FLAG_* bits below).
 
-Physics rows (M verified cells, ascending `phys_cell`): `phys_cell` int64, `phys_outcome` int8 (OUTCOMES)
-and `phys_reason` int8 (REASONS) of the trial at the largest mu of `physics_friction`, `phys_score`
-float32 (smallest mu of `physics_friction` at which the trial succeeds, bisection; NaN none),
+Physics rows (M verified cells, ascending `phys_cell`): `phys_cell` int64, `phys_outcome` int8 and
+`phys_reason` int8 (codes of `simgrasp.core.vocabulary`) of the trial at the largest mu of `physics_friction`,
+`phys_score` float32 (smallest mu of `physics_friction` at which the trial succeeds, bisection; NaN none),
 `phys_tested` (M,Fp) int8 (outcome at every mu the bisection ran, -1 untested), `phys_trials` int16,
 and the diagnostics of the largest-mu trial where it was decided: `phys_lifted_height` float32 m,
 `phys_slip_distance` float32 m, `phys_slip_angle` float32 rad (NaN: decided before closing ended),
@@ -54,6 +54,7 @@ import numpy as np
 
 from simgrasp.core.errors import DamagedFileError, DatasetError, InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.vocabulary import scene_dir_name, scene_id_of
 from simgrasp.io.atomic import atomic_write_bytes, atomic_write_json, crash_point, npz_bytes
 from simgrasp.io.hashing import load_npz, read_json, sha256_bytes, sha256_file
 
@@ -80,13 +81,6 @@ FLAG_NAMES = {FLAG_COLLIDES: "collides", FLAG_COLLIDES_PATH: "collides_path", FL
               FLAG_TOO_WIDE: "too_wide", FLAG_NO_CONTACT: "no_contact"}
 INVALID_FLAGS = FLAG_COLLIDES | FLAG_COLLIDES_PATH | FLAG_EMPTY | FLAG_TOO_WIDE | FLAG_NO_CONTACT
 
-# Copies of simgrasp.physics.results.REASONS / OUTCOMES (io is below physics); tests/unit/io/test_labels.py
-# checks they stay equal, and labels_meta.json stores them. docs/dataset-format.md documents each reason.
-REASONS = ("success", "collision_at_pregrasp", "collision_on_approach", "closed_on_air", "dropped", "slipped",
-           "wrong_object", "invalid", "gripper_in_table", "lifted_after_blocked_approach")
-OUTCOMES = ("success", "fail", "invalid")
-SUCCESS, FAIL, INVALID = 0, 1, 2
-UNTESTED = -1
 
 # name: (dtype, shape symbols). Symbols: V A D Fa Fp O O+1 P M, and literal ints.
 GRID_ARRAYS: dict[str, tuple[str, tuple[str | int, ...]]] = {
@@ -413,7 +407,7 @@ def read_labels_meta(root: Path) -> dict[str, Any]:
 
 
 def _shard(root: Path, scene_id: int) -> Path:
-    return Path(root) / "scenes" / f"scene_{int(scene_id):05d}"
+    return Path(root) / "scenes" / scene_dir_name(scene_id)
 
 
 def labeled_scene_ids(root: Path) -> list[int]:
@@ -427,9 +421,9 @@ def labeled_scene_ids(root: Path) -> list[int]:
         return []
     out = []
     for p in sdir.iterdir():
-        tail = p.name[len("scene_"):]
-        if p.name.startswith("scene_") and tail.isdigit() and _checked_complete(p, Path(root)):
-            out.append(int(tail))
+        sid = scene_id_of(p.name)
+        if sid is not None and _checked_complete(p, Path(root)):
+            out.append(sid)
     return sorted(out)
 
 

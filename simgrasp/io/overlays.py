@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.vocabulary import scene_dir_name, scene_file_name
 from simgrasp.io.atomic import (
     atomic_directory,
     atomic_write_bytes,
@@ -96,10 +97,6 @@ def overlay_dir(dataset: str | Path, name: str) -> Path:
     return Path(dataset) / CORRUPTIONS_DIR / check_name(name)
 
 
-def scene_file_name(scene_id: int) -> str:
-    return f"scene_{int(scene_id):05d}.npz"
-
-
 def list_overlays(dataset: str | Path) -> list[str]:
     """Names of the complete overlays of a dataset, sorted."""
     d = Path(dataset) / CORRUPTIONS_DIR
@@ -113,7 +110,7 @@ def list_overlays(dataset: str | Path) -> list[str]:
 
 def scene_labels_sha256(dataset: str | Path, scene_id: int) -> str:
     """sha256 of one scene's clean labels.npz (the file the overlay's rows align with)."""
-    return sha256_file(Path(dataset) / "scenes" / f"scene_{int(scene_id):05d}" / LABELS_NPZ)
+    return sha256_file(Path(dataset) / "scenes" / scene_dir_name(scene_id) / LABELS_NPZ)
 
 
 def clean_labels_hash(dataset: str | Path, scene_ids: list[int] | None = None) -> tuple[str, dict[int, str]]:
@@ -179,7 +176,7 @@ class OverlayWriter:
     def write_scene(self, scene_id: int, arrays: dict[str, np.ndarray]) -> str:
         """Write scene_XXXXX.npz atomically; returns its sha256."""
         data = overlay_scene_bytes(arrays)
-        atomic_write_bytes(self.tmp / scene_file_name(scene_id), data)
+        atomic_write_bytes(self.tmp / scene_file_name(scene_id, ".npz"), data)
         self.scenes[int(scene_id)] = sha256_bytes(data)
         return self.scenes[int(scene_id)]
 
@@ -187,7 +184,7 @@ class OverlayWriter:
         if meta.get("kind") != OVERLAY_KIND:
             raise InputError(f"overlay meta.json must have kind {OVERLAY_KIND!r}, got {meta.get('kind')!r}")
         # The files table makes the overlay complete only when every scene file matches it.
-        files = {scene_file_name(i): h for i, h in sorted(self.scenes.items())}
+        files = {scene_file_name(i, ".npz"): h for i, h in sorted(self.scenes.items())}
         atomic_write_json(self.tmp / OVERLAY_META, {**meta, "files": files})
         self.meta_written = True
 
@@ -260,7 +257,7 @@ def overlay_unit(meta: dict[str, Any]) -> str:
 
 def read_overlay_scene(dataset: str | Path, name: str, scene_id: int) -> dict[str, np.ndarray]:
     """The overlay arrays of one scene (center_offset only if the overlay has one)."""
-    p = overlay_dir(dataset, name) / scene_file_name(scene_id)
+    p = overlay_dir(dataset, name) / scene_file_name(scene_id, ".npz")
     if not p.is_file():
         raise DatasetError(f"overlay {name!r} of {dataset} has no scene {scene_id} ({p.name} missing)")
     digest = read_overlay_meta(dataset, name).get("files", {}).get(p.name)  # none before "files": unchecked

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from simgrasp.core.vocabulary import INVALID
 from simgrasp.io import labels as fmt
 
 COUNT_KEYS = ("candidates", "collision_free", "valid", "force_closed", "verified", "invalid", "success", "fail")
@@ -39,7 +40,7 @@ def dataset_quality(dataset: str | Path) -> dict[str, Any]:
         p = L.cell_indices(L.phys_cell)[0]
         phys_obj = obj_of_point[p]
         fc_v = L.fc_score.reshape(-1)[L.phys_cell]
-        inval = L.phys_outcome == fmt.INVALID
+        inval = L.phys_outcome == INVALID
         succ = np.isfinite(L.phys_score) & ~inval
         for o in range(L.n_objects):
             key = (split, names[o] if o < len(names) else f"object_{o}")

@@ -33,6 +33,7 @@ from simgrasp.core.errors import DatasetError
 from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.progress import stage_bar
 from simgrasp.core.rng import derive_seed
+from simgrasp.core.vocabulary import OUTCOMES, REASONS
 from simgrasp.io import dataset as ds
 from simgrasp.io import labels as fmt
 from simgrasp.io.atomic import atomic_write_json, remove_temporaries
@@ -246,8 +247,8 @@ def _run_locked(
             scenes_upstream_failed=len(dset.failed_ids),
             scenes_failed=len(failed),
             failed=failed,
-            reasons=list(fmt.REASONS),
-            outcomes=list(fmt.OUTCOMES),
+            reasons=list(REASONS),
+            outcomes=list(OUTCOMES),
             flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},
             layout="see simgrasp.io.labels and docs/dataset-format.md",
             **extra,

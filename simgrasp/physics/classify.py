@@ -2,7 +2,7 @@
 
 A trial is decided once, at the first boundary whose rule decides it, with and without early exit
 (early exit only stops simulating decided trials). Every function takes arrays over trials and returns
-reason codes (`simgrasp.physics.results.REASONS`), -1 where the boundary does not decide.
+reason codes (`simgrasp.core.vocabulary.REASONS`), -1 where the boundary does not decide.
 
 * before simulation: the gripper at the grasp pose deeper than `table_allowance` into the table ->
   `gripper_in_table`; a pre-grasp collision -> `collision_at_pregrasp` (`simgrasp.physics.checks`);
@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from simgrasp.physics.config import TrialConfig
-from simgrasp.physics.results import (
+from simgrasp.core.vocabulary import (
     R_AIR,
     R_APPROACH,
     R_DROPPED,
@@ -35,6 +34,7 @@ from simgrasp.physics.results import (
     R_SUCCESS,
     R_WRONG,
 )
+from simgrasp.physics.config import TrialConfig
 
 UNDECIDED = -1
 _AIR_OPENING = 0.0005  # m; fingers closer than this have shut on nothing

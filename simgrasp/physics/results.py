@@ -1,8 +1,8 @@
-"""What a grasp trial returns: the outcome and reason vocabulary and `TrialResults` (struct of arrays).
+"""What a grasp trial returns: `TrialResults` (struct of arrays) and its diagnostics' codes.
 
-Pure numpy (no MuJoCo), so readers of stored results can import it. `simgrasp.io.labels` keeps its own
-copy of `REASONS` / `OUTCOMES` (io sits below physics); `tests/unit/io/test_labels.py` checks that they
-stay equal. Every reason is documented in docs/dataset-format.md ("Trial outcomes").
+Pure numpy (no MuJoCo), so readers of stored results can import it. The outcome and reason vocabulary
+lives in `simgrasp.core.vocabulary` (re-exported here for the physics modules); every reason is
+documented in docs/dataset-format.md ("Trial outcomes").
 """
 
 from __future__ import annotations
@@ -12,34 +12,13 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-# Codes are indices; new reasons are appended so that old codes keep their meaning.
-REASONS = (
-    "success",
-    "collision_at_pregrasp",
-    "collision_on_approach",
-    "closed_on_air",
-    "dropped",
-    "slipped",
-    "wrong_object",
-    "invalid",
-    "gripper_in_table",
-    "lifted_after_blocked_approach",
-)
-(R_SUCCESS, R_PREGRASP, R_APPROACH, R_AIR, R_DROPPED, R_SLIPPED, R_WRONG, R_INVALID, R_TABLE,
- R_LIFTED_BLOCKED) = range(len(REASONS))
-OUTCOMES = ("success", "fail", "invalid")
-SUCCESS, FAIL, INVALID = 0, 1, 2
+from simgrasp.core.vocabulary import FAIL, INVALID, OUTCOMES, R_DROPPED, REASONS, SUCCESS
+
 # Where a trial was decided (`TrialResults.decided_at`): -1 before any simulation (table, pre-grasp),
 # else the index of the segment after which it was decided (simgrasp.physics.protocol.SEGMENTS).
 DECIDED_BEFORE = -1
 # Bits of `TrialResults.invalid_cause`.
 CAUSE_NONFINITE, CAUSE_WARNING, CAUSE_TIME, CAUSE_SPEED, CAUSE_HAND = 1, 2, 4, 8, 16
-
-
-def outcome_of(reason: np.ndarray) -> np.ndarray:
-    """Outcome codes (int8) of reason codes."""
-    r = np.asarray(reason)
-    return np.where(r == R_SUCCESS, SUCCESS, np.where(r == R_INVALID, INVALID, FAIL)).astype(np.int8)
 
 
 @dataclass(eq=False)

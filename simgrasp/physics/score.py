@@ -22,11 +22,10 @@ import numpy as np
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.core.transforms import axis_angle_to_quat, quat_to_mat
+from simgrasp.core.vocabulary import INVALID, SUCCESS, UNTESTED
 from simgrasp.physics.model import TrialModel
-from simgrasp.physics.results import INVALID, SUCCESS, TrialResults
+from simgrasp.physics.results import TrialResults
 from simgrasp.physics.trials import run_trials
-
-UNTESTED = -1
 
 
 @dataclass(eq=False)

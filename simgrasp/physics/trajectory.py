@@ -15,10 +15,11 @@ import numpy as np
 
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
+from simgrasp.core.vocabulary import REASONS
 from simgrasp.physics.checks import pregrasp_qpos
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import SEGMENTS, trial_poses
-from simgrasp.physics.results import REASONS, TrialResults
+from simgrasp.physics.results import TrialResults
 from simgrasp.physics.trials import _run
 
 

@@ -32,6 +32,7 @@ import numpy as np
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.transforms import rotation_angle
+from simgrasp.core.vocabulary import FAIL, R_INVALID, R_PREGRASP, R_TABLE, outcome_of
 from simgrasp.physics import classify
 from simgrasp.physics.backend import Runner
 from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth, target_between_fingers
@@ -52,12 +53,7 @@ from simgrasp.physics.results import (
     CAUSE_SPEED,
     CAUSE_TIME,
     CAUSE_WARNING,
-    FAIL,
-    R_INVALID,
-    R_PREGRASP,
-    R_TABLE,
     TrialResults,
-    outcome_of,
 )
 
 # A hook that sees every simulated segment: (batch trial indices, segment, states (n, nstep, nstate)).

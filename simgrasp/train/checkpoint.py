@@ -26,6 +26,7 @@ from typing import Any
 import torch
 
 from simgrasp.core.errors import DatasetError
+from simgrasp.core.vocabulary import SCENE_DIR_PREFIX
 from simgrasp.io.atomic import atomic_write_bytes, remove_temporaries
 from simgrasp.io.hashing import sha256_file, sha256_json, sha256_tree
 from simgrasp.io.meta import SCHEMA_VERSION, package_versions
@@ -45,14 +46,14 @@ def dataset_hash(root: str | Path) -> str:
     meta = root / "meta.json"
     doc["meta"] = sha256_json(content_meta(read_meta(root, resolve=False))) if meta.is_file() else None
     sdir = root / "scenes"
-    shards = sorted(sdir.glob("scene_*/shard.json")) if sdir.is_dir() else []
+    shards = sorted(sdir.glob(f"{SCENE_DIR_PREFIX}*/shard.json")) if sdir.is_dir() else []
     doc["shards"] = {p.parent.name: sha256_file(p) for p in shards if ".tmp-" not in p.parent.name}
     lm = root / "labels_meta.json"
     doc["labels_meta"] = sha256_file(lm) if lm.is_file() else None
     doc["labels"] = (
         {
             p.parent.name: sha256_file(p)
-            for p in sorted(sdir.glob("scene_*/labels.npz"))
+            for p in sorted(sdir.glob(f"{SCENE_DIR_PREFIX}*/labels.npz"))
             if ".tmp-" not in p.parent.name
         }
         if sdir.is_dir()

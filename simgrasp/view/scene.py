@@ -112,7 +112,8 @@ def _log_cameras(rec: Any, dset: Any, sid: int, n_objects: int, names: list[str]
 
 def _labelled(dataset: Path, sid: int, cfg: SceneViewConfig) -> tuple[GraspSet, np.ndarray, list[str]]:
     """Labelled grasps to draw, their colours and hover labels."""
-    from simgrasp.io.labels import REASONS, load_scene_labels
+    from simgrasp.core.vocabulary import REASONS
+    from simgrasp.io.labels import load_scene_labels
 
     L = load_scene_labels(dataset, sid)
     if cfg.labels == "outcome":
@@ -154,9 +155,9 @@ def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: SceneViewConfig)
 
 def _trial_outcomes(spec: Any, library: Any, grasps: GraspSet) -> tuple[np.ndarray, list[str]]:
     """Outcome (0 success, 1 fail, 2 invalid) and reason of each grasp executed in the scene (fast trials)."""
+    from simgrasp.core.vocabulary import REASONS
     from simgrasp.physics.config import TrialConfig
     from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.results import REASONS
     from simgrasp.physics.trials import run_trials
 
     res = run_trials(TrialModel(spec, library, TrialConfig.fast()), grasps, grasps.object_id)

@@ -13,6 +13,7 @@ import pytest
 from dataset_helpers import tiny_scene_toml
 
 from simgrasp.core.errors import DatasetError
+from simgrasp.core.vocabulary import scene_dir_name
 from simgrasp.io import dataset as ds
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -140,7 +141,7 @@ def test_sigkill_then_resume(tiny_toml, small_library_dir, tmp_path):
     after = ds.complete_shards(out)
     assert sorted(after) == list(range(count))
     names = sorted(p.name for p in (out / "scenes").iterdir())
-    assert names == [ds.shard_name(i) for i in range(count)]  # no temporaries, no duplicates
+    assert names == [scene_dir_name(i) for i in range(count)]  # no temporaries, no duplicates
     assert _shard_bytes(out, first) == kept
     assert (ds.shard_dir(out, first) / "shard.json").stat().st_mtime_ns == mtime  # skipped, not redone
     meta = json.loads((out / "meta.json").read_text())

@@ -87,11 +87,6 @@ def test_label_table_rows():
     assert g.to_graspgroup_array().shape == (len(t), 17)
 
 
-def test_reason_names_match_the_physics_engine():
-    from simgrasp.physics.results import OUTCOMES, REASONS
-
-    assert tuple(REASONS) == fmt.REASONS and tuple(OUTCOMES) == fmt.OUTCOMES
-
 
 def test_readers_work_without_mujoco(tmp_path):
     L = synthetic_labels()

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from label_helpers import lone_box_spec, tiny_config
 
+from simgrasp.core.vocabulary import REASONS, SUCCESS
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.io import labels as fmt
 
@@ -59,7 +60,7 @@ def test_centre_grasps_across_a_face_close_and_succeed(cube_library, label_cache
     np.testing.assert_allclose(al.fc_score, 0.2)
     np.testing.assert_allclose(al.width, 0.05 + cfg.candidates.width_margin, atol=1e-3)
     phys, _ = physics_stage(spec, cube_library, al, np.arange(n), np.ones(n, np.float32), cfg)
-    assert np.all(phys["phys_outcome"] == fmt.SUCCESS), [fmt.REASONS[r] for r in phys["phys_reason"]]
+    assert np.all(phys["phys_outcome"] == SUCCESS), [REASONS[r] for r in phys["phys_reason"]]
     np.testing.assert_allclose(phys["phys_score"], 0.2)  # the lowest mu of the list already holds a 5 cm cube
 
     # The grid: cells within 1.5 cm of the top centre, approach within 20 deg of straight down and

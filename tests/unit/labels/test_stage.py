@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from label_helpers import make_scenes_dataset, tiny_config
 
+from simgrasp.core.vocabulary import SUCCESS
 from simgrasp.io import labels as fmt
 
 HERE = Path(__file__).resolve().parent
@@ -52,7 +53,7 @@ def test_meta_and_counts(reference):
     assert rec["seed"] == derive_seed(0, 1) and rec["config_hash"] == doc["config_hash"]
     L = fmt.load_scene_labels(root, 0)
     assert 0 < len(L.phys_cell) <= 10 and np.all(L.valid.reshape(-1)[L.phys_cell])
-    assert np.all(np.isnan(L.phys_score[L.phys_outcome != fmt.SUCCESS]))
+    assert np.all(np.isnan(L.phys_score[L.phys_outcome != SUCCESS]))
     table = fmt.label_table(root, 0, score="analytic")
     assert len(table) == int(L.valid.sum()) and table.verified.sum() == len(L.phys_cell)
     np.testing.assert_array_equal(table.score, table.score_analytic)

@@ -8,10 +8,10 @@ import pytest
 from physics_scenes import box_record, library, scene, topdown
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.vocabulary import FAIL, INVALID, SUCCESS
 from simgrasp.gripper.dynamics import GripperDynamics
 from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.model import TrialModel
-from simgrasp.physics.results import FAIL, INVALID, SUCCESS
 from simgrasp.physics.score import physical_scores, robustness_trials
 from simgrasp.physics.trials import run_trials
 
