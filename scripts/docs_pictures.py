@@ -23,9 +23,9 @@ DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 def pile_picture(dataset: Path, scene: int, out: Path) -> Path:
     from simgrasp.assets.library import Library
+    from simgrasp.core.vocabulary import SUCCESS
     from simgrasp.evaluate.plots import ExecutedPanel, plot_executed_grasps, render_outcomes
     from simgrasp.io.dataset import SceneDataset
-    from simgrasp.core.vocabulary import SUCCESS
     from simgrasp.io.labels import load_scene_labels
     from simgrasp.scenes.spec import SceneSpec
 

@@ -18,11 +18,11 @@ import pytest
 import torch
 from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
+from simgrasp.core.vocabulary import FAIL, SUCCESS
 from simgrasp.corrupt import corrupt_dataset
 from simgrasp.evaluate import EvalConfig
 from simgrasp.evaluate.report import write_outputs
 from simgrasp.evaluate.runner import evaluate_dataset
-from simgrasp.core.vocabulary import FAIL, SUCCESS
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels, read_labels_meta
 from simgrasp.io.overlays import list_overlays, unit_masks
 from simgrasp.model import CPU, BinSpec
