@@ -122,6 +122,106 @@ def _walls(spec: SceneSpec, key: str) -> list[dict[str, Any]]:
     return walls
 
 
+def _empty_mjspec(spec: SceneSpec, offscreen: tuple[int, int]) -> mujoco.MjSpec:
+    """A model with the scene's name, solver options, visual settings and key light, and nothing else."""
+    ms = mujoco.MjSpec()
+    ms.modelname = f"simgrasp_{spec.family}_{spec.scene_id:05d}"
+    ms.compiler.degree = False
+    ms.compiler.autolimits = True
+    opt = ms.option
+    opt.timestep = TIMESTEP
+    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    opt.impratio = IMPRATIO
+    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    ms.visual.global_.offwidth = int(offscreen[0])
+    ms.visual.global_.offheight = int(offscreen[1])
+    ms.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    ms.visual.headlight.diffuse = [0.55, 0.55, 0.55]
+    ms.visual.quality.shadowsize = 0  # no shadow maps: faster offscreen renders, depth unaffected
+    ms.worldbody.add_light(name="key_light", pos=[0.3, -0.3, 1.2], dir=[-0.25, 0.25, -1.0], castshadow=False)
+    return ms
+
+
+def _add_table(wb: Any, spec: SceneSpec) -> None:
+    t = spec.table
+    wb.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[t.size_xy[0] / 2, t.size_xy[1] / 2, t.thickness / 2],
+        pos=[0.0, 0.0, -t.thickness / 2],
+        friction=[t.friction, TORSIONAL_FRICTION, TABLE_ROLLING_FRICTION],
+        condim=TABLE_CONDIM,
+        solref=list(OBJECT_SOLREF),
+        rgba=list(TABLE_RGBA),
+    )
+
+
+def _add_walls(wb: Any, spec: SceneSpec, key: str, prefix: str) -> None:
+    """The box walls of `spec.extra[key]` (a bin's "walls", a pile's temporary "drop_box")."""
+    for k, w in enumerate(_walls(spec, key)):
+        wb.add_geom(
+            name=f"{prefix}_{k}",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[float(x) for x in w["size"]],
+            pos=[float(x) for x in w["pos"]],
+            quat=[float(x) for x in w.get("quat", (1.0, 0.0, 0.0, 0.0))],
+            friction=[float(w.get("friction", 0.5)), TORSIONAL_FRICTION, ROLLING_FRICTION],
+            condim=OBJECT_CONDIM,
+            solref=list(OBJECT_SOLREF),
+            rgba=list(WALL_RGBA) if key == "walls" else [0.6, 0.6, 0.9, 0.25],
+        )
+
+
+def _add_object(ms: mujoco.MjSpec, spec: SceneSpec, i: int, library: Library, mesh_files: str,
+                meshes_added: set[str]) -> None:
+    """Object `i` of `spec` as a free body: its primitive, or its hulls (collision) and surface (cameras)."""
+    obj = spec.objects[i]
+    rec = library.get(obj.name)
+    body = ms.worldbody.add_body(name=body_name(i), pos=list(obj.pos), quat=list(obj.quat))
+    body.add_freejoint(name=joint_name(i))
+    _set_inertial(body, rec, obj.mass_kg, spec.scene_id, i)
+    geom_kw = {
+        "friction": [float(obj.friction), TORSIONAL_FRICTION, ROLLING_FRICTION],
+        "condim": OBJECT_CONDIM,
+        "solref": list(OBJECT_SOLREF),
+        "solimp": list(OBJECT_SOLIMP),
+        "rgba": list(object_rgba(i)),
+        # Mass comes from the explicit inertial; geoms carry none (keeps CoACD inflation out of mass).
+        "mass": 0.0,
+    }
+    if rec.primitive:
+        ptype = rec.primitive.get("type")
+        if ptype not in _PRIMITIVES:
+            raise InputError(
+                f"library object {rec.name}: primitive type {ptype!r} is not one of {sorted(_PRIMITIVES)}"
+            )
+        body.add_geom(name=geom_name(i, 0), type=_PRIMITIVES[ptype], size=_pad3(rec.primitive["size"]), **geom_kw)
+        return
+    if not rec.hulls:
+        raise InputError(f"library object {rec.name}: no hull files and no primitive; rebuild the library")
+
+    def mesh(rel: str) -> str:
+        digest = mesh_file_hash(library, rel)
+        mname = mesh_asset_name(digest)
+        if mname not in meshes_added:
+            f = str(library.path(rel)) if mesh_files == "library" else f"{digest}.obj"
+            ms.add_mesh(name=mname, file=f, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX)
+            meshes_added.add(mname)
+        return mname
+
+    for k, rel in enumerate(rec.hulls):
+        body.add_geom(
+            name=geom_name(i, k), type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh(rel),
+            group=COLLISION_GROUP, **geom_kw,
+        )
+    # Cameras see the true surface (the collision mesh the analytic labels use), not the CoACD hulls,
+    # which inflate thin walls; this geom never collides.
+    body.add_geom(
+        name=visual_geom_name(i), type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh(rec.collision_mesh),
+        group=VISUAL_GROUP, contype=0, conaffinity=0, mass=0.0, rgba=list(object_rgba(i)),
+    )
+
+
 def scene_mjspec(
     spec: SceneSpec,
     library: Library,
@@ -141,102 +241,16 @@ def scene_mjspec(
     """
     if mesh_files not in ("library", "hashed"):
         raise InputError(f"mesh_files={mesh_files!r}: use 'library' or 'hashed'")
-    ms = mujoco.MjSpec()
-    ms.modelname = f"simgrasp_{spec.family}_{spec.scene_id:05d}"
-    ms.compiler.degree = False
-    ms.compiler.autolimits = True
-    opt = ms.option
-    opt.timestep = TIMESTEP
-    opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    opt.impratio = IMPRATIO
-    opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    ms.visual.global_.offwidth = int(offscreen[0])
-    ms.visual.global_.offheight = int(offscreen[1])
-    ms.visual.headlight.ambient = [0.35, 0.35, 0.35]
-    ms.visual.headlight.diffuse = [0.55, 0.55, 0.55]
-    ms.visual.quality.shadowsize = 0  # no shadow maps: faster offscreen renders, depth unaffected
-
-    wb = ms.worldbody
-    wb.add_light(name="key_light", pos=[0.3, -0.3, 1.2], dir=[-0.25, 0.25, -1.0], castshadow=False)
-
+    ms = _empty_mjspec(spec, offscreen)
     if include_table:
-        t = spec.table
-        wb.add_geom(
-            name="table",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[t.size_xy[0] / 2, t.size_xy[1] / 2, t.thickness / 2],
-            pos=[0.0, 0.0, -t.thickness / 2],
-            friction=[t.friction, TORSIONAL_FRICTION, TABLE_ROLLING_FRICTION],
-            condim=TABLE_CONDIM,
-            solref=list(OBJECT_SOLREF),
-            rgba=list(TABLE_RGBA),
-        )
-    wall_sets = []
+        _add_table(ms.worldbody, spec)
     if include_walls:
-        wall_sets.append(("walls", "wall"))
+        _add_walls(ms.worldbody, spec, "walls", "wall")
     if include_drop_box:
-        wall_sets.append(("drop_box", "drop_wall"))
-    for key, prefix in wall_sets:
-        for k, w in enumerate(_walls(spec, key)):
-            wb.add_geom(
-                name=f"{prefix}_{k}",
-                type=mujoco.mjtGeom.mjGEOM_BOX,
-                size=[float(x) for x in w["size"]],
-                pos=[float(x) for x in w["pos"]],
-                quat=[float(x) for x in w.get("quat", (1.0, 0.0, 0.0, 0.0))],
-                friction=[float(w.get("friction", 0.5)), TORSIONAL_FRICTION, ROLLING_FRICTION],
-                condim=OBJECT_CONDIM,
-                solref=list(OBJECT_SOLREF),
-                rgba=list(WALL_RGBA) if key == "walls" else [0.6, 0.6, 0.9, 0.25],
-            )
-
+        _add_walls(ms.worldbody, spec, "drop_box", "drop_wall")
     meshes_added: set[str] = set()
-    for i, obj in enumerate(spec.objects):
-        rec = library.get(obj.name)
-        body = wb.add_body(name=body_name(i), pos=list(obj.pos), quat=list(obj.quat))
-        body.add_freejoint(name=joint_name(i))
-        _set_inertial(body, rec, obj.mass_kg, spec.scene_id, i)
-        geom_kw = {
-            "friction": [float(obj.friction), TORSIONAL_FRICTION, ROLLING_FRICTION],
-            "condim": OBJECT_CONDIM,
-            "solref": list(OBJECT_SOLREF),
-            "solimp": list(OBJECT_SOLIMP),
-            "rgba": list(object_rgba(i)),
-            # Mass comes from the explicit inertial; geoms carry none (keeps CoACD inflation out of mass).
-            "mass": 0.0,
-        }
-        if rec.primitive:
-            ptype = rec.primitive.get("type")
-            if ptype not in _PRIMITIVES:
-                raise InputError(
-                    f"library object {rec.name}: primitive type {ptype!r} is not one of {sorted(_PRIMITIVES)}"
-                )
-            body.add_geom(
-                name=geom_name(i, 0), type=_PRIMITIVES[ptype], size=_pad3(rec.primitive["size"]), **geom_kw
-            )
-            continue
-        if not rec.hulls:
-            raise InputError(f"library object {rec.name}: no hull files and no primitive; rebuild the library")
-        def mesh(rel: str) -> str:
-            digest = mesh_file_hash(library, rel)
-            mname = mesh_asset_name(digest)
-            if mname not in meshes_added:
-                f = str(library.path(rel)) if mesh_files == "library" else f"{digest}.obj"
-                ms.add_mesh(name=mname, file=f, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX)
-                meshes_added.add(mname)
-            return mname
-
-        for k, rel in enumerate(rec.hulls):
-            body.add_geom(
-                name=geom_name(i, k), type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh(rel),
-                group=COLLISION_GROUP, **geom_kw,
-            )
-        # Cameras see the true surface (the collision mesh the analytic labels use), not the CoACD hulls,
-        # which inflate thin walls; this geom never collides.
-        body.add_geom(
-            name=visual_geom_name(i), type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh(rec.collision_mesh),
-            group=VISUAL_GROUP, contype=0, conaffinity=0, mass=0.0, rgba=list(object_rgba(i)),
-        )
+    for i in range(len(spec.objects)):
+        _add_object(ms, spec, i, library, mesh_files, meshes_added)
     return ms
 
 

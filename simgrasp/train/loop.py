@@ -144,6 +144,86 @@ class _Throughput:
                 "samples_per_s": samples / wall if wall > 0 else float("nan")}
 
 
+def _grasp_dataset(dataset: str | Path | GraspDataset, config: TrainConfig) -> tuple[GraspDataset, Path]:
+    """The training samples of `dataset` (a GraspDataset as given, else built from the directory) and its root."""
+    if isinstance(dataset, GraspDataset):
+        return dataset, dataset.scenes.root
+    root = Path(dataset)
+    ds = GraspDataset(root, config.net_config, data_config(config), corruption=config.corruption,
+                      scene_ids=list(config.scene_ids) if config.scene_ids is not None else None,
+                      views=list(config.views) if config.views is not None else None)
+    return ds, root
+
+
+def _resume_state(out: Path, conf: dict[str, Any], d_hash: str, o_hash: str, resume: bool) -> dict[str, Any] | None:
+    """The checkpoint a run continues from (None: a new run); a DatasetError where it cannot continue."""
+    ckpt_path = out / CHECKPOINT
+    if not ckpt_path.is_file():
+        return None
+    if not resume:
+        raise DatasetError(f"{out} already holds a run ({CHECKPOINT}); pass --resume to continue it or "
+                           "choose another --out")
+    state = load_checkpoint(ckpt_path)
+    old = dict(state["config"])
+    new = dict(conf)
+    # Extending a run (--epochs) may move the scaled lr decay steps; everything else must match.
+    # Loader workers change where batches are built, never what they hold (or the weights).
+    old.pop("loader_workers", None)
+    new.pop("loader_workers", None)
+    for k in ("epochs", "lr_decay_steps"):
+        if old.pop(k, None) != new.pop(k, None):
+            log.warning("resuming %s with a different %s than it was started with", out, k)
+    if old != new:
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+        raise DatasetError(f"{ckpt_path} was trained with another config (differs in {diff}); resume with "
+                           "the same settings (only --epochs may change) or choose another --out")
+    if state["dataset_hash"] != d_hash or state["overlay_hash"] != o_hash:
+        raise DatasetError(f"{ckpt_path} was trained on other data (dataset or overlay hash differs); "
+                           "resume on the same dataset and corruption or choose another --out")
+    return state
+
+
+def _restore(state: dict[str, Any] | None, model: torch.nn.Module, opt: torch.optim.Optimizer,
+             teacher: EMATeacher | None, out: Path) -> tuple[int, int, list[dict[str, Any]]]:
+    """Load a checkpoint's weights, optimizer, teacher and torch RNG; (start epoch, step, history)."""
+    if state is None:
+        return 0, 0, []
+    model.load_state_dict(state["model"])
+    opt.load_state_dict(state["optimizer"])
+    if teacher is not None and state.get("teacher") is not None:
+        teacher.load_state_dict(state["teacher"])
+    torch.set_rng_state(state["rng"]["torch"])
+    log.info("resuming %s at epoch %d", out, int(state["epoch"]))
+    return int(state["epoch"]), int(state["step"]), list(state["history"])
+
+
+def _begin_epoch(model: torch.nn.Module, opt: torch.optim.Optimizer, ds: GraspDataset, sampler: EpochBatches,
+                 config: TrainConfig, epoch: int) -> float:
+    """Set epoch `epoch`'s learning rate, BN momentum, augmentation stream and sample order; returns the lr."""
+    lr = config.lr_at(epoch)
+    for g in opt.param_groups:
+        g["lr"] = lr
+    set_bn_momentum(model, config.bn_momentum_at(epoch))
+    ds.set_epoch(epoch)
+    order = torch.randperm(len(ds), generator=torch.Generator().manual_seed(derive_seed(config.seed, 1, epoch)))
+    sampler.set_epoch(epoch, order.tolist())
+    model.train()
+    return lr
+
+
+def _checkpoint(epoch: int, step: int, model: torch.nn.Module, opt: torch.optim.Optimizer,
+                teacher: EMATeacher | None, config: TrainConfig, conf: dict[str, Any], d_hash: str, o_hash: str,
+                history: list[dict[str, Any]]) -> dict[str, Any]:
+    """What RUN/checkpoint.pt holds after `epoch` completed epochs (simgrasp.train.checkpoint)."""
+    return {
+        "epoch": epoch, "step": step, "model": model.state_dict(), "optimizer": opt.state_dict(),
+        "teacher": teacher.state_dict() if teacher is not None else None,
+        "rng": {"torch": torch.get_rng_state(), "numpy": "derived from (seed, epoch, sample)", "seed": config.seed},
+        "config": conf, "net": config_to_dict(config.net_config), "dataset_hash": d_hash, "overlay_hash": o_hash,
+        "history": history,
+    }
+
+
 def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path, resume: bool = False,
           progress: bool = True, max_steps: int | None = None) -> dict[str, Any]:
     """Train the network of `config` on `dataset` (a labeled dataset directory or a GraspDataset)
@@ -156,40 +236,12 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
     """
     out = Path(out)
     net = config.net_config
-    if isinstance(dataset, GraspDataset):
-        ds = dataset
-        root = ds.scenes.root
-    else:
-        root = Path(dataset)
-        ds = GraspDataset(root, net, data_config(config), corruption=config.corruption,
-                          scene_ids=list(config.scene_ids) if config.scene_ids is not None else None,
-                          views=list(config.views) if config.views is not None else None)
+    ds, root = _grasp_dataset(dataset, config)
     d_hash = dataset_hash(root)
     o_hash = overlay_hash(root, config.corruption)
     conf = resolved(config, ds.config)
     ckpt_path = out / CHECKPOINT
-    state = None
-    if ckpt_path.is_file():
-        if not resume:
-            raise DatasetError(f"{out} already holds a run ({CHECKPOINT}); pass --resume to continue it or "
-                               "choose another --out")
-        state = load_checkpoint(ckpt_path)
-        old = dict(state["config"])
-        new = dict(conf)
-        # Extending a run (--epochs) may move the scaled lr decay steps; everything else must match.
-        # Loader workers change where batches are built, never what they hold (or the weights).
-        old.pop("loader_workers", None)
-        new.pop("loader_workers", None)
-        for k in ("epochs", "lr_decay_steps"):
-            if old.pop(k, None) != new.pop(k, None):
-                log.warning("resuming %s with a different %s than it was started with", out, k)
-        if old != new:
-            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            raise DatasetError(f"{ckpt_path} was trained with another config (differs in {diff}); resume with "
-                               "the same settings (only --epochs may change) or choose another --out")
-        if state["dataset_hash"] != d_hash or state["overlay_hash"] != o_hash:
-            raise DatasetError(f"{ckpt_path} was trained on other data (dataset or overlay hash differs); "
-                               "resume on the same dataset and corruption or choose another --out")
+    state = _resume_state(out, conf, d_hash, o_hash, resume)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "config.json", {"config": conf, "dataset": str(root), "dataset_hash": d_hash,
                                             "overlay_hash": o_hash})
@@ -203,15 +255,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         model = build_model(net, seed=config.seed)
         opt = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         teacher = EMATeacher(model) if config.uses_teacher else None
-        start, step, history = 0, 0, []
-        if state is not None:
-            model.load_state_dict(state["model"])
-            opt.load_state_dict(state["optimizer"])
-            if teacher is not None and state.get("teacher") is not None:
-                teacher.load_state_dict(state["teacher"])
-            torch.set_rng_state(state["rng"]["torch"])
-            start, step, history = int(state["epoch"]), int(state["step"]), list(state["history"])
-            log.info("resuming %s at epoch %d", out, start)
+        start, step, history = _restore(state, model, opt, teacher, out)
         tb = TensorBoardLog(out, conf, start_step=step)
         n = len(ds)
         bs = config.batch_size
@@ -223,14 +267,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         t_run = time.perf_counter()
         stopped = False
         for epoch in range(start, config.epochs):
-            lr = config.lr_at(epoch)
-            for g in opt.param_groups:
-                g["lr"] = lr
-            set_bn_momentum(model, config.bn_momentum_at(epoch))
-            ds.set_epoch(epoch)
-            order = torch.randperm(n, generator=torch.Generator().manual_seed(derive_seed(config.seed, 1, epoch)))
-            sampler.set_epoch(epoch, order.tolist())
-            model.train()
+            lr = _begin_epoch(model, opt, ds, sampler, config, epoch)
             clock.start()
             t0 = time.perf_counter()
             metrics, step, stopped = _epoch_steps(model, opt, teacher, loader, config, epoch, step, bar,
@@ -242,14 +279,8 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
                    "seconds": time.perf_counter() - t0, **metrics.summary()}
             row.update(clock.row(math.ceil(n / bs), n))  # steps + BN recalibration (not the checkpoint write)
             history.append(row)
-            save_checkpoint(ckpt_path, {
-                "epoch": epoch + 1, "step": step, "model": model.state_dict(), "optimizer": opt.state_dict(),
-                "teacher": teacher.state_dict() if teacher is not None else None,
-                "rng": {"torch": torch.get_rng_state(), "numpy": "derived from (seed, epoch, sample)",
-                        "seed": config.seed},
-                "config": conf, "net": config_to_dict(net), "dataset_hash": d_hash, "overlay_hash": o_hash,
-                "history": history,
-            })
+            save_checkpoint(ckpt_path, _checkpoint(epoch + 1, step, model, opt, teacher, config, conf, d_hash,
+                                                   o_hash, history))
             _write_csv(out / "metrics.csv", history)
             tb.epoch(epoch + 1, row)
             log.info("epoch %d: loss %.4f objectness acc %.3f, %.2f steps/s, %.0f s; run ETA %.0f s", epoch + 1,
