@@ -99,6 +99,35 @@ def _slab_pairs(points: np.ndarray, R: np.ndarray, origins: np.ndarray, group: n
             s = t
 
 
+def _runs(e: np.ndarray) -> np.ndarray:
+    """Start indices of the runs of equal grasp indices in `e` (pairs arrive grouped by grasp)."""
+    return np.flatnonzero(np.concatenate([[True], e[1:] != e[:-1]])) if len(e) else np.zeros(0, dtype=np.int64)
+
+
+def _scatter(code: np.ndarray, e: np.ndarray, starts: np.ndarray, mask: np.ndarray) -> None:
+    """OR the depth bits of `mask` (pairs x D) into `code` (K,) per grasp, one reduction per run."""
+    bits = np.packbits(mask, axis=1, bitorder="little")[:, 0]
+    code[e[starts]] |= np.bitwise_or.reduceat(bits, starts)
+
+
+def _palm_bits(coarse: np.ndarray, R: np.ndarray, origins: np.ndarray, group: np.ndarray, depths: np.ndarray,
+               x_lo: np.ndarray, x_hi: np.ndarray, g: GripperGeometry, a: float, palm: np.ndarray,
+               palm_sweep: np.ndarray) -> None:
+    """The palm's depth bits (and its approach sweep's) from the `coarse` samples, into `palm` / `palm_sweep`."""
+    shared = depths.ndim == 1
+    L, pd = g.finger_length, g.palm_depth
+    for e, x, ay in _slab_pairs(coarse, R, origins, group, 0.5 * g.palm_height):
+        keep = (ay <= 0.5 * g.palm_width) & (x >= np.take(x_lo, e) - pd) & (x <= np.take(x_hi, e) - L)
+        e, x = e[keep], x[keep, None]
+        if not len(e):
+            continue
+        dd = depths[None, :] if shared else np.take(depths, e, axis=0)
+        below_root = x <= dd - L
+        st = _runs(e)
+        _scatter(palm, e, st, below_root & (x >= dd - L - pd))
+        _scatter(palm_sweep, e, st, below_root & (x >= dd - L - pd - a))
+
+
 def box_hits(
     R: np.ndarray,
     origins: np.ndarray,
@@ -129,7 +158,7 @@ def box_hits(
     shared = depths.ndim == 1
     dmin, dmax = float(depths.min()), float(depths.max())
     g = geometry
-    L, a, ft, pd = g.finger_length, float(approach_distance), g.finger_thickness, g.palm_depth
+    L, a, ft = g.finger_length, float(approach_distance), g.finger_thickness
 
     if D > 8:
         raise ValueError(f"box_hits packs the depths into one byte: at most 8 depths, got {D}")
@@ -143,13 +172,6 @@ def box_hits(
     x_lo = (np.full(K, dmin) if shared else depths.min(axis=1)) - L - a
     x_hi = np.full(K, dmax) if shared else depths.max(axis=1)
 
-    def runs(e: np.ndarray) -> np.ndarray:
-        return np.flatnonzero(np.concatenate([[True], e[1:] != e[:-1]])) if len(e) else np.zeros(0, dtype=np.int64)
-
-    def scatter(kind: str, e: np.ndarray, starts: np.ndarray, mask: np.ndarray) -> None:
-        bits = np.packbits(mask, axis=1, bitorder="little")[:, 0]
-        code[kind][e[starts]] |= np.bitwise_or.reduceat(bits, starts)
-
     for e, x, ay in _slab_pairs(fine, R, origins, group, 0.5 * g.finger_height):
         keep = (ay <= np.take(reach_y, e)) & (x >= np.take(x_lo, e)) & (x <= np.take(x_hi, e))
         if counts is None:
@@ -162,22 +184,13 @@ def box_hits(
         band = (ay >= H) & (ay <= H + ft)
         tip = x <= dd
         finger = tip & (x >= dd - L)
-        st = runs(e)
-        scatter("fingers", e, st, band & finger)
-        scatter("finger_sweep", e, st, band & tip & (x >= dd - L - a))
+        st = _runs(e)
+        _scatter(code["fingers"], e, st, band & finger)
+        _scatter(code["finger_sweep"], e, st, band & tip & (x >= dd - L - a))
         if counts is not None:
             counts[e[st]] += np.add.reduceat((ay < H) & finger, st, axis=0, dtype=np.int32)
 
-    for e, x, ay in _slab_pairs(coarse, R, origins, group, 0.5 * g.palm_height):
-        keep = (ay <= 0.5 * g.palm_width) & (x >= np.take(x_lo, e) - pd) & (x <= np.take(x_hi, e) - L)
-        e, x = e[keep], x[keep, None]
-        if not len(e):
-            continue
-        dd = depths[None, :] if shared else np.take(depths, e, axis=0)
-        below_root = x <= dd - L
-        st = runs(e)
-        scatter("palm", e, st, below_root & (x >= dd - L - pd))
-        scatter("palm_sweep", e, st, below_root & (x >= dd - L - pd - a))
+    _palm_bits(coarse, R, origins, group, depths, x_lo, x_hi, g, a, code["palm"], code["palm_sweep"])
     bit = np.uint8(1) << np.arange(D, dtype=np.uint8)
     out = {k: (v[:, None] & bit) != 0 for k, v in code.items()}
     return BoxHits(closing_count=counts, **out)

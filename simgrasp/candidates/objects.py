@@ -152,6 +152,36 @@ def _from_arrays(name: str, mesh_hash: str, arrays: dict[str, np.ndarray]) -> Ob
     return ObjectCandidates(name=name, mesh_hash=mesh_hash, **arrays)  # type: ignore[arg-type]  # ObjectCandidates(**arrays): one dict for fields of several types
 
 
+def _grasp_points(mesh: trimesh.Trimesh, config: CandidateConfig, rng: np.random.Generator,
+                  what: str) -> tuple[np.ndarray, np.ndarray]:
+    """(points, normals) of the grid: a farthest-point subsample of a dense surface sample (even,
+    deterministic given rng)."""
+    spacing = config.point_spacing or max(1e-3, np.sqrt(mesh.area / max(config.n_points, 1)) / 4)
+    dense, dense_n = dense_surface_sample(mesh, spacing, rng, what)
+    idx = farthest_point_order(dense, config.n_points, rng, min_spacing=config.point_spacing)
+    return dense[idx], dense_n[idx]
+
+
+def _mark_fingers_inside(mesh: trimesh.Trimesh, R: np.ndarray, points: np.ndarray, width: np.ndarray,
+                         depths: np.ndarray, too_wide: np.ndarray, collides: np.ndarray, path: np.ndarray,
+                         geometry: GripperGeometry, approach_distance: float) -> None:
+    """Mark (in place) `collides` / `collides_path` where a finger lies wholly inside the object.
+
+    Fingers can lie inside with no surface sample in them only where the grasp line starts inside the
+    object, i.e. too-wide candidates: their finger centres are tested for containment, at the grasp
+    pose (collides and path) and `approach_distance` back (path).
+    """
+    pi, vi, ai, di = np.nonzero(too_wide & ~collides)
+    if not len(pi):
+        return
+    Rg = R[vi, ai]
+    for back, flags in ((0.0, (collides, path)), (approach_distance, (path,))):
+        c = finger_centres(Rg, points[pi], width[pi, vi, ai, di], depths[di], geometry, back)
+        inside = mesh.contains(c.reshape(-1, 3)).reshape(2, -1).any(axis=0)
+        for f in flags:
+            f[pi[inside], vi[inside], ai[inside], di[inside]] = True
+
+
 def compute_object_candidates(
     mesh: trimesh.Trimesh,
     name: str,
@@ -171,11 +201,7 @@ def compute_object_candidates(
     if len(mesh.faces) == 0:
         raise MeshError(f"{what}: collision mesh is empty; rebuild the library object")
     engine = ray_engine_name(engine)
-    # Grasp points: farthest-point subsample of a dense sample (even, deterministic given rng).
-    spacing = config.point_spacing or max(1e-3, np.sqrt(mesh.area / max(config.n_points, 1)) / 4)
-    dense, dense_n = dense_surface_sample(mesh, spacing, rng, what)
-    idx = farthest_point_order(dense, config.n_points, rng, min_spacing=config.point_spacing)
-    points, point_normals = dense[idx], dense_n[idx]
+    points, point_normals = _grasp_points(mesh, config, rng, what)
     fine, coarse = collision_samples(mesh, config.sample_spacing, config.coarse_spacing, rng, what)
 
     angles = config.angles
@@ -205,17 +231,9 @@ def compute_object_candidates(
     collides = hits.collides.reshape(shape)
     path = hits.collides_path.reshape(shape)
     count = hits.closing_count.reshape(shape)  # type: ignore[union-attr]  # closing_count is set when counts are requested (here)
-    # Fingers can lie wholly inside the object (no surface sample in them) only where the grasp line
-    # starts inside it, i.e. too-wide candidates: test their finger centres for containment.
     too_wide = lc.too_wide.reshape(shape)
-    pi, vi, ai, di = np.nonzero(too_wide & ~collides)
-    if len(pi):
-        Rg = R[vi, ai]
-        for back, flags in ((0.0, (collides, path)), (config.approach_distance, (path,))):
-            c = finger_centres(Rg, points[pi], width[pi, vi, ai, di], depths[di], geometry, back)
-            inside = mesh.contains(c.reshape(-1, 3)).reshape(2, -1).any(axis=0)
-            for f in flags:
-                f[pi[inside], vi[inside], ai[inside], di[inside]] = True
+    _mark_fingers_inside(mesh, R, points, width, depths, too_wide, collides, path, geometry,
+                         config.approach_distance)
     return ObjectCandidates(
         name=name,
         mesh_hash=mesh_hash,

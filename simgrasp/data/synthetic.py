@@ -15,6 +15,7 @@ formats are real: these labels say nothing about physics.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -86,6 +87,101 @@ def _labels(size: np.ndarray, pts: np.ndarray, normals: np.ndarray, R_og: np.nda
     return rep(np.where(valid, mu_list, np.nan)).astype(np.float32), rep(width).astype(np.float32), rep(flags)
 
 
+def _boxes(srng: np.random.Generator, n_boxes: int) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """(sizes (3,) m, T_world_box (4, 4)) of a row of boxes at random depths and yaws along x."""
+    sizes, poses = [], []
+    for k in range(n_boxes):
+        size = srng.uniform([0.03, 0.03, 0.03], [0.08, 0.08, 0.1])
+        ang = srng.uniform(0, 2 * np.pi)
+        pos = np.array([(k - (n_boxes - 1) / 2) * 0.11, srng.uniform(-0.04, 0.04), size[2] / 2])
+        c, s = np.cos(ang), np.sin(ang)
+        sizes.append(size)
+        poses.append(make_T(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]), pos))
+    return sizes, poses
+
+
+def _cameras(srng: np.random.Generator, n_views: int) -> np.ndarray:
+    """(n_views, 4, 4) T_world_camera around the scene, looking at its centre."""
+    cams = []
+    for v in range(n_views):
+        az = 2 * np.pi * v / n_views + srng.uniform(-0.3, 0.3)
+        el = srng.uniform(np.radians(40), np.radians(65))
+        eye = 0.5 * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        cams.append(look_at(eye, np.zeros(3)))
+    return np.stack(cams)
+
+
+def _clouds(srng: np.random.Generator, T_wc: np.ndarray, sizes: list[np.ndarray], poses: list[np.ndarray],
+            points_per_view: int) -> dict[str, np.ndarray]:
+    """clouds.npz's arrays: per view the box faces turned towards the camera and the table."""
+    n_boxes = len(sizes)
+    all_pts, all_ids, offsets = [], [], [0]
+    for v in range(len(T_wc)):
+        eye = T_wc[v, :3, 3]
+        pts, ids = [], []
+        n_obj = points_per_view // (2 * n_boxes)
+        for k in range(n_boxes):
+            R, t = poses[k][:3, :3], poses[k][:3, 3]
+            seen = [f for f in range(6) if (R[:, f // 2] * (1 if f % 2 else -1)) @ (eye - t) > 0 and f != 4]
+            u, _ = _box_surface(sizes[k], n_obj, srng, np.array(seen))
+            pts.append(u @ R.T + t)
+            ids.append(np.full(n_obj, k))
+        n_tab = points_per_view - n_obj * n_boxes
+        tab = np.c_[srng.uniform(-0.25, 0.25, (n_tab, 2)), np.zeros(n_tab)]
+        pts.append(tab)
+        ids.append(np.full(n_tab, -1))
+        all_pts.append(np.concatenate(pts))
+        all_ids.append(np.concatenate(ids))
+        offsets.append(offsets[-1] + points_per_view)
+    return {"points": np.concatenate(all_pts).astype(np.float32),
+            "object_id": np.concatenate(all_ids).astype(np.int16), "view_offsets": np.asarray(offsets, np.int64)}
+
+
+def _scene_labels(srng: np.random.Generator, sizes: list[np.ndarray], poses: list[np.ndarray], views: np.ndarray,
+                  angles: np.ndarray, R_og: np.ndarray, grasp_points: int) -> SceneLabels:
+    """The geometric-rule labels of one scene's boxes (every other valid cell "verified")."""
+    n_boxes = len(sizes)
+    gp_o, gp_w, gp_id, fc, wd, fl = [], [], [], [], [], []
+    for k in range(n_boxes):
+        u, nrm = _box_surface(sizes[k], grasp_points, srng, np.array([0, 1, 2, 3, 5]))
+        R, t = poses[k][:3, :3], poses[k][:3, 3]
+        f, w_, g = _labels(sizes[k], u, nrm, R_og, R)
+        gp_o.append(u)
+        gp_w.append(u @ R.T + t)
+        gp_id.append(np.full(grasp_points, k))
+        fc.append(f)
+        wd.append(w_)
+        fl.append(g)
+    fc_all = np.concatenate(fc)
+    flags = np.concatenate(fl)
+    valid_cells = np.flatnonzero(flags.reshape(-1) == 0)
+    phys_cell = valid_cells[::2]
+    return SceneLabels(
+        views=views, angles=angles, depths=np.asarray(DEPTHS), R_object_grasp=R_og,
+        analytic_friction=np.asarray(FRICTION), physics_friction=np.asarray(FRICTION),
+        grasp_height=np.array(0.02), object_pose=np.stack(poses),
+        object_point_offsets=np.arange(n_boxes + 1) * grasp_points,
+        point_object_id=np.concatenate(gp_id), points_object=np.concatenate(gp_o),
+        points_world=np.concatenate(gp_w), fc_score=fc_all, width=np.concatenate(wd), flags=flags,
+        phys_cell=phys_cell, phys_outcome=np.where(np.isfinite(fc_all.reshape(-1)[phys_cell]), 0, 1),
+        phys_reason=np.where(np.isfinite(fc_all.reshape(-1)[phys_cell]), 0, 4),
+        phys_score=fc_all.reshape(-1)[phys_cell], phys_tested=np.full((len(phys_cell), len(FRICTION)), -1),
+        phys_trials=np.ones(len(phys_cell)), phys_lifted_height=np.zeros(len(phys_cell)),
+        phys_slip_distance=np.zeros(len(phys_cell)), phys_slip_angle=np.zeros(len(phys_cell)),
+        phys_lifted_object=np.full(len(phys_cell), -1), phys_seed=np.full(len(phys_cell), -1),
+        phys_weight=np.ones(len(phys_cell)),
+    )
+
+
+def _scene_record(sid: int, poses: list[np.ndarray]) -> dict[str, Any]:
+    """scene.json of a synthetic scene (the SceneSpec layout)."""
+    return {"scene_id": sid, "seed": sid, "family": "synthetic-boxes", "split": "seen", "library_hash": "",
+            "objects": [{"name": f"box_{k}", "pos": poses[k][:3, 3].tolist(), "quat": [1.0, 0, 0, 0],
+                         "friction": 0.8, "mass_kg": 0.1} for k in range(len(poses))],
+            "table": {"size_xy": [0.6, 0.6], "thickness": 0.05, "friction": 0.8},
+            "workspace_xy": [-0.2, 0.2, -0.2, 0.2], "settled": True, "extra": {"synthetic": True}}
+
+
 def write_synthetic_dataset(root: str | Path, n_scenes: int = 2, n_views: int = 2, n_boxes: int = 3,
                             points_per_view: int = 6000, grasp_points: int = 24, grid_views: int = 24,
                             grid_angles: int = 6, seed: int = 0) -> Path:
@@ -97,81 +193,16 @@ def write_synthetic_dataset(root: str | Path, n_scenes: int = 2, n_views: int = 
     angles = np.arange(grid_angles) * (np.pi / grid_angles)
     R_og = _grid_rotations(views, angles)
     for sid in range(n_scenes):
-        srng = make_rng(seed, sid)
-        sizes, poses = [], []
-        for k in range(n_boxes):
-            size = srng.uniform([0.03, 0.03, 0.03], [0.08, 0.08, 0.1])
-            ang = srng.uniform(0, 2 * np.pi)
-            pos = np.array([(k - (n_boxes - 1) / 2) * 0.11, srng.uniform(-0.04, 0.04), size[2] / 2])
-            c, s = np.cos(ang), np.sin(ang)
-            sizes.append(size)
-            poses.append(make_T(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]), pos))
-        cams = []
-        for v in range(n_views):
-            az = 2 * np.pi * v / n_views + srng.uniform(-0.3, 0.3)
-            el = srng.uniform(np.radians(40), np.radians(65))
-            eye = 0.5 * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-            cams.append(look_at(eye, np.zeros(3)))
-        T_wc = np.stack(cams)
-        all_pts, all_ids, offsets = [], [], [0]
-        for v in range(n_views):
-            eye = T_wc[v, :3, 3]
-            pts, ids = [], []
-            n_obj = points_per_view // (2 * n_boxes)
-            for k in range(n_boxes):
-                R, t = poses[k][:3, :3], poses[k][:3, 3]
-                seen = [f for f in range(6) if (R[:, f // 2] * (1 if f % 2 else -1)) @ (eye - t) > 0 and f != 4]
-                u, _ = _box_surface(sizes[k], n_obj, srng, np.array(seen))
-                pts.append(u @ R.T + t)
-                ids.append(np.full(n_obj, k))
-            n_tab = points_per_view - n_obj * n_boxes
-            tab = np.c_[srng.uniform(-0.25, 0.25, (n_tab, 2)), np.zeros(n_tab)]
-            pts.append(tab)
-            ids.append(np.full(n_tab, -1))
-            all_pts.append(np.concatenate(pts))
-            all_ids.append(np.concatenate(ids))
-            offsets.append(offsets[-1] + points_per_view)
-        gp_o, gp_w, gp_id, fc, wd, fl = [], [], [], [], [], []
-        for k in range(n_boxes):
-            u, nrm = _box_surface(sizes[k], grasp_points, srng, np.array([0, 1, 2, 3, 5]))
-            R, t = poses[k][:3, :3], poses[k][:3, 3]
-            f, w_, g = _labels(sizes[k], u, nrm, R_og, R)
-            gp_o.append(u)
-            gp_w.append(u @ R.T + t)
-            gp_id.append(np.full(grasp_points, k))
-            fc.append(f)
-            wd.append(w_)
-            fl.append(g)
-        fc_all = np.concatenate(fc)
-        flags = np.concatenate(fl)
-        valid_cells = np.flatnonzero(flags.reshape(-1) == 0)
-        phys_cell = valid_cells[::2]
-        lab = SceneLabels(
-            views=views, angles=angles, depths=np.asarray(DEPTHS), R_object_grasp=R_og,
-            analytic_friction=np.asarray(FRICTION), physics_friction=np.asarray(FRICTION),
-            grasp_height=np.array(0.02), object_pose=np.stack(poses),
-            object_point_offsets=np.arange(n_boxes + 1) * grasp_points,
-            point_object_id=np.concatenate(gp_id), points_object=np.concatenate(gp_o),
-            points_world=np.concatenate(gp_w), fc_score=fc_all, width=np.concatenate(wd), flags=flags,
-            phys_cell=phys_cell, phys_outcome=np.where(np.isfinite(fc_all.reshape(-1)[phys_cell]), 0, 1),
-            phys_reason=np.where(np.isfinite(fc_all.reshape(-1)[phys_cell]), 0, 4),
-            phys_score=fc_all.reshape(-1)[phys_cell], phys_tested=np.full((len(phys_cell), len(FRICTION)), -1),
-            phys_trials=np.ones(len(phys_cell)), phys_lifted_height=np.zeros(len(phys_cell)),
-            phys_slip_distance=np.zeros(len(phys_cell)), phys_slip_angle=np.zeros(len(phys_cell)),
-            phys_lifted_object=np.full(len(phys_cell), -1), phys_seed=np.full(len(phys_cell), -1),
-            phys_weight=np.ones(len(phys_cell)),
-        )
-        scene = {"scene_id": sid, "seed": sid, "family": "synthetic-boxes", "split": "seen", "library_hash": "",
-                 "objects": [{"name": f"box_{k}", "pos": poses[k][:3, 3].tolist(), "quat": [1.0, 0, 0, 0],
-                              "friction": 0.8, "mass_kg": 0.1} for k in range(n_boxes)],
-                 "table": {"size_xy": [0.6, 0.6], "thickness": 0.05, "friction": 0.8},
-                 "workspace_xy": [-0.2, 0.2, -0.2, 0.2], "settled": True, "extra": {"synthetic": True}}
+        srng = make_rng(seed, sid)  # one stream per scene, drawn in this order: boxes, cameras, clouds, labels
+        sizes, poses = _boxes(srng, n_boxes)
+        T_wc = _cameras(srng, n_views)
+        clouds = _clouds(srng, T_wc, sizes, poses, points_per_view)
+        lab = _scene_labels(srng, sizes, poses, views, angles, R_og, grasp_points)
         with shard_writer(root, sid, {"status": "accepted", "seed": sid}) as tmp:
             np.savez(tmp / "views.npz", depth=np.zeros((n_views, 2, 2), np.float32),
                      segmentation=np.zeros((n_views, 2, 2), np.int16), K=np.eye(3), T_world_camera=T_wc)
-            np.savez(tmp / "clouds.npz", points=np.concatenate(all_pts).astype(np.float32),
-                     object_id=np.concatenate(all_ids).astype(np.int16), view_offsets=np.asarray(offsets, np.int64))
-            atomic_write_json(tmp / "scene.json", scene)
+            np.savez(tmp / "clouds.npz", **clouds)
+            atomic_write_json(tmp / "scene.json", _scene_record(sid, poses))
         write_scene_labels(root / "scenes" / scene_dir_name(sid), lab, {"seed": sid, "config_hash": "synthetic"})
     meta = artifact_meta(LABELS_KIND, {"synthetic": True}, seed, None, schema_version=LABELS_SCHEMA_VERSION,
                          grid={"views": views.tolist(), "angles": angles.tolist(), "depths": list(DEPTHS)})

@@ -152,17 +152,59 @@ def next_scene(spec: SceneSpec, end_poses: np.ndarray, gone: int, library: Libra
     return cur, info
 
 
+def _attempt(planner: Planner, cur: SceneSpec, library: Library, config: ClutterConfig, tc: Any, scfg: Any,
+             attempt: int, collision_filter: CollisionFilterConfig | None
+             ) -> tuple[dict[str, Any], SceneSpec | None, dict[str, Any], bool] | None:
+    """Plan on one view of `cur`, execute the best grasp and settle what is left; None when the planner
+    has no grasp, else (the attempt's record, the next scene (None: cleared), next_scene's info, success)."""
+    from simgrasp.core.vocabulary import INVALID, REASONS, SUCCESS
+    from simgrasp.evaluate.ap import SceneGeometry
+    from simgrasp.evaluate.config import APConfig
+    from simgrasp.physics.model import TrialModel
+    from simgrasp.physics.trials import run_trials
+
+    obs = observe(cur, library, config)
+    grasps = plan_view(planner, obs, SceneTruth(cur, library), collision_filter).grasps
+    if len(grasps) == 0:
+        return None
+    names = [o.name for o in cur.objects]
+    before = spec_poses(cur)
+    best = grasps[[int(np.argmax(grasps.score))]]
+    target = int(SceneGeometry(cur, library, APConfig(collision="none")).assign(best.translation)[0])
+    res = run_trials(TrialModel(cur, library, tc), best, np.array([target]))
+    end = res.final_pose
+    reason = REASONS[int(res.reason[0])]
+    lifted = int(res.lifted_object[0])
+    ok = bool(res.outcome[0] == SUCCESS) or (reason == "wrong_object" and lifted >= 0)
+    gone = target if res.outcome[0] == SUCCESS else (lifted if ok else -1)
+    entry: dict[str, Any] = {
+        "attempt": attempt, "scene_seed": int(cur.seed), "objects": names, "poses": before.tolist(),
+        "score": float(best.score[0]), "target": names[target], "reason": reason, "success": ok,
+        "removed": names[gone] if gone >= 0 else None, "fell_off": [], "left_workspace": [],
+    }
+    nxt: SceneSpec | None
+    info: dict[str, Any]
+    if res.outcome[0] == INVALID or not np.all(np.isfinite(end[0])):
+        nxt, info = cur, {"fell_off": [], "left_workspace": [], "settle": None}  # nothing to continue from
+        entry["scene_kept"] = True
+    else:
+        nxt, info = next_scene(cur, end[0], gone, library, scfg)
+    entry["fell_off"] = [names[i] for i in info["fell_off"]]
+    entry["left_workspace"] = [names[i] for i in info["left_workspace"]]
+    entry["settle"] = info["settle"]
+    if nxt is not None and nxt is not cur:
+        stay = [i for i in range(len(names)) if i != gone and i not in info["fell_off"]
+                and i not in info["left_workspace"]]
+        entry["moved_m"] = float(np.max(np.linalg.norm(spec_poses(nxt)[:, :3] - before[stay, :3], axis=1)))
+    return entry, nxt, info, ok
+
+
 def run_round(planner: Planner, library: Library, config: ClutterConfig, physics: PhysicsEvalConfig,
               round_seed: int, round_index: int, spec: SceneSpec | None = None,
               progress: Callable[[str], None] | None = None,
               collision_filter: CollisionFilterConfig | None = None) -> dict[str, Any]:
     """One clutter-removal round; `spec` (settled) overrides sampling a scene (tests, replays);
     `collision_filter` defaults to `CollisionFilterConfig()` (graspnet-baseline's check, on)."""
-    from simgrasp.core.vocabulary import INVALID, REASONS, SUCCESS
-    from simgrasp.evaluate.ap import SceneGeometry
-    from simgrasp.evaluate.config import APConfig
-    from simgrasp.physics.model import TrialModel
-    from simgrasp.physics.trials import run_trials
     from simgrasp.scenes.config import SceneConfig
     from simgrasp.scenes.settle import make_scene
 
@@ -185,43 +227,14 @@ def run_round(planner: Planner, library: Library, config: ClutterConfig, physics
     cur: SceneSpec = spec
     remaining = n_objects
     for attempt in range(config.n_objects * config.max_attempts_factor):
-        obs = observe(cur, library, config)
-        grasps = plan_view(planner, obs, SceneTruth(cur, library), collision_filter).grasps
-        if len(grasps) == 0:
+        done = _attempt(planner, cur, library, config, tc, scfg, attempt, collision_filter)
+        if done is None:
             stop = "no_grasp"
             break
-        names = [o.name for o in cur.objects]
-        before = spec_poses(cur)
-        best = grasps[[int(np.argmax(grasps.score))]]
-        target = int(SceneGeometry(cur, library, APConfig(collision="none")).assign(best.translation)[0])
-        res = run_trials(TrialModel(cur, library, tc), best, np.array([target]))
-        end = res.final_pose
-        reason = REASONS[int(res.reason[0])]
-        lifted = int(res.lifted_object[0])
-        ok = bool(res.outcome[0] == SUCCESS) or (reason == "wrong_object" and lifted >= 0)
-        gone = target if res.outcome[0] == SUCCESS else (lifted if ok else -1)
-        entry: dict[str, Any] = {
-            "attempt": attempt, "scene_seed": int(cur.seed), "objects": names, "poses": before.tolist(),
-            "score": float(best.score[0]), "target": names[target], "reason": reason, "success": ok,
-            "removed": names[gone] if gone >= 0 else None, "fell_off": [], "left_workspace": [],
-        }
-        nxt: SceneSpec | None
-        info: dict[str, Any]
-        if res.outcome[0] == INVALID or not np.all(np.isfinite(end[0])):
-            nxt, info = cur, {"fell_off": [], "left_workspace": [], "settle": None}  # nothing to continue from
-            entry["scene_kept"] = True
-        else:
-            nxt, info = next_scene(cur, end[0], gone, library, scfg)
-        entry["fell_off"] = [names[i] for i in info["fell_off"]]
-        entry["left_workspace"] = [names[i] for i in info["left_workspace"]]
-        entry["settle"] = info["settle"]
-        if nxt is not None and nxt is not cur:
-            stay = [i for i in range(len(names)) if i != gone and i not in info["fell_off"]
-                    and i not in info["left_workspace"]]
-            entry["moved_m"] = float(np.max(np.linalg.norm(spec_poses(nxt)[:, :3] - before[stay, :3], axis=1)))
+        entry, nxt, info, ok = done
         record["attempts"].append(entry)
         if progress:
-            progress(f"round {round_index} attempt {attempt}: {reason}"
+            progress(f"round {round_index} attempt {attempt}: {entry['reason']}"
                      + (f", {len(entry['fell_off']) + len(entry['left_workspace'])} knocked out" if
                         entry["fell_off"] or entry["left_workspace"] else ""))
         n_fell += len(info["fell_off"])

@@ -64,13 +64,79 @@ def select_scenes(dset: Any, split: str, max_scenes: int | None) -> list[tuple[i
     return out
 
 
+def _scene_view_ids(views: dict[str, Any], config: EvalConfig, sid: int, root: Path) -> list[int]:
+    n_views = len(views["T_world_camera"])
+    vids = list(range(n_views)) if config.views is None else list(config.views)
+    if any(not 0 <= v < n_views for v in vids):
+        raise InputError(f"--views {','.join(map(str, vids))}: scene {sid} of {root} has {n_views} "
+                         f"views (0..{n_views - 1}); pass view ids in that range or 'all'")
+    return vids
+
+
+def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Planner, config: EvalConfig,
+                    root: Path) -> dict[str, Any]:
+    """One scene's record: per view the planned grasps, their analytic AP and (physics mode) trials."""
+    from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
+
+    views = dset.views(sid)
+    vids = _scene_view_ids(views, config, sid, root)
+    geom = SceneGeometry(spec, lib, config.ap)
+    tm = None
+    rec: dict[str, Any] = {"scene_id": sid, "split": spec.split, "family": spec.family,
+                           "seed": int(spec.seed), "views": [],
+                           "object_families": [lib.get(o.name).family for o in spec.objects],
+                           "objects": [o.name for o in spec.objects]}
+    t_plan = t_ap = t_phys = 0.0
+    truth = SceneTruth(spec, lib, root)  # only an oracle is told it (plan_view)
+    for v in vids:
+        pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
+        obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)
+        t0 = time.perf_counter()
+        planned = plan_view(planner, obs, truth, config.collision_filter)
+        t1 = time.perf_counter()
+        va = evaluate_view_ap(planned.grasps, geom, config.ap)
+        t2 = time.perf_counter()
+        vrec = {"view": v, **planned.to_json(), "ap": va.to_json(), "precision": va.precision.tolist(),
+                **{k: val for k, val in ap_summary(va.precision, config.ap.friction).items()}}
+        if "physics" in config.modes:
+            from simgrasp.evaluate.physics_eval import evaluate_view_physics
+            from simgrasp.physics.model import TrialModel
+
+            if tm is None:
+                tm = TrialModel(spec, lib, config.physics.trial_config())
+            vrec["physics"] = evaluate_view_physics(va, spec, lib, config.physics, trial_model=tm)
+        t3 = time.perf_counter()
+        t_plan += t1 - t0
+        t_ap += t2 - t1
+        t_phys += t3 - t2
+        rec["views"].append(vrec)
+    rec["timing"] = {"plan_s": t_plan, "analytic_s": t_ap, "physics_s": t_phys}
+    return rec
+
+
+def _clutter(planner: Planner, lib: Library, config: EvalConfig, say: Callable[[str], None],
+             timing: dict[str, list[float]]) -> dict[str, Any]:
+    """Clutter mode's document (rounds sampled from the library); its time per round goes to `timing`."""
+    from simgrasp.evaluate.clutter import clutter_removal
+    from simgrasp.evaluate.report import mean_spread
+
+    clib = Library.load(config.clutter.library) if config.clutter.library else lib
+    t0 = time.perf_counter()
+    c = clutter_removal(planner, clib, config.clutter, config.physics, progress=say,
+                        collision_filter=config.collision_filter)
+    n_rounds = config.clutter.rounds * len(config.clutter.seeds)
+    timing["clutter_s_per_round"] = [(time.perf_counter() - t0) / n_rounds]
+    say(f"[{planner.name}] clutter removal: GSR {mean_spread(c['GSR'], c['GSR_std'], len(c['per_seed']))}, "
+        f"DR {mean_spread(c['DR'], c['DR_std'], len(c['per_seed']))}")
+    return c
+
+
 def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig | None = None,
                      library: str | Path | None = None,
                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Evaluate `planner` on `dataset` in `config.modes` (default `EvalConfig()`); returns the results
     document (JSON-ready)."""
     config = EvalConfig() if config is None else config
-    from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
     from simgrasp.io.dataset import SceneDataset
 
     say = progress or (lambda msg: log.info(msg))
@@ -83,68 +149,20 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
     if scene_modes:
         chosen = select_scenes(dset, config.split, config.max_scenes)
         for n, (sid, spec) in enumerate(chosen):
-            views = dset.views(sid)
-            n_views = len(views["T_world_camera"])
-            vids = list(range(n_views)) if config.views is None else list(config.views)
-            if any(not 0 <= v < n_views for v in vids):
-                raise InputError(f"--views {','.join(map(str, vids))}: scene {sid} of {root} has {n_views} "
-                                 f"views (0..{n_views - 1}); pass view ids in that range or 'all'")
-            geom = SceneGeometry(spec, lib, config.ap)
-            tm = None
-            rec: dict[str, Any] = {"scene_id": sid, "split": spec.split, "family": spec.family,
-                                   "seed": int(spec.seed), "views": [],
-                                   "object_families": [lib.get(o.name).family for o in spec.objects],
-                                   "objects": [o.name for o in spec.objects]}
-            t_plan = t_ap = t_phys = 0.0
-            truth = SceneTruth(spec, lib, root)  # only an oracle is told it (plan_view)
-            for v in vids:
-                pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
-                obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)
-                t0 = time.perf_counter()
-                planned = plan_view(planner, obs, truth, config.collision_filter)
-                t1 = time.perf_counter()
-                va = evaluate_view_ap(planned.grasps, geom, config.ap)
-                t2 = time.perf_counter()
-                vrec = {"view": v, **planned.to_json(), "ap": va.to_json(), "precision": va.precision.tolist(),
-                        **{k: val for k, val in ap_summary(va.precision, config.ap.friction).items()}}
-                if "physics" in config.modes:
-                    from simgrasp.evaluate.physics_eval import evaluate_view_physics
-                    from simgrasp.physics.model import TrialModel
-
-                    if tm is None:
-                        tm = TrialModel(spec, lib, config.physics.trial_config())
-                    vrec["physics"] = evaluate_view_physics(va, spec, lib, config.physics, trial_model=tm)
-                t3 = time.perf_counter()
-                t_plan += t1 - t0
-                t_ap += t2 - t1
-                t_phys += t3 - t2
-                rec["views"].append(vrec)
-            rec["timing"] = {"plan_s": t_plan, "analytic_s": t_ap, "physics_s": t_phys}
+            rec = _evaluate_scene(dset, sid, spec, lib, planner, config, root)
             for k, val in rec["timing"].items():
                 timing[k].append(val)
             scenes_out.append(rec)
             ap_txt = ", ".join(f"{vr['AP']:.1f}" for vr in rec["views"])
             say(f"[{planner.name}] scene {sid} ({spec.split}) {n + 1}/{len(chosen)}: AP {ap_txt}"
                 + (f", success@1 {[vr['physics']['success'][:1] for vr in rec['views']]}" if "physics" in config.modes else "")
-                + f" ({t_plan + t_ap + t_phys:.1f} s)")
+                + f" ({sum(rec['timing'].values()):.1f} s)")
     doc = artifact_meta(RESULTS_KIND, config, None, dataset_hash(root) if scene_modes else None,
                         planner=describe(planner), dataset=str(root.resolve()), library_hash=lib.hash)
     doc["scenes"] = scenes_out
     doc["aggregate"] = aggregate(scenes_out, config)
     if "clutter" in config.modes:
-        from simgrasp.evaluate.clutter import clutter_removal
-
-        clib = Library.load(config.clutter.library) if config.clutter.library else lib
-        t0 = time.perf_counter()
-        doc["clutter"] = clutter_removal(planner, clib, config.clutter, config.physics, progress=say,
-                                         collision_filter=config.collision_filter)
-        n_rounds = config.clutter.rounds * len(config.clutter.seeds)
-        timing["clutter_s_per_round"] = [(time.perf_counter() - t0) / n_rounds]
-        from simgrasp.evaluate.report import mean_spread
-
-        c = doc["clutter"]
-        say(f"[{planner.name}] clutter removal: GSR {mean_spread(c['GSR'], c['GSR_std'], len(c['per_seed']))}, "
-            f"DR {mean_spread(c['DR'], c['DR_std'], len(c['per_seed']))}")
+        doc["clutter"] = _clutter(planner, lib, config, say, timing)
     doc["timing"] = {k: {"mean_s": float(np.mean(v)), "n": len(v)} for k, v in timing.items() if v}
     return doc
 

@@ -198,6 +198,74 @@ def run_labels(
         return _run_locked(dset, config, (workers, backend, address), threads, library, overwrite, progress)
 
 
+def _trial_threads(threads: int | None, workers: int | None, backend: str) -> int:
+    """Trial threads per worker: as given, else the CPU count split over the workers (1 per Ray task)."""
+    if threads is None:  # a Ray task asks for `threads` CPUs, so on Ray one thread per task fills the cluster
+        threads = 1 if backend == "ray" else max(1, (os.cpu_count() or 1) // (workers or 1))
+    return max(1, int(threads))
+
+
+def _check_same_config(root: Path, config: LabelConfig, chash: str, overwrite: bool) -> None:
+    """A DatasetError where `root` holds labels of another label config and `overwrite` is off."""
+    if not (root / fmt.LABELS_META).is_file() or overwrite:
+        return
+    old = fmt.read_labels_meta(root)
+    if old.get("config_hash") != chash:
+        diff = _config_diff(old.get("config", {}), config.to_dict())
+        raise DatasetError(
+            f"{root} already holds labels made with another label config (differs in: {', '.join(diff[:6]) or '?'}"
+            f"{', ...' if len(diff) > 6 else ''}); rerun with the same options (and simgrasp version: the trial "
+            "protocol is part of the config) to resume, or pass --overwrite to relabel"
+        )
+
+
+def _labels_meta(dset: ds.SceneDataset, config: LabelConfig, chash: str, parent: str, status: str,
+                 failed: dict[str, str], extra: dict[str, Any]) -> dict[str, Any]:
+    """labels_meta.json's content."""
+    return artifact_meta(
+        fmt.LABELS_KIND,
+        config.to_dict(),
+        config.seed,
+        parent,
+        schema_version=fmt.LABELS_SCHEMA_VERSION,
+        label_semantics=dict(fmt.LABEL_SEMANTICS),
+        status=status,
+        config_hash=chash,
+        parent_kind=ds.DATASET_KIND,
+        scenes=len(dset.scene_ids),
+        scenes_upstream_failed=len(dset.failed_ids),
+        scenes_failed=len(failed),
+        failed=failed,
+        reasons=list(REASONS),
+        outcomes=list(OUTCOMES),
+        flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},
+        layout="see simgrasp.io.labels and docs/dataset-format.md",
+        **extra,
+    )
+
+
+def _label_scenes(root: Path, todo: list[int], n_scenes: int, config: LabelConfig, lib: Library, threads: int,
+                  parallel: tuple[int | None, str, str | None], progress: bool
+                  ) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """Label the scenes `todo` (in workers); (every scene's result, {scene id: reason} of the failed)."""
+    workers, backend, address = parallel
+    bar = stage_bar(n_scenes, "labels", "scene", progress, initial=n_scenes - len(todo))
+    results: list[dict[str, Any]] = []
+    failed: dict[str, str] = {}
+    try:
+        for r in parallel_map(_work, todo, workers=workers if len(todo) > 1 or backend == "ray" else 1,
+                              backend=backend, address=address, initializer=_init_worker,
+                              initargs=(str(root), config, str(lib.root), threads), cpus_per_item=threads):
+            results.append(r)
+            if r["status"] != "complete":
+                failed[str(r["scene_id"])] = r["reason"]
+                bar.write(f"labels: scene {r['scene_id']} failed: {r['reason']}", file=sys.stderr)
+            bar.update(1)
+    finally:
+        bar.close()
+    return results, failed
+
+
 def _run_locked(
     dset: ds.SceneDataset,
     config: LabelConfig,
@@ -207,78 +275,25 @@ def _run_locked(
     overwrite: bool,
     progress: bool,
 ) -> dict[str, Any]:
-    
     root = dset.root
-    workers, backend, address = parallel
+    workers, backend, _address = parallel
     lib = _library_for(dset, library)
-    if threads is None:  # a Ray task asks for `threads` CPUs, so on Ray one thread per task fills the cluster
-        threads = 1 if backend == "ray" else max(1, (os.cpu_count() or 1) // (workers or 1))
-    threads = max(1, int(threads))
+    threads = _trial_threads(threads, workers, backend)
     chash = config.config_hash()
-    meta_path = root / fmt.LABELS_META
-    if meta_path.is_file() and not overwrite:
-        old = fmt.read_labels_meta(root)
-        if old.get("config_hash") != chash:
-            diff = _config_diff(old.get("config", {}), config.to_dict())
-            raise DatasetError(
-                f"{root} already holds labels made with another label config (differs in: {', '.join(diff[:6]) or '?'}"
-                f"{', ...' if len(diff) > 6 else ''}); rerun with the same options (and simgrasp version: the trial "
-                "protocol is part of the config) to resume, or pass --overwrite to relabel"
-            )
+    _check_same_config(root, config, chash, overwrite)
     parent = scenes_dataset_hash(root)
     ids = dset.scene_ids
     remove_temporaries(root)  # leftovers of a killed atomic write: labels_meta.json's
     for i in ids:
         remove_temporaries(ds.shard_dir(root, i))
     todo = [i for i in ids if not fmt.scene_labels_complete(ds.shard_dir(root, i), chash, verify=True)]
-
-    def meta(status: str, failed: dict[str, str], extra: dict[str, Any]) -> dict[str, Any]:
-        return artifact_meta(
-            fmt.LABELS_KIND,
-            config.to_dict(),
-            config.seed,
-            parent,
-            schema_version=fmt.LABELS_SCHEMA_VERSION,
-            label_semantics=dict(fmt.LABEL_SEMANTICS),
-            status=status,
-            config_hash=chash,
-            parent_kind=ds.DATASET_KIND,
-            scenes=len(ids),
-            scenes_upstream_failed=len(dset.failed_ids),
-            scenes_failed=len(failed),
-            failed=failed,
-            reasons=list(REASONS),
-            outcomes=list(OUTCOMES),
-            flags={str(k): v for k, v in fmt.FLAG_NAMES.items()},
-            layout="see simgrasp.io.labels and docs/dataset-format.md",
-            **extra,
-        )
-
-    atomic_write_json(meta_path, meta("incomplete", {}, _summary(root, ids, chash)))
-    bar = stage_bar(len(ids), "labels", "scene", progress, initial=len(ids) - len(todo))
-    results: list[dict[str, Any]] = []
-    failed: dict[str, str] = {}
-
-    def done(r: dict[str, Any]) -> None:
-        results.append(r)
-        if r["status"] != "complete":
-            failed[str(r["scene_id"])] = r["reason"]
-            bar.write(f"labels: scene {r['scene_id']} failed: {r['reason']}", file=sys.stderr)
-        bar.update(1)
-
-    try:
-        for r in parallel_map(_work, todo, workers=workers if len(todo) > 1 or backend == "ray" else 1,
-                              backend=backend, address=address, initializer=_init_worker,
-                              initargs=(str(root), config, str(lib.root), threads), cpus_per_item=threads):
-            done(r)
-    finally:
-        bar.close()
+    meta_path = root / fmt.LABELS_META
+    atomic_write_json(meta_path, _labels_meta(dset, config, chash, parent, "incomplete", {},
+                                              _summary(root, ids, chash)))
+    results, failed = _label_scenes(root, todo, len(ids), config, lib, threads, parallel, progress)
     complete = all(fmt.scene_labels_complete(ds.shard_dir(root, i), chash, verify=True) for i in ids)
-    doc = meta(
-        "complete" if complete else "incomplete",
-        dict(sorted(failed.items(), key=lambda kv: int(kv[0]))),
-        _summary(root, ids, chash),
-    )
+    doc = _labels_meta(dset, config, chash, parent, "complete" if complete else "incomplete",
+                       dict(sorted(failed.items(), key=lambda kv: int(kv[0]))), _summary(root, ids, chash))
     atomic_write_json(meta_path, doc)
     ok = [r for r in results if r["status"] == "complete"]
     timing = (
