@@ -5,7 +5,7 @@ analytic-as-truth, best-only annotation) and the two old row protocols kept unde
 
 * `missing-valid` (missing not at random): hides a fraction of the *valid* cells only. Every other
   cell (collisions, empty grasps, no contact) stays observed as a failure, so the hidden part is far
-  richer in successes than what the learner sees (measured 66.5 % against 0.53 % positives), and
+  richer in successes than what the learner sees (docs/benchmarks.md, "Corruption invariants"), and
   targets computed from the observed remainder change. It is the model `missing` was before overlay
   schema 2; it is never a default.
 * `noisy-cells`: a row's angle index is scaled and the row *moves* to that cell (its clean cell falls

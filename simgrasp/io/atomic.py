@@ -145,8 +145,8 @@ def npz_bytes(arrays: dict[str, np.ndarray], compresslevel: int = 1) -> bytes:
     """Deterministic compressed `.npz` bytes (`np.load` reads them).
 
     Written like `np.savez_compressed` (zip entries carry zipfile's fixed 1980 date, so the bytes depend
-    only on the arrays) but at deflate level 1 by default: about 3x faster than numpy's level 6 for
-    about 10 % more bytes, and compression dominated the write time of scene shards and overlays.
+    only on the arrays) but at deflate level 1 by default: compression dominated the write time of scene
+    shards and overlays (figures: docs/benchmarks.md, "Scenes" and "Corruption").
     """
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=compresslevel) as zf:

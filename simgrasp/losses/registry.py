@@ -146,8 +146,7 @@ LOSSES: dict[str, HeadLoss] = {
 # Every parameter each loss family takes, with its default (the record lists all of them). γ = 0.95 is
 # FixMatch's (the paper gives none). ξ: 0.9 for the paper and teacher readings; 0.99 for the smoothed
 # hard pseudo-label, whose target puts ξ on the argmax: with ξ < γ it pulls every confident row below its
-# own γ mask (measured: the view head's L_u coverage 0.042 at ξ 0.9 against 0.110 at ξ 0.99,
-# docs/benchmarks.md "Robust-loss variant").
+# own γ mask (docs/benchmarks.md, "Robust-loss variant").
 ROBUST_DEFAULTS = {"gamma": 0.95, "xi": 0.9, "lambda1": 1.0, "lambda2": 1.0, "alpha1": 1.0, "alpha2": 1.0}
 PARAM_DEFAULTS: dict[str, dict[str, Any]] = {
     "baseline": {},

@@ -137,8 +137,8 @@ CPU = NetConfig(
 )
 
 # The cpu network on half the points: SA to 512/128/64/32 points (same radii and neighbours), 128 seeds
-# (6 % of the cloud, as in cpu and graspnet), every width as in cpu. Forward + backward about 3x faster than
-# cpu (docs/benchmarks.md, "Training throughput"); whether that wins per CPU-second is measured there.
+# (6 % of the cloud, as in cpu and graspnet), every width as in cpu. Its cost per step and per CPU-second
+# against cpu: docs/benchmarks.md, "Training throughput".
 CPU_SMALL = CPU.with_(name="cpu-small", num_points=2048, sa_npoints=(512, 128, 64, 32))
 
 CONFIGS: dict[str, NetConfig] = {"graspnet": GRASPNET, "cpu": CPU, "cpu-small": CPU_SMALL}

@@ -41,8 +41,8 @@ def farthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
 
     Deterministic (the CUDA kernel also starts at index 0). CPU tensors go through `fpsample`'s
     vanilla FPS, which is the exact greedy sequence (the brute-force loop's picks, in the input's
-    precision) about 6x faster than the batched torch loop that other devices keep
-    (`_farthest_point_sample_torch`; docs/benchmarks.md, "Training throughput").
+    precision), faster than the batched torch loop that other devices keep
+    (`_farthest_point_sample_torch`; figures: docs/benchmarks.md, "Training throughput").
     """
     b, n, _ = xyz.shape
     if npoint > n:

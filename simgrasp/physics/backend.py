@@ -36,7 +36,7 @@ class Runner:
     island-sleeping state lives in mjData outside the physics state, so without it a trial would inherit
     its predecessor's sleeping bodies and results would depend on the batch. With `sleep_carry` the
     reset itself sets the trial's sleeping objects (sleep policy "init" in the thread's scratch model).
-    One rollout call per trial costs nothing measurable (Python is under 5% of a run), and it is what
+    One rollout call per trial costs nothing measurable (docs/benchmarks.md, "Grasp trials"), and it is what
     lets each trial start from its own sleep state. `backend="loop"` steps with mj_step in Python
     instead (the plain reference loop; bit-identical).
     """

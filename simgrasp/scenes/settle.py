@@ -137,7 +137,7 @@ def settle_scene(spec: SceneSpec, library: Library, config: SceneConfig) -> tupl
     if ok:
         sleep_bit = int(mujoco.mjtEnableBit.mjENBL_SLEEP)
         if config.settle.sleep:
-            # Island sleeping: objects (islands) at rest stop being simulated; ~30% faster on 10-object piles.
+            # Island sleeping: objects (islands) at rest stop being simulated (docs/benchmarks.md, "Scenes").
             model.opt.enableflags |= sleep_bit
         ok, reason, detail = _run_until_rest(model, data, spec, config, config.settle.max_time_s, early_workspace=True)
         model.opt.enableflags &= ~sleep_bit

@@ -1,7 +1,8 @@
 """Headless MuJoCo rendering of scenes: depth, segmentation (scene object ids) and RGB, with overlays.
 
 Owns the OpenGL side of sensing. One GL context per process is kept and reused across scenes (creating
-one costs 0.1-0.5 s); each compiled model gets its own MjrContext. The backend is EGL where libEGL
+one is slow: docs/benchmarks.md, "Figures moved out of docstrings"); each compiled model gets its own
+MjrContext. The backend is EGL where libEGL
 exists, else OSMesa; set MUJOCO_GL to choose (it must be set before mujoco is first imported).
 
 The render model is the scene compiled by `simgrasp.scenes.build.scene_mjspec` plus one fixed camera

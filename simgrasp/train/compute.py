@@ -7,9 +7,9 @@ generation side never imports torch, not even inside a function). The wait polic
 package root (`simgrasp/__init__.py`), because OpenMP reads OMP_WAIT_POLICY once, when torch starts:
 importing any simgrasp module before torch is enough.
 
-Why (docs/benchmarks.md, "Training throughput"): with OpenMP's default active waiting, torch's idle
-worker threads spin, and when other processes share the cores the spinning threads and the busy ones
-take turns: a demo epoch took 425 s instead of about 20 s. With PASSIVE waiting and one torch thread
+Why (figures: docs/benchmarks.md, "Threads on shared cores"): with OpenMP's default active waiting,
+torch's idle worker threads spin, and when other processes share the cores the spinning threads and the
+busy ones take turns, so a run collapses instead of slowing down. With PASSIVE waiting and one torch thread
 per process (the second core is left to the data-loader worker that builds the next batch) a run
 slows down in proportion to the load instead of collapsing. The thread count is the explicit
 argument, else SIMGRASP_THREADS, else 1. torch is imported only when a function here is called.

@@ -78,9 +78,8 @@ def recalibrate_bn(model: torch.nn.Module, ds: GraspDataset, config: TrainConfig
 
     Why: graspnet-baseline's BN momentum decays per epoch (0.5 halved every 2 epochs), made for epochs
     of thousands of steps. In a run of a few dozen steps the momentum reaches 0.02 while the weights are
-    still moving fast, so the running statistics describe early weights: a demo-sized run classified
-    its training clouds at 81 % objectness accuracy in train mode and predicted no object seed at all in
-    eval mode (mean objectness probability 0.39 vs 0.01). The statistics are reset and averaged
+    still moving fast, so the running statistics describe early weights and a short run predicts no
+    object seed in eval mode (docs/benchmarks.md, "Figures moved out of docstrings"). The statistics are reset and averaged
     (momentum None) over `bn_recalibrate_samples` samples of this epoch in training batches, so they
     depend only on the final weights and the samples: resume stays exact. The weights do not change.
     """
