@@ -369,11 +369,6 @@ FAMILIES: dict[str, FamilyFn] = {
 }
 
 
-def family_names() -> list[str]:
-    """Names of the built-in families, in registry order."""
-    return list(FAMILIES)
-
-
 def make_shape(family: str, params: dict[str, Any], seed: int) -> Shape:
     """The shape of `family` with `params`, its random parts drawn from a generator seeded with `seed`."""
     try:

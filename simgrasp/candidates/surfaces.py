@@ -58,10 +58,6 @@ class MeshSurface:
         return dist, normal
 
 
-def _empty_interval(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    return np.full(n, np.inf), np.full(n, -np.inf), np.zeros((n, 3)), np.zeros((n, 3))
-
-
 def _ellipsoid_interval(o: np.ndarray, d: np.ndarray, radii: np.ndarray, centre: np.ndarray | None = None):
     """Inside interval and normals of rays against the ellipsoid x^2/a^2 + ... <= 1 (at `centre`)."""
     oc = o if centre is None else o - centre

@@ -174,7 +174,6 @@ class SceneGeometry:
         self._tree = cKDTree(np.concatenate(assign_pts))
         self._tree_ids = np.concatenate(assign_ids)
         self.empty_points = np.concatenate(empty_pts)
-        self._fcl = None
 
     def assign(self, translations: np.ndarray) -> np.ndarray:
         """(N,) index of the object nearest each grasp translation (graspnetAPI's assignment)."""

@@ -101,12 +101,6 @@ def label_config(cfg: ExperimentConfig) -> Any:
     return replace_fields(dataclasses.replace(base, candidates=cand), over, "[dataset.labels]")
 
 
-def _accepted(root: Path) -> int:
-    from simgrasp.io.dataset import SceneDataset
-
-    return len(SceneDataset(root).scene_ids)
-
-
 def _generate(cfg: ExperimentConfig, out: Path, workers: int,
               say: Callable[[str], None]) -> tuple[Path, dict]:
     """The scenes and labels stages into OUT/data, on the experiment's backend and worker count."""

@@ -358,9 +358,6 @@ class SceneDataset:
                 f"{p} is damaged (not valid JSON: {exc}); {scenes_fix(self.root)}"
             ) from None
 
-    def scene_xml_path(self, scene_id: int) -> Path:
-        return self._shard(scene_id) / SCENE_XML
-
     def views(self, scene_id: int, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
         """views.npz arrays: depth, segmentation, K, T_world_camera (and depth_noisy if written); only
         `keys` when given (the others are not decompressed)."""

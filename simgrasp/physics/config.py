@@ -21,7 +21,6 @@ mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 
@@ -152,9 +151,6 @@ class TrialConfig:
     @property
     def active_phases(self) -> PhaseTimes:
         return SHORT_PHASES if self.short_protocol else self.phases
-
-    def with_levers(self, **kw: Any) -> TrialConfig:
-        return replace(self, **kw)
 
     @staticmethod
     def reference() -> TrialConfig:

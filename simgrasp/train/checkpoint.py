@@ -16,7 +16,6 @@ full unpickling would construct, and so could run code) is refused with a one-li
 from __future__ import annotations
 
 import io
-import json
 import pickle
 import re
 from collections import OrderedDict
@@ -135,7 +134,3 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{SCHEMA_VERSION}; retrain with this version"
         )
     return doc
-
-
-def config_json(config: dict[str, Any]) -> str:
-    return json.dumps(config, sort_keys=True)

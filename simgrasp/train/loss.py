@@ -112,11 +112,6 @@ def head_rows(outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor]
     return rows
 
 
-def target_key(head: str, version: str = "obs") -> str:
-    """The `seed_targets` key of a head's full-grid or per-seed target (metrics and tests)."""
-    return "objectness" if head == "objectness" else f"{head}_{version}"
-
-
 def graspnet_loss(outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor], config: TrainConfig,
                   teacher_outputs: dict[str, torch.Tensor] | None = None
                   ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
