@@ -201,7 +201,8 @@ def write_synthetic_dataset(root: str | Path, n_scenes: int = 2, n_views: int = 
         with shard_writer(root, sid, {"status": "accepted", "seed": sid}) as tmp:
             np.savez(tmp / "views.npz", depth=np.zeros((n_views, 2, 2), np.float32),
                      segmentation=np.zeros((n_views, 2, 2), np.int16), K=np.eye(3), T_world_camera=T_wc)
-            np.savez(tmp / "clouds.npz", **clouds)
+            np.savez(tmp / "clouds.npz", points=clouds["points"], object_id=clouds["object_id"],
+                     view_offsets=clouds["view_offsets"])
             atomic_write_json(tmp / "scene.json", _scene_record(sid, poses))
         write_scene_labels(root / "scenes" / scene_dir_name(sid), lab, {"seed": sid, "config_hash": "synthetic"})
     meta = artifact_meta(LABELS_KIND, {"synthetic": True}, seed, None, schema_version=LABELS_SCHEMA_VERSION,

@@ -154,7 +154,8 @@ def _grasp_dataset(dataset: str | Path | GraspDataset, config: TrainConfig) -> t
     return ds, root
 
 
-def _resume_state(out: Path, conf: dict[str, Any], d_hash: str, o_hash: str, resume: bool) -> dict[str, Any] | None:
+def _resume_state(out: Path, conf: dict[str, Any], d_hash: str, o_hash: str | None,
+                  resume: bool) -> dict[str, Any] | None:
     """The checkpoint a run continues from (None: a new run); a DatasetError where it cannot continue."""
     ckpt_path = out / CHECKPOINT
     if not ckpt_path.is_file():
@@ -211,8 +212,8 @@ def _begin_epoch(model: torch.nn.Module, opt: torch.optim.Optimizer, ds: GraspDa
 
 
 def _checkpoint(epoch: int, step: int, model: torch.nn.Module, opt: torch.optim.Optimizer,
-                teacher: EMATeacher | None, config: TrainConfig, conf: dict[str, Any], d_hash: str, o_hash: str,
-                history: list[dict[str, Any]]) -> dict[str, Any]:
+                teacher: EMATeacher | None, config: TrainConfig, conf: dict[str, Any], d_hash: str,
+                o_hash: str | None, history: list[dict[str, Any]]) -> dict[str, Any]:
     """What RUN/checkpoint.pt holds after `epoch` completed epochs (simgrasp.train.checkpoint)."""
     return {
         "epoch": epoch, "step": step, "model": model.state_dict(), "optimizer": opt.state_dict(),
