@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -19,6 +18,7 @@ from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
+from simgrasp.physics.config import TrialConfig
 
 MODES = ("analytic", "physics", "clutter")
 
@@ -73,10 +73,8 @@ class PhysicsEvalConfig:
         if self.trial not in ("fast", "reference", "fastest"):
             raise ConfigError(f'PhysicsEvalConfig.trial = {self.trial!r}: use "fast", "reference" or "fastest"')
 
-    def trial_config(self) -> Any:
+    def trial_config(self) -> TrialConfig:
         """The TrialConfig of these trials (friction list = the AP's, for physics AP)."""
-        from simgrasp.physics.config import TrialConfig
-
         base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference, "fastest": TrialConfig.fastest}[self.trial]()
         return dataclasses.replace(base, frictions=tuple(self.friction), threads=self.threads)
 

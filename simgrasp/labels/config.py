@@ -9,16 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from simgrasp.candidates.config import GRASPNET_FRICTION, CandidateConfig
 from simgrasp.core.errors import ConfigError
 from simgrasp.io.hashing import sha256_json
 from simgrasp.io.labels import LABEL_SEMANTICS
 from simgrasp.io.meta import config_to_dict
-
-if TYPE_CHECKING:  # for the annotation only; `trial_config` imports it when called, as before
-    from simgrasp.physics.config import TrialConfig
+from simgrasp.physics.config import TrialConfig
 
 TRIAL_PRESETS = ("fast", "reference", "fastest")
 SAMPLING_RULES = ("stratified", "all")
@@ -74,9 +72,7 @@ class LabelConfig:
         return dataclasses.replace(self, **changes)
 
     def trial_config(self, threads: int = 1) -> TrialConfig:
-        """The TrialConfig of the physics stage (imports nothing heavy: config only)."""
-        from simgrasp.physics.config import TrialConfig
-
+        """The TrialConfig of the physics stage."""
         base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference, "fastest": TrialConfig.fastest}[self.trials]()
         return dataclasses.replace(base, frictions=self.physics_friction, threads=max(1, int(threads)))
 
