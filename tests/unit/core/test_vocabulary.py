@@ -81,3 +81,13 @@ def test_graspnet1b_names_its_own_layout_apart():
 
     assert graspnet1b_scene_name(100) == "scene_0100"
     assert graspnet1b_scene_name(100) != voc.scene_dir_name(100)
+
+
+def test_the_documented_reason_table_matches_the_codes():
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[3] / "docs" / "dataset-format.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| `([a-z_]+)` \| (success|fail|invalid) \|", doc, flags=re.MULTILINE)
+    assert [(int(c), name) for c, name, _ in rows] == list(enumerate(voc.REASONS))
+    assert [voc.OUTCOMES.index(o) for _, _, o in rows] == voc.outcome_of(np.arange(len(voc.REASONS))).tolist()
