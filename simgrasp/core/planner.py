@@ -66,7 +66,10 @@ class Observation:
 class Planner(Protocol):
     """The planner protocol: a name for the results and one method."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The planner's row name in results (read-only: frozen planners satisfy it)."""
+        ...
 
     def plan(self, observation: Observation) -> GraspSet:
         """World-frame grasps (GraspGroup layout), higher score = better."""

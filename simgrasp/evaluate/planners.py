@@ -300,16 +300,16 @@ def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
     """A planner from its command-line string: analytic | random | oracle | grasps:FOLDER | RUN_DIR."""
     s = str(spec)
     if s == "analytic":
-        return AnalyticPlanner(seed=seed, name=name or "analytic")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
+        return AnalyticPlanner(seed=seed, name=name or "analytic")
     if s == "random":
-        return RandomPlanner(seed=seed, name=name or "random")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
+        return RandomPlanner(seed=seed, name=name or "random")
     if s == "oracle":
         return OraclePlanner(name=name or "oracle")
     if s.startswith("grasps:"):
         folder = Path(s[len("grasps:"):])
         if not folder.is_dir():
             raise InputError(f"--planner {s}: {folder} is not a directory of GraspGroup .npy files")
-        return FolderPlanner(folder, name=name or f"grasps:{folder.name}")  # type: ignore[return-value]  # Planner protocol vs built-in planners: issue 16 item 4
+        return FolderPlanner(folder, name=name or f"grasps:{folder.name}")
     if not Path(s).exists():
         raise InputError(f"--planner {s}: no such run directory or checkpoint; pass a RUN_DIR written by "
                          "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")

@@ -181,7 +181,7 @@ class ExperimentConfig:
     data: DataSpec
     train: Any  # TrainConfig: the base every cell's config is made from (loss, seed, overlay set per cell)
     evaluate: Any  # EvalConfig
-    planner: tuple[tuple[str, Any], ...] = ()  # network planner options (simgrasp.train.GraspPlanner)
+    planner: tuple[tuple[str, Any], ...] = ()  # network planner options (simgrasp.train.planner.NetworkPlanner)
     lr_schedule: str = "late"
     workers: int = 1
     backend: str = "process"
