@@ -2,7 +2,7 @@
 
 * `--demo DEMO_OUT`: docs/demo_precision.png and docs/demo_executed_grasps.png (docs/results.md) drawn
   again from a finished `simgrasp demo --out DEMO_OUT` (its eval/results.json; the planners are rebuilt
-  from their descriptions and re-plan the rendered view, `simgrasp.evaluate.demo._render_executed`), so
+  from their descriptions and re-plan the rendered view, `simgrasp.evaluate.demo.render_executed`), so
   the pictures follow the plotting code without rerunning the demo;
 * `--pile DATASET --scene I`: docs/pile.png, a settled pile with physics-verified labels drawn in their
   outcome colours (up to 2 successes and 1 failure per object, the first in cell order), with title and
@@ -65,7 +65,7 @@ def _planner(desc: dict):
 def demo_pictures(demo: Path, docs: Path) -> list[Path]:
     import json
 
-    from simgrasp.evaluate.demo import _render_executed
+    from simgrasp.evaluate.demo import render_executed
     from simgrasp.evaluate.plots import plot_precision
 
     res = json.loads((demo / "eval" / "results.json").read_text())
@@ -73,7 +73,7 @@ def demo_pictures(demo: Path, docs: Path) -> list[Path]:
     planners = [(r["planner"].get("label") or r["planner"]["name"], _planner(r["planner"])) for r in runs]
     first = Path(runs[0]["dataset"][0] if isinstance(runs[0]["dataset"], list) else runs[0]["dataset"])
     return [plot_precision(runs, docs / "demo_precision.png"),
-            _render_executed(first, runs, planners, docs / "demo_executed_grasps.png")]
+            render_executed(first, runs, planners, docs / "demo_executed_grasps.png")]
 
 
 def main() -> None:

@@ -1,79 +1,145 @@
-"""Layer 7: the `simgrasp` command line. It only parses arguments into configs and dispatches to the
-stage functions; each command lives in its own module with a `register(subparsers)` function.
+"""Layer 8: the `simgrasp` command line. It only parses and calls: each command is a frozen dataclass
+(tyro generates its flags and `--help` from the fields and their docstrings) in its own module, whose
+`COMMANDS` names the `simgrasp.stages` function it calls.
 
-Command modules are imported lazily-light: they must not import torch, open3d or mujoco at module
-top level, so `simgrasp --help` and every command start fast.
+Command modules are light: they must not import torch, open3d or mujoco at module top level, so
+`simgrasp --help` and every command start fast; `simgrasp --help` itself imports none of them (the
+one-line helps below are checked against the commands' docstrings by tests/unit/cli).
 
-Errors: every command runs through `simgrasp.cli.guard.run_guarded`, the one error path: outputs are
-checked and locked before the work starts, and every error is one line on stderr with a non-zero exit
-(`--debug` or SIMGRASP_DEBUG=1 shows tracebacks). Invalid arguments are one line too.
+Errors: every command runs through `simgrasp.cli.guard.run_guarded`, the one error path: its config is
+checked and its outputs checked and locked before the work starts, and every error is one line on stderr
+with a non-zero exit (`--debug` or SIMGRASP_DEBUG=1 shows tracebacks). Invalid arguments are one line too.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import logging
 import sys
-from typing import NoReturn
+from collections.abc import Sequence
+from typing import Any
 
 from simgrasp import __version__
-from simgrasp.cli.guard import EXIT_USER_ERROR, OUTPUTS, command_key, run_guarded
+from simgrasp.cli.guard import EXIT_USER_ERROR, debug_requested, run_guarded
 
-# One module per command group, in the order `--help` lists them.
-COMMAND_MODULES = [
-    "simgrasp.cli.demo_cmd",
-    "simgrasp.cli.assets_cmd",
-    "simgrasp.cli.scenes_cmd",
-    "simgrasp.cli.label_cmd",
-    "simgrasp.cli.export_cmd",
-    "simgrasp.cli.stats_cmd",
-    "simgrasp.cli.render_cmd",
-    "simgrasp.cli.trial_cmd",
-    "simgrasp.cli.corrupt_cmd",
-    "simgrasp.cli.train_cmd",
-    "simgrasp.cli.evaluate_cmd",
-    "simgrasp.cli.view_cmd",
-    "simgrasp.cli.experiment_cmd",
-]
+# Command -> (module, one-line help), in the order `--help` lists them. A group ("assets") has actions.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("simgrasp.cli.demo_cmd", "end-to-end demo: small dataset, kappa1=0.5 missing labels, baseline vs "
+             "robust loss, evaluation in simulation (about 10 min on 2 CPU cores)"),
+    "assets": ("simgrasp.cli.assets_cmd", "build, import and list object libraries"),
+    "scenes": ("simgrasp.cli.scenes_cmd", "sample, settle and render cluttered scenes into a dataset directory "
+               "(resumable)"),
+    "label": ("simgrasp.cli.label_cmd", "add analytic and physics-verified grasp labels to a scenes dataset "
+              "(resumable)"),
+    "generate": ("simgrasp.cli.label_cmd", "scenes then labels in one go (resumable)"),
+    "export": ("simgrasp.cli.export_cmd", "a dataset as GraspNet-1Billion (--format graspnet1b) or a scene as "
+               "GraspGroup .npy"),
+    "stats": ("simgrasp.cli.stats_cmd", "label counts, success rates, score sources and corruption invariants"),
+    "render": ("simgrasp.cli.render_cmd", "render a dataset scene to PNG (optionally with grasps drawn)"),
+    "trial": ("simgrasp.cli.trial_cmd", "execute grasps physically in a dataset scene (MuJoCo grasp trials)"),
+    "corrupt": ("simgrasp.cli.corrupt_cmd", "write a corruption overlay (missing / noisy labels) of a labelled "
+                "dataset"),
+    "train": ("simgrasp.cli.train_cmd", "train the GraspNet network on a labeled dataset (resumable)"),
+    "evaluate": ("simgrasp.cli.evaluate_cmd", "evaluate a grasp planner in simulation: analytic AP, physics "
+                 "success, clutter removal"),
+    "view": ("simgrasp.cli.view_cmd", "look at a scene in Rerun: meshes, clouds, labelled grasps, planner top-k, "
+             "trials"),
+    "experiment": ("simgrasp.cli.experiment_cmd", "the paper's tables re-measured: corruption x method x seed, "
+                   "with intervals"),
+}
+COMMAND_MODULES = list(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (argparse prints the usage block first)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USER_ERROR, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="simgrasp",
-        description="Simulation-grounded grasp data, robust learning and physics evaluation.",
-    )
-    parser.add_argument("--version", action="version", version=f"simgrasp {__version__}")
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    parser.add_argument(
-        "--debug",
-        action="store_true",
-        help="show tracebacks instead of one-line errors (also: SIMGRASP_DEBUG=1)",
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
-    return parser
+_GLOBAL_HELP = """\
+options (before COMMAND):
+  -h, --help     show this help and exit (`simgrasp COMMAND --help`: a command's flags)
+  --version      show the version and exit
+  -v, --verbose  debug logging
+  --debug        show tracebacks instead of one-line errors (also: SIMGRASP_DEBUG=1)
+"""
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(levelname)s %(name)s: %(message)s",
-        stream=sys.stderr,
-    )
-    key = command_key(args)
-    return run_guarded(key, lambda: args.func(args), OUTPUTS.get(key, ()), args, debug=args.debug)
+def usage() -> str:
+    """`simgrasp --help`."""
+    width = max(len(n) for n in COMMANDS) + 2
+    rows = "\n".join(f"  {name:{width}s} {help_}" for name, (_, help_) in COMMANDS.items())
+    return ("usage: simgrasp [-h] [--version] [-v] [--debug] COMMAND ...\n\n"
+            "Simulation-grounded grasp data, robust learning and physics evaluation.\n\n"
+            f"commands:\n{rows}\n\n{_GLOBAL_HELP}")
+
+
+def _fail(message: str) -> int:
+    print(f"simgrasp: error: {message} (see `simgrasp --help`)", file=sys.stderr)
+    return EXIT_USER_ERROR
+
+
+def find_command(argv: Sequence[str]) -> tuple[Any, list[str]] | str:
+    """The `Command` an argv (after the global options) names and the rest of argv, or an error message."""
+    if not argv:
+        return "give a COMMAND"
+    name = argv[0]
+    if name not in COMMANDS:
+        return f"unknown command {name!r}; choose one of {', '.join(COMMANDS)}"
+    found = {c.name: c for c in importlib.import_module(COMMANDS[name][0]).COMMANDS}
+    if name in found:
+        return found[name], list(argv[1:])
+    actions = [c.name.split(" ", 1)[1] for c in found.values() if c.name.startswith(name + " ")]
+    if len(argv) < 2 or argv[1] in ("-h", "--help"):
+        if len(argv) >= 2:
+            print(f"usage: simgrasp {name} {{{','.join(actions)}}} ...\n\n{COMMANDS[name][1]}")
+            raise SystemExit(0)
+        return f"{name}: give an ACTION, one of {', '.join(actions)}"
+    key = f"{name} {argv[1]}"
+    if key not in found:
+        return f"{name}: unknown action {argv[1]!r}; choose one of {', '.join(actions)}"
+    return found[key], list(argv[2:])
+
+
+def _check(parsed: Any) -> None:
+    """A stage config's own checks (typed loss / corruption parameters ...), before any data is read."""
+    check = getattr(parsed, "check", None) or getattr(getattr(parsed, "config", None), "check", None)
+    if callable(check):
+        check()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from simgrasp.cli.app import UsageError, config_file_action, parse_command, wants_config_file
+
+    args = list(sys.argv[1:] if argv is None else argv)
+    verbose = debug = False
+    while args and args[0].startswith("-"):
+        opt = args.pop(0)
+        if opt in ("-h", "--help"):
+            print(usage(), end="")
+            return 0
+        if opt == "--version":
+            print(f"simgrasp {__version__}")
+            return 0
+        if opt in ("-v", "--verbose"):
+            verbose = True
+        elif opt == "--debug":
+            debug = True
+        else:
+            return _fail(f"unrecognized arguments: {opt}")
+    try:
+        found = find_command(args)
+        if isinstance(found, str):
+            return _fail(found)
+        cmd, rest = found
+        parsed = parse_command(cmd, rest, prog=f"simgrasp {cmd.name}")
+    except UsageError as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_USER_ERROR
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    debug = debug_requested(debug)
+    rc = run_guarded(cmd.name, lambda: _check(parsed), (), parsed, debug=debug)
+    if rc:
+        return rc
+    if wants_config_file(parsed):  # --print-config / --save-config: the settings, not the work
+        return run_guarded(cmd.name, lambda: config_file_action(parsed), (), parsed, debug=debug)
+    return run_guarded(cmd.name, lambda: cmd.run(parsed), cmd.outputs, parsed, debug=debug)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,39 +1,44 @@
-"""`simgrasp demo`: the end-to-end demo (data, corruption, training, evaluation in simulation)."""
+"""`simgrasp demo`: parses into `simgrasp.stages.demo` (the demo as a composition of stages) and prints
+the files, timings and the results table (`--json`: as JSON)."""
 
 from __future__ import annotations
 
-import argparse
+import json
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
+
+from tyro.conf import OmitArgPrefixes
+
+from simgrasp.cli.app import Command, ConfigFileOptions
+from simgrasp.cli.guard import Output
+from simgrasp.stages.demo import DemoConfig, DemoInputs
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="end-to-end demo: small dataset, kappa1=0.5 missing labels, baseline vs robust "
-                       "loss, evaluation in simulation (about 10-12 min on 2 CPU cores)")
-    p.add_argument("--out", type=Path, default=Path("demo_out"), help="output directory (default: demo_out)")
-    p.add_argument("--train-scenes", type=int, default=None, help="training scenes (default 10)")
-    p.add_argument("--test-scenes", type=int, default=None, help="test scenes per split (default 2)")
-    p.add_argument("--views", type=int, default=None, help="rendered views per scene (default 8)")
-    p.add_argument("--epochs", type=int, default=None, help="training epochs per loss (default 8)")
-    p.add_argument("--lr-schedule", choices=("late", "graspnet"), default=None,
-                   help="late (default): full lr until the last epoch, then x0.1; graspnet: graspnet-baseline's "
-                        "decays at the same fractions of the run (TrainConfig.scaled_to)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", action="store_true", help="print the results table (and output files, timings) as JSON")
-    p.set_defaults(func=_run)
+@dataclass(frozen=True)
+class DemoCommand:
+    """end-to-end demo: small dataset, kappa1=0.5 missing labels, baseline vs robust loss, evaluation in
+    simulation (about 10 min on 2 CPU cores)
+
+    Scenes, labels, a kappa1 = 0.5 missing-label overlay, the cpu network trained with each loss, and the
+    evaluation of both networks and the analytic / random / oracle planners in MuJoCo (docs/results.md: 9 min
+    47 s on a quiet 2-core machine from cold caches). A rerun into the same --out reuses what is finished.
+    """
+
+    out: Path = Path("demo_out")
+    """output directory"""
+    inputs: Annotated[DemoInputs, OmitArgPrefixes] = field(default_factory=DemoInputs)
+    config: Annotated[DemoConfig, OmitArgPrefixes] = field(default_factory=DemoConfig)
+    json: bool = False
+    """print the results table (and output files, timings) as JSON"""
+    files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 
 
-def _run(args: argparse.Namespace) -> int:
-    import dataclasses
+def _run(c: DemoCommand) -> int:
+    from simgrasp.stages.demo import run_demo
 
-    from simgrasp.evaluate.demo import DemoConfig, run_demo
-
-    over = {k: v for k, v in (("train_scenes", args.train_scenes), ("test_scenes", args.test_scenes),
-                              ("train_epochs", args.epochs), ("views", args.views),
-                              ("lr_schedule", args.lr_schedule), ("seed", args.seed)) if v is not None}
-    rep = run_demo(args.out, dataclasses.replace(DemoConfig(), **over))
-    if args.json:
-        import json
-
+    rep = run_demo(c.config, c.inputs, c.out)
+    if c.json:
         print(json.dumps({**rep.table_json, "files": rep.files, "timings_s": rep.timings}, indent=1))
         return 0
     for k, v in rep.files.items():
@@ -42,3 +47,6 @@ def _run(args: argparse.Namespace) -> int:
     print()
     print(rep.table, end="")
     return 0
+
+
+COMMANDS = (Command("demo", DemoCommand, _run, (Output(lambda c: c.out, "dir", "--out"),)),)

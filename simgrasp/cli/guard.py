@@ -43,56 +43,9 @@ class Output:
     (checked only). flag: the option named in messages.
     """
 
-    path: Callable[[Any], Path | None]
+    path: Callable[[Any], Path | None]  # of the parsed command (its dataclass instance)
     kind: str
     flag: str
-
-
-def _arg(name: str) -> Callable[[Any], Path | None]:
-    return lambda a: getattr(a, name, None)
-
-
-def _overlay(a: Any) -> Path | None:
-    if getattr(a, "dataset", None) is None or not getattr(a, "name", None):
-        return None
-    return Path(a.dataset) / "corruptions" / a.name
-
-
-def _library_out(a: Any) -> Path:
-    from simgrasp.assets.library import default_library_dir
-
-    return Path(a.out) if a.out is not None else default_library_dir()
-
-
-# Command (or "group action") -> its outputs. h6 (export) and h8 (experiment) add theirs here.
-OUTPUTS: dict[str, tuple[Output, ...]] = {
-    "scenes": (Output(_arg("out"), "dir", "--out"),),
-    "generate": (Output(_arg("out"), "dir", "--out"),),
-    "label": (Output(_arg("dataset"), "dataset", "DATASET"),),
-    "corrupt": (Output(_overlay, "whole", "--name"),),
-    "train": (Output(_arg("out"), "dir", "--out"),),
-    "evaluate": (Output(_arg("out"), "dir", "--out"),),
-    "demo": (Output(_arg("out"), "dir", "--out"),),
-    "assets import": (Output(_arg("out"), "dir", "--out"),),
-    "assets build": (Output(_library_out, "whole", "--out"),),
-    "render": (Output(_arg("out"), "file", "--out"),),
-    "trial": (
-        Output(_arg("out"), "file", "--out"),
-        Output(_arg("png_strip"), "file", "--png-strip"),
-        Output(_arg("video"), "file", "--video"),
-    ),
-    "stats": (Output(_arg("json"), "file", "--json"),),
-    "export": (Output(_arg("grasps"), "file", "--grasps"), Output(_arg("ply"), "file", "--ply"),
-               Output(_arg("out"), "dir", "--out")),
-    "view": (Output(_arg("save"), "file", "--save"),),
-}
-
-
-def command_key(args: Any) -> str:
-    """The OUTPUTS key of parsed arguments ("assets import" for a group action)."""
-    key = str(getattr(args, "command", ""))
-    sub = getattr(args, f"{key}_command", None)
-    return f"{key} {sub}" if sub else key
 
 
 @contextmanager

@@ -1,38 +1,38 @@
-"""`simgrasp render`: an RGB picture of a dataset scene, optionally with grasps drawn as gripper outlines."""
+"""`simgrasp render`: parses into `simgrasp.stages.render` and prints the PNG written."""
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Annotated
+
+from tyro.conf import OmitArgPrefixes
+
+from simgrasp.cli.app import Command, ConfigFileOptions
+from simgrasp.cli.guard import Output
+from simgrasp.stages.render import RenderConfig, RenderInputs
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("render", help="render a dataset scene to PNG (optionally with grasps drawn)")
-    p.add_argument("dataset", type=Path, help="dataset directory written by `simgrasp scenes`")
-    p.add_argument("--scene", type=int, required=True, help="scene id")
-    p.add_argument("--view", type=int, default=None, help="dataset camera view index (default: free viewpoint)")
-    p.add_argument("--azimuth", type=float, default=-60.0, help="free viewpoint azimuth, degrees")
-    p.add_argument("--elevation", type=float, default=50.0, help="free viewpoint elevation, degrees")
-    p.add_argument("--distance", type=float, default=0.75, help="free viewpoint distance to the workspace centre, m")
-    p.add_argument("--size", default="960x720", help="image size WxH for the free viewpoint")
-    p.add_argument("--grasps", type=Path, default=None, help="GraspGroup .npy (N, 17) to draw")
-    p.add_argument("--top", type=int, default=50, help="draw at most this many grasps (highest scores)")
-    p.add_argument("--library", type=Path, default=None, help="object library (default: the dataset's)")
-    p.add_argument("--out", type=Path, required=True, help="PNG file to write")
-    p.set_defaults(func=_run)
+@dataclass(frozen=True)
+class RenderCommand:
+    """render a dataset scene to PNG (optionally with grasps drawn)
+
+    An RGB picture of a dataset scene from one of its cameras or a free viewpoint, optionally with grasps
+    drawn as gripper outlines.
+    """
+
+    inputs: Annotated[RenderInputs, OmitArgPrefixes]
+    out: Path
+    """PNG file to write"""
+    config: Annotated[RenderConfig, OmitArgPrefixes]
+    files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 
 
-def _run(args: argparse.Namespace) -> int:
-    from simgrasp.core.errors import InputError
-    from simgrasp.sensing.pictures import RenderRequest, render_dataset_scene
+def _run(c: RenderCommand) -> int:
+    from simgrasp.stages.render import run_render
 
-    try:
-        w, h = (int(x) for x in args.size.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--size {args.size!r}: use WIDTHxHEIGHT, e.g. 960x720") from None
-    req = RenderRequest(scene=args.scene, view=args.view, azimuth_deg=args.azimuth, elevation_deg=args.elevation,
-                        distance=args.distance, width=w, height=h, grasps=args.grasps, top=args.top,
-                        library=args.library)
-    path = render_dataset_scene(args.dataset, req, args.out)
-    print(path)
+    print(run_render(c.config, c.inputs, c.out).path)
     return 0
+
+
+COMMANDS = (Command("render", RenderCommand, _run, (Output(lambda c: c.out, "file", "--out"),)),)

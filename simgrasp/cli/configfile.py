@@ -1,0 +1,149 @@
+"""Config files of the commands: a TOML file whose keys are the fields of a command's config dataclass
+(the flags' names with underscores: `loss_param`, `batch_size`, `workers`), read into that dataclass and
+written back from it.
+
+`--config-file FILE.toml` gives the defaults (flags on the command line override them),
+`--print-config` prints the resolved config as TOML and `--save-config FILE.toml` writes it; both then
+stop without doing the work. Nested dataclasses (the parallel options) are flattened: their fields are
+top-level keys, as their flags are top-level flags. A key that is no field, or a value of the wrong
+type, is a one-line error naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any, Literal, Union
+
+from simgrasp.core.errors import ConfigError
+
+_UNSET = object()
+
+
+def _strip(tp: Any) -> Any:
+    while typing.get_origin(tp) is typing.Annotated:
+        tp = typing.get_args(tp)[0]
+    return tp
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls, include_extras=True)
+
+
+def _is_dataclass_type(tp: Any) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def leaf_names(cls: type) -> list[str]:
+    """Every key a config file of `cls` may hold (nested dataclasses flattened)."""
+    names: list[str] = []
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = _strip(hints[f.name])
+        names += leaf_names(tp) if _is_dataclass_type(tp) else [f.name]
+    return names
+
+
+def _convert(tp: Any, value: Any, where: str) -> Any:
+    tp = _strip(tp)
+    origin = typing.get_origin(tp)
+    if origin in (Union, types.UnionType):
+        options = typing.get_args(tp)
+        if value is None and type(None) in options:
+            return None
+        errors = []
+        for option in options:
+            if option is type(None):
+                continue
+            try:
+                return _convert(option, value, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: unsupported value {value!r}")
+    if origin is Literal:
+        if value not in typing.get_args(tp):
+            raise ConfigError(f"{where} = {value!r}; choose one of {list(typing.get_args(tp))}")
+        return value
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} = {value!r}: expected a list")
+        item = args[0] if len(args) == 2 and args[1] is Ellipsis else None
+        if item is None and len(args) != len(value):
+            raise ConfigError(f"{where} = {value!r}: expected {len(args)} values")
+        return tuple(_convert(item if item is not None else a, v, where) for a, v in
+                     zip(args if item is None else [item] * len(value), value))
+    if tp is Path:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} = {value!r}: expected a path (a string)")
+        return Path(value)
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in (int, float, str, bool):
+        if not isinstance(value, tp) or (tp is int and isinstance(value, bool)):
+            raise ConfigError(f"{where} = {value!r}: expected {tp.__name__}")
+        return value
+    raise ConfigError(f"{where}: fields of type {tp} cannot be set from a config file")
+
+
+def _build(cls: type, flat: dict[str, Any], source: str, missing: Any) -> Any:
+    hints = _hints(cls)
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        tp = _strip(hints[f.name])
+        if _is_dataclass_type(tp):
+            kwargs[f.name] = _build(tp, flat, source, missing)
+        elif f.name in flat:
+            kwargs[f.name] = _convert(hints[f.name], flat.pop(f.name), f"{source}: {f.name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            kwargs[f.name] = missing  # a required field the command line must give
+    return cls(**kwargs)
+
+
+def config_from_dict(cls: type, data: dict[str, Any], source: str = "config", missing: Any = _UNSET) -> Any:
+    """An instance of config dataclass `cls` from flat keys (unknown keys: a ConfigError listing the valid
+    ones). `missing` stands in for required fields the data lacks (tyro.MISSING for command-line defaults)."""
+    flat = dict(data)
+    obj = _build(cls, flat, source, missing)
+    if flat:
+        raise ConfigError(f"{source}: {sorted(flat)[0]!r} is no setting of this command; its settings: "
+                          f"{', '.join(leaf_names(cls))}")
+    return obj
+
+
+def load_config(cls: type, path: Path, missing: Any = _UNSET) -> Any:
+    """Config dataclass `cls` from TOML file `path` (see the module docstring)."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(f"--config-file {path}: {exc.strerror or exc}; check the path") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"--config-file {path}: not valid TOML ({exc})") from None
+    return config_from_dict(cls, data, str(path), missing)
+
+
+def config_to_dict(obj: Any) -> dict[str, Any]:
+    """The flat keys of config dataclass instance `obj` (None values left out: TOML has no null)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            out.update(config_to_dict(value))
+        elif value is not None:
+            out[f.name] = str(value) if isinstance(value, Path) else \
+                [str(v) if isinstance(v, Path) else v for v in value] if isinstance(value, tuple) else value
+    return out
+
+
+def dump_config(obj: Any) -> str:
+    """TOML text of config dataclass instance `obj`; `load_config` reads it back to an equal instance."""
+    import tomli_w
+
+    return tomli_w.dumps(config_to_dict(obj))

@@ -1,0 +1,142 @@
+"""The asset stages, the object library: `run_assets_build` rebuilds the built-in procedural library
+deterministically (`simgrasp.assets.build.build_library`), `run_assets_import` imports users' meshes (OBJ,
+STL, PLY, GLB/GLTF, OFF, URDF) into a library (`simgrasp.assets.importer.import_meshes`) and
+`run_assets_list` lists a library's objects."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from tyro.conf import OmitArgPrefixes, Positional
+
+from simgrasp.core.errors import InputError
+from simgrasp.stages.base import ParallelOptions, StageReport
+
+
+@dataclass(frozen=True)
+class BuildStageConfig:
+    """How the build runs (the catalogue is `simgrasp.assets.build.BuildConfig`'s)."""
+
+    workers: int = 1
+    """processes for mesh generation and CoACD"""
+
+
+@dataclass(frozen=True)
+class BuildReport(StageReport):
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def run_assets_build(config: BuildStageConfig, inputs: None = None, out: Path | None = None) -> BuildReport:
+    """Rebuild the built-in library into `out` (None: the shipped assets/library)."""
+    from simgrasp.assets.build import BuildConfig, build_library
+
+    return BuildReport(summary=dict(build_library(BuildConfig(), out=out, workers=config.workers)))
+
+
+@dataclass(frozen=True)
+class ImportInputs:
+    """What an import reads."""
+
+    paths: Positional[tuple[Path, ...]]
+    """files or folders (searched recursively)"""
+
+
+@dataclass(frozen=True)
+class ImportStageConfig:
+    """The import settings (`simgrasp.assets.import_config.ImportConfig`) a user sets."""
+
+    split: str = "imported"
+    """split name given to the imported objects"""
+    scale: str = "auto"
+    """'auto' (detect mm/cm/m) or a factor to metres, e.g. 0.001"""
+    density: float = 500.0
+    """kg/m^3 used for mass"""
+    max_hulls: int = 16
+    """CoACD hull budget per object"""
+    coacd_threshold: float | None = None
+    """CoACD concavity tolerance (default 0.08; higher: coarser, faster)"""
+    time_limit: float = 30.0
+    """CPU seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in the
+    manifest (0: no limit, results then independent of the machine's speed)"""
+    repair: Literal["auto", "strict"] = "auto"
+    """auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh; strict: such
+    surfaces are rejected"""
+    convex_hull_fallback: bool = False
+    """a surface no repair can close becomes its convex hull instead of being rejected"""
+    no_reuse_pieces: bool = False
+    """decompose with CoACD even when the file's collision parts are already convex pieces"""
+    no_progress: bool = False
+    """no progress bar"""
+    parallel: Annotated[ParallelOptions, OmitArgPrefixes] = field(default_factory=ParallelOptions)
+
+    def import_config(self) -> Any:
+        from simgrasp.assets.import_config import ImportConfig
+
+        if self.scale == "auto":
+            scale = None
+        else:
+            try:
+                scale = float(self.scale)
+            except ValueError:
+                raise InputError(f"--scale {self.scale!r}: use 'auto' or a positive number (metres per file unit)"
+                                 ) from None
+        extra = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
+        return ImportConfig(split=self.split, scale=scale, density_kg_m3=self.density, max_hulls=self.max_hulls,
+                            time_limit_s=self.time_limit if self.time_limit > 0 else None, repair=self.repair,
+                            convex_hull_fallback=self.convex_hull_fallback,
+                            reuse_convex_pieces=not self.no_reuse_pieces, progress=not self.no_progress, **extra)
+
+    def check(self) -> None:
+        self.import_config()
+
+
+@dataclass(frozen=True)
+class ImportStageReport(StageReport):
+    lines: tuple[str, ...]
+    imported: int
+    rejected: int
+
+
+def run_assets_import(config: ImportStageConfig, inputs: ImportInputs, out: Path) -> ImportStageReport:
+    """Import `inputs.paths` into library `out` (created, extended or resumed)."""
+    from simgrasp.assets.importer import import_meshes
+
+    p = config.parallel
+    report = import_meshes(list(inputs.paths), out, config.import_config(), workers=p.worker_count(),
+                           backend=p.backend, address=p.address)
+    lines = [f"{'unchanged' if i.unchanged else ('imported' if i.ok else 'rejected'):9s} {i.path}  {i.message}"
+             for i in report.items]
+    lines.append(f"{report.n_imported} imported, {report.n_rejected} rejected -> {out}")
+    return ImportStageReport(lines=tuple(lines), imported=report.n_imported, rejected=report.n_rejected)
+
+
+@dataclass(frozen=True)
+class ListInputs:
+    library: Path | None = None
+    """library directory (default: built-in)"""
+
+
+@dataclass(frozen=True)
+class ListConfig:
+    split: str | None = None
+    """only this split (seen, similar, novel, ...)"""
+
+
+@dataclass(frozen=True)
+class ListReport(StageReport):
+    objects: list[dict[str, Any]]
+    splits: dict[str, int]
+    root: str
+
+
+def run_assets_list(config: ListConfig, inputs: ListInputs, out: None = None) -> ListReport:
+    """The objects of a library (of one split)."""
+    from simgrasp.assets.library import Library
+
+    lib = Library.load(inputs.library)
+    rows = [{"name": o.name, "family": o.family, "split": o.split, "extents_m": [float(x) for x in o.extents_m],
+             "mass_kg": o.mass_kg, "n_hulls": o.n_hulls, "primitive": o.primitive["type"] if o.primitive else None,
+             "friction": o.friction} for o in lib.by_split(config.split)]
+    return ListReport(objects=rows, splits={s: len(lib.by_split(s)) for s in lib.splits}, root=str(lib.root))

@@ -1,0 +1,116 @@
+"""The stats stage: `run_stats(config, inputs, out) -> StatsReport`, what a labelled dataset (and an overlay
+of it) holds:
+
+* per split and object: label counts, success rates, analytic-vs-physics agreement per mu
+  (`simgrasp.labels.quality`);
+* per score source (analytic, physical, hybrid): known and positive cells, where the positives come
+  from (physics trial or analytic force closure) and the graspable targets (`simgrasp.corrupt.unit_stats`);
+* with a corruption overlay: its invariants on the ground truth (`simgrasp.corrupt.corruption_stats`)
+  and, for unit overlays, on the targets the network receives (`simgrasp.data.invariants`).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from tyro.conf import FlagCreatePairsOff, Positional
+
+from simgrasp.stages.base import StageReport
+
+
+@dataclass(frozen=True)
+class StatsInputs:
+    """What the stats stage reads."""
+
+    dataset: Positional[Path]
+    """labelled dataset directory"""
+    corruption: str | None = None
+    """also report corruption overlay NAME"""
+
+
+@dataclass(frozen=True)
+class StatsConfig:
+    """What the target-level check of an overlay reads."""
+
+    score: Literal["hybrid", "physical", "analytic"] | None = None
+    """score source of the target-level check (default: training's default, hybrid)"""
+    views: tuple[int, ...] | None = None
+    """camera views whose samples the target-level check reads (default: every view)"""
+    no_targets: Annotated[bool, FlagCreatePairsOff] = False
+    """skip the target-level check (it reads every sample)"""
+
+
+@dataclass(frozen=True)
+class StatsReport(StageReport):
+    """The printed tables (`lines`) and every figure (`figures`, also written as JSON)."""
+
+    lines: tuple[str, ...]
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+_COUNTS = ["candidates", "collision_free", "valid", "force_closed", "verified", "invalid", "success", "fail",
+           "success_rate", "success_rate_weighted"]
+
+
+def _source_table(counts: dict[str, Any]) -> str:
+    from simgrasp.labels.quality import format_table
+
+    rows = [{"source": k, **v} for k, v in counts.items()]
+    return format_table(rows, ["source", "cells", "known", "unknown", "positive", "positive_physics",
+                               "positive_analytic", "graspable_targets", "determined_targets"])
+
+
+def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None) -> StatsReport:
+    """The figures of `inputs.dataset` (and its overlay); `out`: also write them as JSON there."""
+    from simgrasp.corrupt.unit_stats import add_unit_counts, score_source_counts
+    from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
+    from simgrasp.labels.quality import dataset_quality, format_table
+
+    if inputs.corruption is not None:  # a missing overlay is named before any figure is computed
+        from simgrasp.io.overlays import read_overlay_meta
+
+        read_overlay_meta(inputs.dataset, inputs.corruption)
+    lines: list[str] = []
+    q = dataset_quality(inputs.dataset)
+    lines += [f"{inputs.dataset}: {q['scenes']} labeled scenes\n",
+              "per split and object (success rate over verified trials; weighted: reweighted to all valid "
+              "candidates)", format_table(q["objects"], ["split", "object"] + _COUNTS),
+              "\nper split", format_table(q["splits"], ["split"] + _COUNTS),
+              "\nanalytic vs physical labels: force closure at mu (fc) against physical success at mu, verified "
+              "trials",
+              format_table(q["agreement"], ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success",
+                                            "nofc_fail", "agreement", "precision", "recall", "success_given_no_fc"])]
+    sources: dict[str, Any] = {}
+    for sid in labeled_scene_ids(inputs.dataset):
+        add_unit_counts(sources, score_source_counts(load_scene_labels(inputs.dataset, sid)))
+    q["score_sources"] = sources
+    lines += ["\nscore sources over every cell of the candidate grid (positive: 1.1 - mu > 0; physical knows "
+              "verified cells and certain failures only; hybrid: physical where verified, analytic elsewhere)",
+              _source_table(sources)]
+    if inputs.corruption is not None:
+        q["corruption"] = _corruption(config, inputs, inputs.corruption, lines)
+    if out is not None:
+        from simgrasp.io.atomic import atomic_write_json
+
+        atomic_write_json(out, q)
+    return StatsReport(lines=tuple(lines), figures=q)
+
+
+def _corruption(config: StatsConfig, inputs: StatsInputs, name: str, lines: list[str]) -> dict[str, Any]:
+    from simgrasp.corrupt import corruption_stats, format_corruption_stats
+
+    cq: dict[str, Any] = corruption_stats(inputs.dataset, name)
+    lines += [f"\ncorruption overlay {name!r}", format_corruption_stats(cq)]
+    if cq["unit"] == "point-view" and not config.no_targets:
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
+        from simgrasp.data.invariants import format_target_invariants, target_invariants
+        from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
+
+        inv = target_invariants(inputs.dataset, name, score=config.score or DEFAULT_SCORE_SOURCE,
+                                views=None if config.views is None else list(config.views))
+        cq["targets"] = inv
+        lines += list(format_target_invariants(inv, cq["model"]))
+    return cq

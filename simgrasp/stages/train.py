@@ -1,0 +1,148 @@
+"""The train stage: `run_train(config, inputs, out) -> TrainReport` trains the GraspNet network on a
+labeled dataset (optionally through a corruption overlay) into run directory `out` (`simgrasp.train.train`;
+resumable). torch is imported when the stage runs or its config is checked, never at import.
+
+The fields carry tyro's markers (positional, repeated, aliases): metadata only, read by the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from tyro.conf import Positional, UseAppendAction, arg
+
+from simgrasp.core.errors import InputError
+from simgrasp.stages.base import StageReport, elapsed
+
+if TYPE_CHECKING:
+    from simgrasp.train.config import TrainConfig
+
+# `robust` is the measured default variant (simgrasp.losses.DEFAULT_ROBUST); the three variants by name.
+# tests/unit/stages check this list against simgrasp.losses.LOSSES.
+LossName = Literal["baseline", "robust", "robust-paper", "robust-hard", "robust-teacher", "fixmatch", "sce", "gce",
+                   "ls"]
+ScoreSource = Literal["hybrid", "physical", "analytic"]
+
+
+@dataclass(frozen=True)
+class TrainInputs:
+    """What the train stage reads."""
+
+    dataset: Positional[Path]
+    """labeled dataset directory (`simgrasp generate` / `simgrasp label`)"""
+    corruption: str | None = None
+    """train on overlay DATASET/corruptions/NAME (default: clean labels)"""
+
+
+@dataclass(frozen=True)
+class TrainStageConfig:
+    """Settings of a training run (the fields of `simgrasp.train.TrainConfig` a user sets)."""
+
+    loss: LossName = "baseline"
+    """baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n in the measured
+    default variant (robust-hard); robust-paper / robust-hard / robust-teacher by name"""
+    loss_param: Annotated[tuple[str, ...], UseAppendAction] = ()
+    """a parameter of the loss as NAME=VALUE, repeatable (robust-*: gamma, xi, lambda1, lambda2, alpha1,
+    alpha2; with --loss robust also target=paper|hard|teacher); checked against the loss at once"""
+    noisy_delta: float | None = None
+    """robust loss: apply L_n with this delta to the angle/score/width heads (noisy labels)"""
+    net: Annotated[Literal["cpu", "cpu-small", "graspnet"], arg(aliases=("--config",))] = "cpu"
+    """network configuration (cpu; cpu-small: 2048 points, docs/benchmarks.md; graspnet); also --config"""
+    epochs: int | None = None
+    """epochs (default 18, graspnet-baseline's; lr decay steps scale with it, see --lr-schedule)"""
+    lr_schedule: Literal["graspnet", "late"] = "graspnet"
+    """with --epochs: graspnet (default) keeps graspnet-baseline's decays at the same fractions of the run;
+    late: the full lr until the last epoch, then x0.1 (demo-sized runs; TrainConfig.scaled_to)"""
+    batch_size: int = 2
+    """samples per optimizer step"""
+    lr: float = 1e-3
+    """Adam learning rate"""
+    seed: int = 0
+    """seed of the weights, the point subsets and the augmentation"""
+    score: ScoreSource | None = None
+    """score labels: hybrid (default: physical where verified, analytic elsewhere), physical (verified
+    cells only) or analytic"""
+    supervision: Literal["graspnet", "best-angle", "all-cells"] | None = None
+    """cells the score/width/tolerance heads learn from (default graspnet: graspable best-angle cells of
+    object seeds, as graspnet-baseline)"""
+    assign_radius: float = 0.01
+    """label assignment radius, m"""
+    augment: bool = True
+    """flip / rotation augmentation (--no-augment: none)"""
+    bn_recalibrate_samples: int = 16
+    """BatchNorm statistics recomputed on this many samples after each epoch (0: off)"""
+    threads: int | None = None
+    """torch threads (default: $SIMGRASP_THREADS, else 1; simgrasp.train.compute)"""
+    loader_workers: int | None = None
+    """processes building the next batches beside the training step (default 1; 0: none)"""
+    point_subsets: int = 0
+    """K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached (default 0:
+    a fresh subset every epoch)"""
+
+    def loss_params(self) -> tuple[tuple[str, Any], ...]:
+        """`loss_param` as sorted (name, value) pairs; values JSON-decoded (0.9, "hard")."""
+        out = []
+        for text in self.loss_param:
+            name, sep, raw = text.partition("=")
+            if not sep or not name.strip():
+                raise InputError(f"--loss-param {text!r}: use NAME=VALUE, e.g. gamma=0.9 or target=hard")
+            try:
+                value: Any = json.loads(raw)
+            except json.JSONDecodeError:
+                value = raw
+            out.append((name.strip(), value))
+        return tuple(sorted(out))
+
+    def train_config(self, corruption: str | None = None) -> TrainConfig:
+        """The `TrainConfig` of this run (its checks: loss name and parameters, ranges); imports torch."""
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
+        from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
+        from simgrasp.train.config import TrainConfig
+
+        optional = {k: v for k, v in (("score", self.score), ("supervision", self.supervision)) if v is not None}
+        cfg = TrainConfig(net=self.net, loss=self.loss, loss_params=self.loss_params(), noisy_delta=self.noisy_delta,
+                          batch_size=self.batch_size, lr=self.lr, seed=self.seed, corruption=corruption,
+                          augment=self.augment, assign_radius=self.assign_radius, threads=choose_threads(self.threads),
+                          loader_workers=DEFAULT_LOADER_WORKERS if self.loader_workers is None else self.loader_workers,
+                          point_subsets=self.point_subsets, bn_recalibrate_samples=self.bn_recalibrate_samples,
+                          **optional)
+        return cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
+
+    def check(self) -> None:
+        """Every setting checked before any data is read (a one-line error naming the setting)."""
+        self.train_config()
+
+
+@dataclass(frozen=True)
+class TrainReport(StageReport):
+    """What a training run did (RUN/summary.json has the rest)."""
+
+    run: str
+    epochs: int
+    steps: int
+    loss: dict[str, Any]
+    score: str
+    supervision: str
+    supervised_score_rows: dict[str, Any]
+    final_loss: float | None
+    objectness_acc: float | None
+    time_s: float = field(default=0.0, compare=False)
+
+
+def run_train(config: TrainStageConfig, inputs: TrainInputs, out: Path, *, resume: bool = False,
+              progress: bool = True) -> TrainReport:
+    """Train into run directory `out` (`resume`: continue it from its last completed epoch)."""
+    t0 = time.perf_counter()
+    cfg = config.train_config(inputs.corruption)
+    from simgrasp.train import train
+
+    summary = train(inputs.dataset, cfg, out, resume=resume, progress=progress)
+    last = summary["last"] or {}
+    return TrainReport(run=str(summary["run"]), epochs=int(summary["epochs"]), steps=int(summary["steps"]),
+                       loss=dict(cfg.loss_record), score=cfg.score, supervision=cfg.supervision,
+                       supervised_score_rows={k: v for k, v in last.items() if k.startswith("sup_")},
+                       final_loss=last.get("loss"), objectness_acc=last.get("objectness_acc"), time_s=elapsed(t0))
