@@ -16,9 +16,15 @@ def test_import_contracts_hold():
 
 
 def test_cli_help_does_not_import_heavy_modules():
+    """`simgrasp --help` and every command's `--help` (which imports its module, its stage and tyro)."""
     code = (
-        "import sys; from simgrasp.cli import build_parser; build_parser();"
-        "heavy = [m for m in ('torch', 'open3d', 'mujoco', 'coacd') if m in sys.modules];"
+        "import contextlib, io, sys; from simgrasp.cli import COMMANDS, main\n"
+        "with contextlib.redirect_stdout(io.StringIO()):\n"
+        "    assert main(['--help']) == 0\n"
+        "    for name in COMMANDS:\n"
+        "        argv = [name, 'list', '--help'] if name == 'assets' else [name, '--help']\n"
+        "        assert main(argv) == 0, name\n"
+        "heavy = [m for m in ('torch', 'open3d', 'mujoco', 'coacd') if m in sys.modules]\n"
         "print(','.join(heavy))"
     )
     res = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, cwd=ROOT)

@@ -74,11 +74,32 @@ def _option_value(argv: Sequence[str], flag: str) -> str | None:
     return None
 
 
+def _partial(cls: type, missing: Any, given: dict[str, Any]) -> Any:
+    """An instance of dataclass `cls`: `given` fields, the others' defaults, `missing` where there is none
+    (nested dataclasses likewise), the default instance tyro fills from the command line."""
+    hints = typing.get_type_hints(cls, include_extras=True)
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        while typing.get_origin(tp) is typing.Annotated:
+            tp = typing.get_args(tp)[0]
+        if f.name in given:
+            kwargs[f.name] = given[f.name]
+        elif f.default is not dataclasses.MISSING:
+            kwargs[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            kwargs[f.name] = f.default_factory()
+        elif isinstance(tp, type) and dataclasses.is_dataclass(tp):
+            kwargs[f.name] = _partial(tp, missing, {})
+        else:
+            kwargs[f.name] = missing
+    return cls(**kwargs)
+
+
 def _defaults(cmd: Command, argv: Sequence[str]) -> Any:
     """The command's default instance when `--config-file` is given (its values under the flags), else None."""
     path = _option_value(argv, "--config-file")
-    field = {f.name: f for f in dataclasses.fields(cmd.cls)}.get("config")
-    if path is None or field is None:
+    if path is None or "config" not in {f.name for f in dataclasses.fields(cmd.cls)}:
         return None
     import tyro
 
@@ -87,17 +108,7 @@ def _defaults(cmd: Command, argv: Sequence[str]) -> Any:
     config_cls = typing.get_type_hints(cmd.cls, include_extras=True)["config"]
     while typing.get_origin(config_cls) is typing.Annotated:
         config_cls = typing.get_args(config_cls)[0]
-    kwargs: dict[str, Any] = {"config": load_config(config_cls, Path(path), missing=tyro.MISSING)}
-    for f in dataclasses.fields(cmd.cls):
-        if f.name == "config":
-            continue
-        if f.default is not dataclasses.MISSING:
-            kwargs[f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            kwargs[f.name] = f.default_factory()
-        else:
-            kwargs[f.name] = tyro.MISSING
-    return cmd.cls(**kwargs)
+    return _partial(cmd.cls, tyro.MISSING, {"config": load_config(config_cls, Path(path), missing=tyro.MISSING)})
 
 
 def parse_command(cmd: Command, argv: Sequence[str], prog: str) -> Any:
@@ -105,7 +116,12 @@ def parse_command(cmd: Command, argv: Sequence[str], prog: str) -> Any:
     prints and raises SystemExit(0)."""
     import tyro
 
-    default = _defaults(cmd, argv)
+    from simgrasp.core.errors import SimgraspError
+
+    try:
+        default = _defaults(cmd, argv)
+    except SimgraspError as exc:  # a config file that does not fit the command
+        raise UsageError(f"{prog}: error: {exc}") from None
     buf = io.StringIO()
     try:
         with contextlib.redirect_stderr(buf):

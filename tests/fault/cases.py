@@ -191,7 +191,7 @@ CASES: tuple[Case, ...] = (
          ("--size",)),
     Case("cli: unknown option", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{tmp}/s5",
                                  "--bogus"),
-         ("unrecognized arguments",)),
+         ("--bogus",)),
     # outputs that are not folders, moved datasets
     Case("assets import: --out is a file", ("assets", "import", "{g_ok}", "--out", "{a_file}"),
          ("is a file",)),
