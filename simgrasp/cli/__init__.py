@@ -23,30 +23,26 @@ from simgrasp import __version__
 from simgrasp.cli.guard import EXIT_USER_ERROR, debug_requested, run_guarded
 
 # Command -> (module, one-line help), in the order `--help` lists them. A group ("assets") has actions.
-COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("simgrasp.cli.demo_cmd", "end-to-end demo: small dataset, kappa1=0.5 missing labels, baseline vs "
-             "robust loss, evaluation in simulation (about 10 min on 2 CPU cores)"),
-    "assets": ("simgrasp.cli.assets_cmd", "build, import and list object libraries"),
-    "scenes": ("simgrasp.cli.scenes_cmd", "sample, settle and render cluttered scenes into a dataset directory "
-               "(resumable)"),
-    "label": ("simgrasp.cli.label_cmd", "add analytic and physics-verified grasp labels to a scenes dataset "
-              "(resumable)"),
-    "generate": ("simgrasp.cli.label_cmd", "scenes then labels in one go (resumable)"),
-    "export": ("simgrasp.cli.export_cmd", "a dataset as GraspNet-1Billion (--format graspnet1b) or a scene as "
-               "GraspGroup .npy"),
-    "stats": ("simgrasp.cli.stats_cmd", "label counts, success rates, score sources and corruption invariants"),
-    "render": ("simgrasp.cli.render_cmd", "render a dataset scene to PNG (optionally with grasps drawn)"),
-    "trial": ("simgrasp.cli.trial_cmd", "execute grasps physically in a dataset scene (MuJoCo grasp trials)"),
-    "corrupt": ("simgrasp.cli.corrupt_cmd", "write a corruption overlay (missing / noisy labels) of a labelled "
-                "dataset"),
-    "train": ("simgrasp.cli.train_cmd", "train the GraspNet network on a labeled dataset (resumable)"),
-    "evaluate": ("simgrasp.cli.evaluate_cmd", "evaluate a grasp planner in simulation: analytic AP, physics "
-                 "success, clutter removal"),
-    "view": ("simgrasp.cli.view_cmd", "look at a scene in Rerun: meshes, clouds, labelled grasps, planner top-k, "
-             "trials"),
-    "experiment": ("simgrasp.cli.experiment_cmd", "the paper's tables re-measured: corruption x method x seed, "
-                   "with intervals"),
+_HELP = {  # one line each: the first paragraph of the command dataclass's docstring (tests/unit/cli)
+    "demo": "end-to-end demo: small dataset, kappa1=0.5 missing labels, baseline vs robust loss, evaluation in "
+            "simulation (about 10 min on 2 CPU cores)",
+    "assets": "build, import and list object libraries",
+    "scenes": "sample, settle and render cluttered scenes into a dataset directory (resumable)",
+    "label": "add analytic and physics-verified grasp labels to a scenes dataset (resumable)",
+    "generate": "scenes then labels in one go (resumable)",
+    "export": "a dataset as GraspNet-1Billion (--format graspnet1b) or a scene as GraspGroup .npy",
+    "stats": "label counts, success rates, score sources and corruption invariants",
+    "render": "render a dataset scene to PNG (optionally with grasps drawn)",
+    "trial": "execute grasps physically in a dataset scene (MuJoCo grasp trials)",
+    "corrupt": "write a corruption overlay (missing / noisy labels) of a labelled dataset",
+    "train": "train the GraspNet network on a labeled dataset (resumable)",
+    "evaluate": "evaluate a grasp planner in simulation: analytic AP, physics success, clutter removal",
+    "view": "look at a scene in Rerun: meshes, clouds, labelled grasps, planner top-k, trials",
+    "experiment": "the paper's tables re-measured: corruption x method x seed, with intervals",
 }
+_MODULE = {"generate": "label", "assets": "assets"}
+COMMANDS: dict[str, tuple[str, str]] = {
+    name: (f"simgrasp.cli.{_MODULE.get(name, name)}_cmd", help_) for name, help_ in _HELP.items()}
 COMMAND_MODULES = list(dict.fromkeys(module for module, _ in COMMANDS.values()))
 
 _GLOBAL_HELP = """\

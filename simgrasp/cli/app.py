@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from simgrasp.cli.guard import EXIT_USER_ERROR, Output
+from simgrasp.cli.guard import Output
 
 
 @dataclass(frozen=True)

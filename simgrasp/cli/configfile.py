@@ -108,7 +108,7 @@ def config_from_dict(cls: type, data: dict[str, Any], source: str = "config", mi
     flat = dict(data)
     obj = _build(cls, flat, source, missing)
     if flat:
-        raise ConfigError(f"{source}: {sorted(flat)[0]!r} is no setting of this command; its settings: "
+        raise ConfigError(f"{source}: {min(flat)!r} is no setting of this command; its settings: "
                           f"{', '.join(leaf_names(cls))}")
     return obj
 
@@ -118,7 +118,7 @@ def load_config(cls: type, path: Path, missing: Any = _UNSET) -> Any:
     try:
         import tomllib
     except ImportError:  # Python 3.10
-        import tomli as tomllib  # type: ignore[no-redef]
+        import tomli as tomllib  # type: ignore[no-redef,import-not-found]
 
     try:
         data = tomllib.loads(Path(path).read_text())

@@ -13,7 +13,6 @@ from typing import Annotated
 from tyro.conf import OmitArgPrefixes
 
 from simgrasp.cli.app import Command
-from simgrasp.cli.guard import Output
 from simgrasp.stages.experiment import ExperimentInputs, ExperimentStageConfig
 
 

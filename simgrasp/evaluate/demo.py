@@ -10,6 +10,7 @@ from typing import Any
 
 from simgrasp.evaluate.config import EvalConfig
 
+
 def merge_docs(docs: list[dict[str, Any]], config: EvalConfig) -> dict[str, Any]:
     """One results document of one planner evaluated on several datasets (scenes pooled per split)."""
     from simgrasp.evaluate.runner import aggregate

@@ -82,7 +82,7 @@ class ImportStageConfig:
             except ValueError:
                 raise InputError(f"--scale {self.scale!r}: use 'auto' or a positive number (metres per file unit)"
                                  ) from None
-        extra = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
+        extra: dict[str, Any] = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
         return ImportConfig(split=self.split, scale=scale, density_kg_m3=self.density, max_hulls=self.max_hulls,
                             time_limit_s=self.time_limit if self.time_limit > 0 else None, repair=self.repair,
                             convex_hull_fallback=self.convex_hull_fallback,

@@ -55,6 +55,12 @@ _COUNTS = ["candidates", "collision_free", "valid", "force_closed", "verified", 
            "success_rate", "success_rate_weighted"]
 
 
+_PER_OBJECT = "per split and object (success rate over verified trials; weighted: reweighted to all valid candidates)"
+_AGREEMENT = "\nanalytic vs physical labels: force closure at mu (fc) against physical success at mu, verified trials"
+_SOURCES = ("\nscore sources over every cell of the candidate grid (positive: 1.1 - mu > 0; physical knows verified "
+            "cells and certain failures only; hybrid: physical where verified, analytic elsewhere)")
+
+
 def _source_table(counts: dict[str, Any]) -> str:
     from simgrasp.labels.quality import format_table
 
@@ -75,21 +81,17 @@ def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None)
         read_overlay_meta(inputs.dataset, inputs.corruption)
     lines: list[str] = []
     q = dataset_quality(inputs.dataset)
-    lines += [f"{inputs.dataset}: {q['scenes']} labeled scenes\n",
-              "per split and object (success rate over verified trials; weighted: reweighted to all valid "
-              "candidates)", format_table(q["objects"], ["split", "object"] + _COUNTS),
+    agreement = ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success", "nofc_fail", "agreement", "precision",
+                 "recall", "success_given_no_fc"]
+    lines += [f"{inputs.dataset}: {q['scenes']} labeled scenes\n", _PER_OBJECT,
+              format_table(q["objects"], ["split", "object"] + _COUNTS),
               "\nper split", format_table(q["splits"], ["split"] + _COUNTS),
-              "\nanalytic vs physical labels: force closure at mu (fc) against physical success at mu, verified "
-              "trials",
-              format_table(q["agreement"], ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success",
-                                            "nofc_fail", "agreement", "precision", "recall", "success_given_no_fc"])]
+              _AGREEMENT, format_table(q["agreement"], agreement)]
     sources: dict[str, Any] = {}
     for sid in labeled_scene_ids(inputs.dataset):
         add_unit_counts(sources, score_source_counts(load_scene_labels(inputs.dataset, sid)))
     q["score_sources"] = sources
-    lines += ["\nscore sources over every cell of the candidate grid (positive: 1.1 - mu > 0; physical knows "
-              "verified cells and certain failures only; hybrid: physical where verified, analytic elsewhere)",
-              _source_table(sources)]
+    lines += [_SOURCES, _source_table(sources)]
     if inputs.corruption is not None:
         q["corruption"] = _corruption(config, inputs, inputs.corruption, lines)
     if out is not None:

@@ -1,0 +1,120 @@
+"""The stages layer: each `run_<stage>(config, inputs, out)` on really generated data, its report against
+the files it wrote, and the demo's composition against the recipe it replaced (same configs, so the same
+outputs and caches)."""
+
+from __future__ import annotations
+
+import json
+import typing
+
+import pytest
+
+from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
+from simgrasp.stages.demo import DemoConfig
+from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
+from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
+from simgrasp.stages.stats import StatsConfig, StatsInputs, run_stats
+from simgrasp.stages.train import LossName
+
+
+def test_loss_names_are_the_registry_s():
+    from simgrasp.losses import LOSSES
+
+    assert set(typing.get_args(LossName)) == set(LOSSES) | {"robust"}
+
+
+def test_demo_trains_with_the_config_it_always_used():
+    """The TrainConfig the demo builds through the train stage equals the one evaluate/demo.py built, so a
+    demo output folder of before resumes / is reused as it was."""
+    from simgrasp.train import TrainConfig
+    from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
+
+    cfg = DemoConfig()
+    for loss in cfg.losses:
+        old = TrainConfig(net="cpu", loss=loss, corruption="missing_0.5", seed=cfg.seed, threads=choose_threads(),
+                          loader_workers=DEFAULT_LOADER_WORKERS, score=cfg.score,
+                          bn_recalibrate_samples=8).scaled_to(cfg.train_epochs, decay=cfg.lr_schedule)
+        assert cfg.train_config(loss).train_config("missing_0.5") == old
+
+
+def test_demo_evaluates_with_the_config_it_always_used():
+    from simgrasp.evaluate.config import ClutterConfig, EvalConfig, PhysicsEvalConfig
+
+    cfg = DemoConfig()
+    old = EvalConfig(modes=("analytic", "physics", "clutter"), views=tuple(cfg.eval_views),
+                     physics=PhysicsEvalConfig(top_k=cfg.top_k),
+                     clutter=ClutterConfig(rounds=cfg.clutter_rounds, seeds=cfg.clutter_seeds))
+    assert cfg.evaluate_config().eval_config() == old
+
+
+def test_scenes_stage_applies_its_overrides_and_reports_what_it_wrote(small_library_dir, tmp_path):
+    from dataset_helpers import tiny_scene_toml
+
+    from simgrasp.io.dataset import SceneDataset
+    from simgrasp.scenes.spec import SceneSpec
+
+    family = tmp_path / "tiny.toml"
+    family.write_text(tiny_scene_toml(views=1))
+    out = tmp_path / "ds"
+    rep = run_scenes(ScenesConfig(count=1, seed=2, n_objects=(2, 2), split="seen", no_progress=True),
+                     ScenesInputs(family, library=small_library_dir), out)
+    ds = SceneDataset(out)
+    assert rep.complete and rep.scenes_accepted == len(ds.scene_ids) == 1 and rep.out == str(out)
+    spec = SceneSpec.from_json(ds.scene_json(ds.scene_ids[0]))
+    assert len(spec.objects) == 2 and spec.split == "seen"
+    assert json.loads(json.dumps(rep.to_json()))["scenes_accepted"] == 1
+
+
+def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, tmp_path):
+    import shutil
+
+    root = tmp_path / "ds"
+    shutil.copytree(synth_dataset, root)
+    rep = run_corrupt(CorruptConfig(missing="0.5", seed=3), CorruptInputs(root), "m")
+    meta = json.loads((root / "corruptions" / "m" / "meta.json").read_text())
+    assert rep.model == "missing" and rep.params == meta["config"]["params"] == {"kappa": 0.5, "selection": "exact"}
+    assert rep.ratios["hidden"] == meta["ratios"]["hidden"] and rep.scenes == len(meta["scenes"])
+    st = run_stats(StatsConfig(no_targets=True), StatsInputs(root, corruption="m"), tmp_path / "q.json")
+    written = json.loads((tmp_path / "q.json").read_text())
+    assert written["corruption"]["model"] == "missing" and written["scenes"] == st.figures["scenes"] == 2
+    assert any("corruption overlay 'm'" in line for line in st.lines)
+
+
+def test_evaluate_stage_pools_datasets_and_tables_several_planners(labelled_dataset, tmp_path):
+    """Two datasets pooled per split (one document per planner), two planners one table, in order."""
+    cfg = EvaluateConfig(mode="analytic", views="0", scenes=1, no_plots=True)
+    rep = run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset, labelled_dataset), planner=("oracle", "random"),
+                                           label=("truth", "dice")), tmp_path / "eval", progress=lambda m: None)
+    docs = json.loads((tmp_path / "eval" / "results.json").read_text())["runs"]
+    assert [d["planner"]["label"] for d in docs] == ["truth", "dice"]
+    assert all(len(d["dataset"]) == 2 and len(d["scenes"]) == 2 for d in docs)  # one scene of each dataset
+    rows = [ln for ln in rep.table.splitlines() if ln.startswith("|")]
+    assert rows and rep.table.index("truth") < rep.table.index("dice")
+    assert set(json.loads(json.dumps(rep.to_json()))["files"]) == {"results", "table", "table_json"}  # no plots
+    assert (tmp_path / "eval" / "table.md").read_text() == rep.table
+    with pytest.raises(Exception, match="--label"):
+        run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset,), planner=("oracle",), label=("a", "b")),
+                     tmp_path / "e2")
+
+
+@pytest.mark.slow
+def test_a_tiny_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
+    """The demo's composition end to end at the smallest sizes (built-in library, small camera): every
+    planner in the table, the outputs written, and a rerun reusing the finished training run."""
+    from dataset_helpers import tiny_scene_toml
+
+    from simgrasp.stages.demo import DemoInputs, run_demo
+
+    family = tmp_path / "tiny.toml"
+    family.write_text(tiny_scene_toml(views=2))
+    cfg = DemoConfig(train_scenes=1, test_scenes=1, n_objects=(2, 2), views=2, physics_budget=4, train_epochs=1,
+                     losses=("baseline",), eval_views=(0,), top_k=1, clutter_rounds=1)
+    lines: list[str] = []
+    rep = run_demo(cfg, DemoInputs(family), tmp_path / "demo", progress=lines.append)
+    for name in ("network/baseline", "analytic", "random", "oracle"):
+        assert name in rep.table
+    assert set(rep.timings) == {"scenes_s", "labels_s", "train_s", "evaluate_s", "total_s"}
+    summary = tmp_path / "demo" / "runs" / "baseline_missing_0.5" / "summary.json"
+    stamp = summary.stat().st_mtime_ns
+    again = run_demo(cfg, DemoInputs(family), tmp_path / "demo", progress=lines.append)
+    assert summary.stat().st_mtime_ns == stamp and again.table == rep.table
