@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
-from tyro.conf import FlagCreatePairsOff, OmitArgPrefixes
+from tyro.conf import OmitArgPrefixes
 
 from simgrasp.cli.app import Command, ConfigFileOptions
 from simgrasp.cli.guard import Output
@@ -31,9 +31,9 @@ class CorruptCommand:
     name: str | None = None
     """overlay name, e.g. missing-0.5 (a directory under DATASET/corruptions)"""
     config: Annotated[CorruptConfig, OmitArgPrefixes] = field(default_factory=CorruptConfig)
-    force: Annotated[bool, FlagCreatePairsOff] = False
+    force: bool = False
     """replace an existing overlay of the same name"""
-    list_models: Annotated[bool, FlagCreatePairsOff] = False
+    list_models: bool = False
     """list the models and their parameters, then exit"""
     files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 

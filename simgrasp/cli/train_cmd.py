@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
-from tyro.conf import FlagCreatePairsOff, OmitArgPrefixes
+from tyro.conf import OmitArgPrefixes
 
 from simgrasp.cli.app import Command, ConfigFileOptions
 from simgrasp.cli.guard import Output
@@ -27,9 +27,9 @@ class TrainCommand:
     out: Path
     """run directory (created; with --resume continued)"""
     config: Annotated[TrainStageConfig, OmitArgPrefixes] = field(default_factory=TrainStageConfig)
-    resume: Annotated[bool, FlagCreatePairsOff] = False
+    resume: bool = False
     """continue RUN from its last completed epoch"""
-    no_progress: Annotated[bool, FlagCreatePairsOff] = False
+    no_progress: bool = False
     """no progress bar"""
     files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 

@@ -10,12 +10,11 @@ default).
 
 from __future__ import annotations
 
-import math
-
 import torch
 import torch.nn.functional as F
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.loss_spec import SCE_LOG_CLAMP  # SCE's A (why ln 1e-4: simgrasp.core.loss_spec)
 from simgrasp.losses._common import (
     check_labels,
     check_logits,
@@ -25,12 +24,6 @@ from simgrasp.losses._common import (
     reduce,
 )
 from simgrasp.losses.robust import label_smoothing_targets, unlabeled_loss
-
-# SCE's A (the value of log 0 in RCE). The paper's text says "A = -4"; its reference implementation
-# (SCELoss-Reproduce) clamps the one-hot label to [1e-4, 1] before the natural log, i.e. A = ln 1e-4 =
-# -9.21 (the -4 is the base-10 exponent). The published alpha = 0.1, beta = 1.0 were tuned with that
-# code, so the default follows the code; pass log_clamp=-4.0 for the text's value.
-SCE_LOG_CLAMP = math.log(1e-4)
 
 
 def cross_entropy(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor | None = None,

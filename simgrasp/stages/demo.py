@@ -49,7 +49,7 @@ class DemoConfig:
     """Sizes of the demo (defaults: about 10 minutes on 2 CPU cores, docs/results.md)."""
 
     train_scenes: int = 10
-    """training scenes (labels cost about 3-8 s a scene: analytic + physics)"""
+    """training scenes (seen-object piles)"""
     test_scenes: int = 2
     """test scenes per test split (seen, novel)"""
     n_objects: tuple[int, int] = (4, 5)

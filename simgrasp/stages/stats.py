@@ -14,9 +14,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
-from tyro.conf import FlagCreatePairsOff, Positional
+from tyro.conf import Positional
 
 from simgrasp.stages.base import StageReport
 
@@ -39,7 +39,7 @@ class StatsConfig:
     """score source of the target-level check (default: training's default, hybrid)"""
     views: tuple[int, ...] | None = None
     """camera views whose samples the target-level check reads (default: every view)"""
-    no_targets: Annotated[bool, FlagCreatePairsOff] = False
+    no_targets: bool = False
     """skip the target-level check (it reads every sample)"""
 
 

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from simgrasp.train.config import TrainConfig
 
 # `robust` is the measured default variant (simgrasp.losses.DEFAULT_ROBUST); the three variants by name.
-# tests/unit/stages check this list against simgrasp.losses.LOSSES.
+# tests/unit/stages check this list against simgrasp.core.loss_spec.LOSS_NAMES and simgrasp.losses.LOSSES.
 LossName = Literal["baseline", "robust", "robust-paper", "robust-hard", "robust-teacher", "fixmatch", "sce", "gce",
                    "ls"]
 ScoreSource = Literal["hybrid", "physical", "analytic"]
@@ -113,8 +113,15 @@ class TrainStageConfig:
         return cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
 
     def check(self) -> None:
-        """Every setting checked before any data is read (a one-line error naming the setting)."""
-        self.train_config()
+        """The loss and its parameters checked at once, without torch (`simgrasp.core.loss_spec`); the rest
+        when the stage builds its TrainConfig, still before any data is read."""
+        from simgrasp.core.errors import ConfigError
+        from simgrasp.core.loss_spec import resolve_loss
+
+        try:
+            resolve_loss(self.loss, dict(self.loss_params()), self.noisy_delta)
+        except InputError as exc:
+            raise ConfigError(f"TrainConfig: {exc}") from None
 
 
 @dataclass(frozen=True)

@@ -76,6 +76,18 @@ def test_loss_parameters_are_checked_before_any_data_is_read(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_the_loss_check_needs_no_torch():
+    """`train --loss-param bogus=1` fails at once: the check imports no torch (a subprocess, fresh imports)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from simgrasp.cli import main; rc = main(['train', 'nowhere', '--loss', 'gce', '--loss-param', "
+            "'bogus=1', '--out', 'nowhere/run']); print(rc, 'torch' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert res.stdout.split() == ["2", "False"], res.stdout + res.stderr
+    assert "'bogus'" in res.stderr and "its parameters: q" in res.stderr
+
+
 def test_corruption_parameters_are_checked_before_any_label_is_read(tmp_path, capsys):
     ds = tmp_path / "no-such-dataset"
     assert main(["corrupt", str(ds), "--name", "x", "--model", "missing", "--param", "bogus=1"]) == 2

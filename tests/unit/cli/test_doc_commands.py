@@ -54,6 +54,9 @@ def _argv(text: str) -> list[str] | None:
         argv = shlex.split(rest)
     except ValueError:
         return None
+    if "--config-file" in argv:  # the file is the user's: parse the flags without reading it
+        k = argv.index("--config-file")
+        del argv[k:k + 2]
     out = []
     for k, tok in enumerate(argv):
         prev = argv[k - 1] if k else ""

@@ -18,9 +18,11 @@ from simgrasp.stages.train import LossName
 
 
 def test_loss_names_are_the_registry_s():
+    from simgrasp.core.loss_spec import LOSS_NAMES, PARAM_DEFAULTS, ROBUST_VARIANTS
     from simgrasp.losses import LOSSES
 
-    assert set(typing.get_args(LossName)) == set(LOSSES) | {"robust"}
+    assert set(typing.get_args(LossName)) == set(LOSSES) == set(LOSS_NAMES)
+    assert set(PARAM_DEFAULTS) == set(LOSSES) - {"robust"} and set(ROBUST_VARIANTS) < set(PARAM_DEFAULTS)
 
 
 def test_demo_trains_with_the_config_it_always_used():
