@@ -41,13 +41,13 @@ class ExperimentCommand:
 
 
 def _run(c: ExperimentCommand) -> int:
-    from simgrasp.stages.experiment import method_lines, run_experiment_stage
+    from simgrasp.stages.experiment import method_lines, run_experiment
 
     if c.list_methods:
         print("\n".join(method_lines()))
         return 0
     assert c.out is not None  # ExperimentCommand.check
-    rep = run_experiment_stage(c.config, c.inputs, c.out)
+    rep = run_experiment(c.config, c.inputs, c.out)
     print(f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "
           f"table: {rep.files.get('table')}")
     for cell, reason in sorted(rep.failed.items()):

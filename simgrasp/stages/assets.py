@@ -58,11 +58,11 @@ class ImportStageConfig:
     coacd_threshold: float | None = None
     """CoACD concavity tolerance (default 0.08; higher: coarser, faster)"""
     time_limit: float = 30.0
-    """CPU seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in the
-    manifest (0: no limit, results then independent of the machine's speed)"""
+    ("CPU seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in the "
+     "manifest (0: no limit, results then independent of the machine's speed)")
     repair: Literal["auto", "strict"] = "auto"
-    """auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh; strict: such
-    surfaces are rejected"""
+    ("auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh; strict: such "
+     "surfaces are rejected")
     convex_hull_fallback: bool = False
     """a surface no repair can close becomes its convex hull instead of being rejected"""
     no_reuse_pieces: bool = False

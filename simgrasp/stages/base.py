@@ -40,14 +40,14 @@ class ParallelOptions:
     """Where the items of a batch stage run (`simgrasp.core.parallel.parallel_map`)."""
 
     workers: int | None = None
-    """processes (process backend, default 1) or concurrent Ray tasks (default: every CPU of the Ray
-    instance); what is written does not depend on it"""
+    ("processes (process backend, default 1) or concurrent Ray tasks (default: every CPU of the Ray "
+     "instance); what is written does not depend on it")
     backend: Literal["process", "ray"] = "process"
-    """process: a local process pool (default); ray: one Ray task per item, on a local Ray instance or the
-    cluster at --address (pip install 'simgrasp[ray]'; docs/scale-out.md)"""
+    ("process: a local process pool (default); ray: one Ray task per item, on a local Ray instance or the "
+     "cluster at --address (pip install 'simgrasp[ray]'; docs/scale-out.md)")
     address: str | None = None
-    """Ray cluster to use with --backend ray ('auto', HOST:6379 or ray://HOST:10001); default: start a
-    local instance (loopback only)"""
+    ("Ray cluster to use with --backend ray ('auto', HOST:6379 or ray://HOST:10001); default: start a local "
+     "instance (loopback only)")
 
     def worker_count(self) -> int | None:
         """The worker count the stage functions take: 1 for a local pool when not given, None (all) for Ray."""

@@ -46,8 +46,8 @@ class CorruptConfig:
     seed: int = 0
     """base seed (scene i uses derive_seed(seed, i))"""
     score: Literal["hybrid", "physical", "analytic"] | None = None
-    """row models: the clean score corrupted (default hybrid); unit models apply to every score source and
-    this only picks the headline statistics"""
+    ("row models: the clean score corrupted (default hybrid); unit models apply to every score source and "
+     "this only picks the headline statistics")
 
     def model_and_params(self) -> tuple[str, dict[str, Any]]:
         """(model name, its validated parameters with defaults filled in); an InputError names the flag."""

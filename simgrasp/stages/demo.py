@@ -59,15 +59,15 @@ class DemoConfig:
     physics_budget: int = 40
     """physics-verified candidates per training scene"""
     score: Literal["hybrid", "physical", "analytic"] = "analytic"
-    """score labels trained on: with tens of trials a scene about 1 % of the label rows are verified, so
-    physical scores leave the network almost no positive grasp to learn from (docs/results.md)"""
+    ("score labels trained on: with tens of trials a scene about 1 % of the label rows are verified, so "
+     "physical scores leave the network almost no positive grasp to learn from (docs/results.md)")
     kappa: float = 0.5
     """fraction of missing labels (paper section 5.1)"""
     train_epochs: Annotated[int, arg(aliases=("--epochs",))] = 8
     """training epochs per loss (10 scenes x 8 views / batch 2 = 40 steps an epoch); also --epochs"""
     lr_schedule: Literal["late", "graspnet"] = "late"
-    """late: full lr until the last epoch, then x0.1; graspnet: graspnet-baseline's decays at the same
-    fractions of the run (TrainConfig.scaled_to), which trained half of a short run at lr 1e-5..1e-6"""
+    ("late: full lr until the last epoch, then x0.1; graspnet: graspnet-baseline's decays at the same "
+     "fractions of the run (TrainConfig.scaled_to), which trained half of a short run at lr 1e-5..1e-6")
     eval_views: tuple[int, ...] = (0, 1)
     """test views evaluated per scene (AP, physics)"""
     losses: tuple[LossName, ...] = ("baseline", "robust")

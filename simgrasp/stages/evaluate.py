@@ -31,8 +31,9 @@ class EvaluateInputs:
     datasets: Positional[tuple[Path, ...]]
     """dataset directories (`simgrasp scenes` / `simgrasp generate`); several are pooled per split"""
     planner: Annotated[tuple[str, ...], UseAppendAction]
-    """RUN_DIR | CHECKPOINT | analytic | random | oracle | grasps:FOLDER (a `simgrasp train` run, a checkpoint,
-    a built-in planner or a folder of GraspGroup .npy files named scene_XXXXX/VVVV.npy); repeatable"""
+    ("RUN_DIR | CHECKPOINT | analytic | random | oracle | grasps:FOLDER (a `simgrasp train` run, a "
+     "checkpoint, a built-in planner or a folder of GraspGroup .npy files named scene_XXXXX/VVVV.npy); "
+     "repeatable")
     label: Annotated[tuple[str, ...], UseAppendAction] = ()
     """the planners' names in the table, one per --planner (default: their own names)"""
     library: Path | None = None
@@ -68,12 +69,12 @@ class EvaluateConfig:
     seed: int = 0
     """seed of the random / analytic planners"""
     no_collision_filter: bool = False
-    """judge planners' grasps as returned (default: graspnet-baseline's test-time collision check on the
-    observed cloud, 1 cm voxels, threshold 0.01, for every planner but the oracle)"""
+    ("judge planners' grasps as returned (default: graspnet-baseline's test-time collision check on the "
+     "observed cloud, 1 cm voxels, threshold 0.01, for every planner but the oracle)")
     contact_rule: Literal["crossing", "graspnetapi"] = "crossing"
-    """AP force closure: crossing (the labels' rule: a finger's contact may lie past the grasp centre, where
-    coupled fingers push the object) or graspnetapi (graspnetAPI's rule: each finger only on its own half
-    of the grasp line)"""
+    ("AP force closure: crossing (the labels' rule: a finger's contact may lie past the grasp centre, where "
+     "coupled fingers push the object) or graspnetapi (graspnetAPI's rule: each finger only on its own half "
+     "of the grasp line)")
     no_plots: bool = False
     """no PNG plots"""
 

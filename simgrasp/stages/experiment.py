@@ -1,4 +1,4 @@
-"""The experiment stage: `run_experiment_stage(config, inputs, out) -> ExperimentStageReport` runs (or
+"""The experiment stage: `run_experiment(config, inputs, out) -> ExperimentStageReport` runs (or
 resumes) the grid of an experiment file (experiments/*.toml): corruption x method x seed and its tables
 (`simgrasp.experiment.run_experiment`; docs/experiments.md)."""
 
@@ -43,16 +43,17 @@ class ExperimentStageReport(StageReport):
     files: dict[str, str] = field(default_factory=dict)
 
 
-def run_experiment_stage(config: ExperimentStageConfig, inputs: ExperimentInputs, out: Path) -> ExperimentStageReport:
+def run_experiment(config: ExperimentStageConfig, inputs: ExperimentInputs, out: Path) -> ExperimentStageReport:
     """Run (or resume) the experiment file of `inputs` into `out`."""
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads (here or in a worker)
     from simgrasp.core.errors import InputError
-    from simgrasp.experiment import load_experiment, run_experiment
+    from simgrasp.experiment import load_experiment
+    from simgrasp.experiment import run_experiment as run_grid
 
     if inputs.experiment is None:
         raise InputError("experiment: give CONFIG.toml and --out DIR (or --list-methods)")
     cfg = load_experiment(inputs.experiment, workers=config.workers, backend=config.backend, address=config.address)
-    rep = run_experiment(cfg, out)
+    rep = run_grid(cfg, out)
     return ExperimentStageReport(done=rep.done, total=rep.total, reused=rep.reused,
                                  failed={str(k): str(v) for k, v in rep.failed.items()},
                                  files={str(k): str(v) for k, v in rep.files.items()})

@@ -49,15 +49,16 @@ class ExportConfig:
     """The format and what of the dataset goes into it."""
 
     format: Literal["graspgroup", "graspnet1b", "graspnet1b-dump"] = "graspgroup"
-    """graspgroup: one scene's grasps; graspnet1b: the dataset in GraspNet-1Billion's layout; graspnet1b-dump:
-    DATASET is an export dir, --dump graspnet-baseline's test.py --dump_dir, --out the grasps folder to write"""
+    ("graspgroup: one scene's grasps; graspnet1b: the dataset in GraspNet-1Billion's layout; "
+     "graspnet1b-dump: DATASET is an export dir, --dump graspnet-baseline's test.py --dump_dir, --out the "
+     "grasps folder to write")
     overlay: str | None = None
     """graspnet1b: corruption overlay NAME of the dataset (labels per scene)"""
     split: Literal["auto", "train", "test_seen", "test_similar", "test_novel"] = "auto"
     """graspnet1b: GraspNet split of the scenes (auto: seen -> train, similar -> test_similar, novel -> test_novel)"""
     labels: Literal["auto", "object", "scene"] = "auto"
-    """graspnet1b: object: GraspNet's per-object labels (clean analytic only); scene: per-scene labels (overlays,
-    physical scores); auto: object when possible"""
+    ("graspnet1b: object: GraspNet's per-object labels (clean analytic only); scene: per-scene labels "
+     "(overlays, physical scores); auto: object when possible")
     camera: Literal["realsense", "kinect"] = "realsense"
     """graspnet1b: camera folder name"""
     no_rgb: bool = False
@@ -71,8 +72,8 @@ class ExportConfig:
     scene: int | None = None
     """graspgroup: scene id"""
     score: Literal["physical", "analytic", "hybrid"] | None = None
-    """graspgroup: physical (default; verified grasps) or analytic; graspnet1b: analytic (default, GraspNet's
-    semantics), physical or hybrid (physical where verified, else analytic)"""
+    ("graspgroup: physical (default; verified grasps) or analytic; graspnet1b: analytic (default, GraspNet's "
+     "semantics), physical or hybrid (physical where verified, else analytic)")
 
     def check(self) -> None:
         int_list(self.scenes, "--scenes")

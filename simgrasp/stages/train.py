@@ -43,11 +43,11 @@ class TrainStageConfig:
     """Settings of a training run (the fields of `simgrasp.train.TrainConfig` a user sets)."""
 
     loss: LossName = "baseline"
-    """baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n in the measured
-    default variant (robust-hard); robust-paper / robust-hard / robust-teacher by name"""
+    ("baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n in the measured "
+     "default variant (robust-hard); robust-paper / robust-hard / robust-teacher by name")
     loss_param: Annotated[tuple[str, ...], UseAppendAction] = ()
-    """a parameter of the loss as NAME=VALUE, repeatable (robust-*: gamma, xi, lambda1, lambda2, alpha1,
-    alpha2; with --loss robust also target=paper|hard|teacher); checked against the loss at once"""
+    ("a parameter of the loss as NAME=VALUE, repeatable (robust-*: gamma, xi, lambda1, lambda2, alpha1, "
+     "alpha2; with --loss robust also target=paper|hard|teacher); checked against the loss at once")
     noisy_delta: float | None = None
     """robust loss: apply L_n with this delta to the angle/score/width heads (noisy labels)"""
     net: Annotated[Literal["cpu", "cpu-small", "graspnet"], arg(aliases=("--config",))] = "cpu"
@@ -55,8 +55,8 @@ class TrainStageConfig:
     epochs: int | None = None
     """epochs (default 18, graspnet-baseline's; lr decay steps scale with it, see --lr-schedule)"""
     lr_schedule: Literal["graspnet", "late"] = "graspnet"
-    """with --epochs: graspnet (default) keeps graspnet-baseline's decays at the same fractions of the run;
-    late: the full lr until the last epoch, then x0.1 (demo-sized runs; TrainConfig.scaled_to)"""
+    ("with --epochs: graspnet (default) keeps graspnet-baseline's decays at the same fractions of the run; "
+     "late: the full lr until the last epoch, then x0.1 (demo-sized runs; TrainConfig.scaled_to)")
     batch_size: int = 2
     """samples per optimizer step"""
     lr: float = 1e-3
@@ -64,11 +64,11 @@ class TrainStageConfig:
     seed: int = 0
     """seed of the weights, the point subsets and the augmentation"""
     score: ScoreSource | None = None
-    """score labels: hybrid (default: physical where verified, analytic elsewhere), physical (verified
-    cells only) or analytic"""
+    ("score labels: hybrid (default: physical where verified, analytic elsewhere), physical (verified cells "
+     "only) or analytic")
     supervision: Literal["graspnet", "best-angle", "all-cells"] | None = None
-    """cells the score/width/tolerance heads learn from (default graspnet: graspable best-angle cells of
-    object seeds, as graspnet-baseline)"""
+    ("cells the score/width/tolerance heads learn from (default graspnet: graspable best-angle cells of "
+     "object seeds, as graspnet-baseline)")
     assign_radius: float = 0.01
     """label assignment radius, m"""
     augment: bool = True
@@ -80,8 +80,8 @@ class TrainStageConfig:
     loader_workers: int | None = None
     """processes building the next batches beside the training step (default 1; 0: none)"""
     point_subsets: int = 0
-    """K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached (default 0:
-    a fresh subset every epoch)"""
+    ("K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached (default 0: a "
+     "fresh subset every epoch)")
 
     def loss_params(self) -> tuple[tuple[str, Any], ...]:
         """`loss_param` as sorted (name, value) pairs; values JSON-decoded (0.9, "hard")."""

@@ -4,7 +4,6 @@ parameters checked before any data is read, and TOML config files that round-tri
 from __future__ import annotations
 
 import importlib
-import json
 from pathlib import Path
 
 import pytest
@@ -148,9 +147,12 @@ def test_scenes_config_file_may_hold_the_required_count(tmp_path):
         _parse("scenes", "--config", "scenes/pile.toml", "--out", "o")
 
 
-def test_json_reports_are_json(capsys):
+def test_print_config_is_the_parsed_config(capsys):
+    import tomllib
+
+    argv = ["corrupt", "ds", "--name", "n", "--model", "noisy-cells", "--param", "kappa=0.6", "--seed", "4"]
+    assert main([*argv, "--print-config"]) == 0
+    printed = tomllib.loads(capsys.readouterr().out)
+    assert config_from_dict(CorruptConfig, printed) == _parse(*argv).config
     assert main(["corrupt", "--list-models"]) == 0
-    assert "missing" in capsys.readouterr().out
-    assert main(["train", "ds", "--loss", "sce", "--out", "r", "--print-config"]) == 0
-    assert 'loss = "sce"' in capsys.readouterr().out
-    json.dumps(TrainStageConfig().__dict__)
+    assert "missing-visibility" in capsys.readouterr().out

@@ -96,6 +96,8 @@ def test_documented_command_line_parses(where, no, argv, inline):
     cmd, rest = found
     try:
         parse_command(cmd, rest, prog=f"simgrasp {cmd.name}")
+    except SystemExit as exc:  # a documented `--help`
+        assert exc.code == 0 and "--help" in rest, (where, no)
     except UsageError as exc:
         if inline and any(m in str(exc) for m in INCOMPLETE):
             return
