@@ -12,6 +12,9 @@ as a composition of stages.
 Nothing heavy (torch, mujoco, open3d) is imported at module level of any stage: the command line imports
 the config dataclasses to parse, and `simgrasp --help` stays fast.
 
+Field docs that span lines are parenthesised strings rather than docstrings: tyro joins those into one
+`--help` text, where it keeps the line breaks of an indented multi-line docstring.
+
 Stages: scenes, labels, generate (scenes + labels), corrupt, train, evaluate, export, demo, and the thin
 ones: trial, render, stats, view, experiment, assets.
 """
