@@ -2,7 +2,7 @@
 
 Usage (docs/benchmarks.md, "Training throughput", has the exact commands):
 
-    .venv/bin/python scripts/bench_train.py --dataset DIR [--sections network levers threads learning]
+    .venv/bin/python scripts/bench_train.py --dataset DIR [--sections network levers threads learning supervision]
         [--train-scenes 2 3 4 5] [--views 0 1 2 3] [--epochs 4] [--budget-cpu 150] [--json out.json]
 
 Sections:
@@ -23,6 +23,9 @@ Sections:
   held-out scenes (same supervision for every variant) and analytic AP of the trained planner on
   ``--eval-views`` views of the held-out scenes (`simgrasp.evaluate`). Variants: cpu with a fresh point
   subset each epoch (K=0), cpu with point_subsets K=2, cpu-small.
+* ``supervision``: each `--supervisions` entry trains `--ft-epochs` more epochs from the weights of
+  `--init` (a RUN_DIR) at a constant `--ft-lr`; the analytic AP on `--val` (views 0-1) with the decoding
+  before issue 13 tells how much each teaches per step.
 
 Timings on a shared machine are noisy: compare ratios inside one run; the machine's load average is
 recorded with each section.
@@ -294,6 +297,44 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
     return rows
 
 
+def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]:
+    """Each supervision trains `--ft-epochs` more epochs from the same weights (`--init`, a RUN_DIR), at a
+    constant `--ft-lr`, one loader-less process; then the analytic AP on `--val` (views 0-1) with the
+    planner's decoding before issue 13 (widths x 1.0, one point subset, no cloud check, no view weight)."""
+    from simgrasp.evaluate.config import EvalConfig
+    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.train import TrainConfig, train
+    from simgrasp.train.checkpoint import load_checkpoint
+    from simgrasp.train.planner import NetworkPlanner
+
+    init = load_checkpoint(args.init)["model"]
+    build = loop_mod.build_model
+    rows = []
+    try:
+        loop_mod.build_model = lambda net, seed=None: _loaded(build(net, seed=seed), init)
+        for sup in args.supervisions:
+            cfg = TrainConfig(epochs=args.ft_epochs, lr=args.ft_lr, lr_decay_steps=(), lr_decay_rates=(),
+                              supervision=sup, loader_workers=0, bn_momentum_init=0.01)
+            out = tmp / f"ft-{sup}"
+            c0 = cpu_now()
+            s = train(dataset, cfg, out, progress=False)
+            planner = NetworkPlanner(out, width_scale=1.0, passes=1, cloud_check=False, view_weight=False)
+            doc = evaluate_dataset(args.val, planner, EvalConfig(modes=("analytic",), views=(0, 1), plots=False))
+            res = {"supervision": sup, "steps": s["steps"], "train_cpu_s": cpu_now() - c0,
+                   "AP": doc["aggregate"]["all"]["AP"], "loss": s["last"]["loss"],
+                   "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
+            rows.append(res)
+            print(f"# supervision {sup}: {json.dumps(res)}", file=sys.stderr, flush=True)
+    finally:
+        loop_mod.build_model = build
+    return rows
+
+
+def _loaded(model: torch.nn.Module, state: dict[str, Any]) -> torch.nn.Module:
+    model.load_state_dict(state)
+    return model
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--child-threads":
@@ -321,6 +362,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-views", type=int, nargs="+", default=[0, 4])
     ap.add_argument("--levers-json", type=Path, default=None,
                     help="learning section: take the CPU s/sample of each variant from this earlier --json output")
+    ap.add_argument("--init", type=Path, help="supervision section: the RUN_DIR whose weights every variant starts from")
+    ap.add_argument("--val", type=Path, help="supervision section: the scenes the AP is measured on")
+    ap.add_argument("--supervisions", nargs="+", default=["graspnet", "best-angle", "all-cells"])
+    ap.add_argument("--ft-epochs", type=int, default=2)
+    ap.add_argument("--ft-lr", type=float, default=3e-4)
     ap.add_argument("--json", type=Path, default=None, help="write the results here (also printed)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
@@ -344,6 +390,10 @@ def main(argv: list[str] | None = None) -> None:
             doc["threads"] = bench_threads(args.dataset, args)
         if "learning" in args.sections:
             doc["learning"] = bench_learning(args.dataset, args, doc["levers"], Path(tmp))
+        if "supervision" in args.sections:
+            if args.dataset is None or args.init is None or args.val is None:
+                ap.error("the supervision section needs --dataset, --init and --val")
+            doc["supervision"] = bench_supervision(args.dataset, args, Path(tmp))
     doc["machine"]["load_avg_end"] = os.getloadavg()[0]
     text = json.dumps(loop_mod._jsonable(doc), indent=1)
     if args.json:

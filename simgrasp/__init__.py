@@ -13,7 +13,7 @@ import logging as _logging
 import os as _os
 import sys as _sys
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _os.environ.setdefault("MUJOCO_GL", "egl" if _ctypes_util.find_library("EGL") else "osmesa")
 

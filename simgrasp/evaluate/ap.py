@@ -38,6 +38,7 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.grasp import GraspSet
 from simgrasp.evaluate.config import APConfig
+from simgrasp.gripper.cloud_check import voxel_mean
 from simgrasp.scenes.spec import SceneSpec
 
 # --- pure protocol steps (numpy only) -----------------------------------------------------------------
@@ -129,16 +130,6 @@ def ap_summary(precision: np.ndarray, friction: tuple[float, ...]) -> dict[str, 
 # --- scene geometry (exact meshes, samples, FCL) ---------------------------------------------------
 
 
-def _voxel_mean(points: np.ndarray, voxel: float) -> np.ndarray:
-    """One point per occupied voxel (the mean of its points), like open3d's voxel_down_sample."""
-    key = np.floor(points / voxel).astype(np.int64)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.reshape(-1)
-    out = np.zeros((len(cnt), 3))
-    np.add.at(out, inv, points)
-    return out / cnt[:, None]
-
-
 class SceneGeometry:
     """The posed scene as the AP needs it: per object its exact mesh (object frame), its ray surface
     (exact primitive or mesh), world surface samples (assignment, emptiness), and the collision tests.
@@ -168,7 +159,7 @@ class SceneGeometry:
             pw = pts @ T[:3, :3].T + T[:3, 3]
             assign_pts.append(pw)
             assign_ids.append(np.full(len(pw), i, dtype=np.int64))
-            empty_pts.append(_voxel_mean(pw, config.empty_spacing))
+            empty_pts.append(voxel_mean(pw, config.empty_spacing))
         from scipy.spatial import cKDTree
 
         self._tree = cKDTree(np.concatenate(assign_pts))

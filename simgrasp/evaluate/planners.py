@@ -35,6 +35,7 @@ from simgrasp.core.rng import derive_seed
 from simgrasp.core.vocabulary import scene_dir_name, scene_file_name
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig, FilteredGrasps, filter_planned
 from simgrasp.evaluate.oracle import GroundTruthPlanner, OraclePlanner, SceneTruth
+from simgrasp.gripper.cloud_check import APPROACH_BACK, CLOUD_VOXEL, points_in_gripper, voxel_mean
 from simgrasp.gripper.geometry import GripperGeometry
 
 __all__ = [
@@ -126,14 +127,14 @@ class AnalyticPlanner:
 
     n_anchors: int = 400
     max_grasps: int = 300
-    voxel: float = 0.004  # m
+    voxel: float = CLOUD_VOXEL  # m
     normal_radius: float = 0.012  # m, open3d normal estimation radius
     max_angle: float = float(np.arctan(0.8))  # rad: pairs beyond this are not antipodal
     min_width: float = 0.006  # m, contacts closer than this are one surface
     width_margin: float = 0.01  # m added to the contact distance
     depth: float = 0.02  # m, grasp depth (fingertips past the contact line)
     approach_tilts: tuple[float, ...] = (0.0, 0.5, -0.5, 1.0, -1.0)  # rad about the closing axis
-    approach_back: float = 0.05  # m, approach sweep checked behind the grasp pose
+    approach_back: float = APPROACH_BACK  # m, approach sweep checked behind the grasp pose
     collision_tolerance: int = 0  # observed points allowed inside the gripper boxes
     table_z: float = 0.005  # m: points below are the table (collision obstacles, not contacts)
     seed: int = 0
@@ -156,13 +157,11 @@ class AnalyticPlanner:
     def plan(self, observation: Observation) -> GraspSet:
         from scipy.spatial import cKDTree
 
-        from simgrasp.evaluate.ap import _voxel_mean
-
         rng = np.random.default_rng(_item_seed(self.seed, observation))
         cloud = observation.points_world
         if len(cloud) == 0:
             return GraspSet.empty()
-        cloud = _voxel_mean(cloud, self.voxel)
+        cloud = voxel_mean(cloud, self.voxel)
         normals = self._normals(cloud, observation.camera_position)
         obj = np.nonzero(cloud[:, 2] > self.table_z)[0]
         if len(obj) < 2:
@@ -231,19 +230,9 @@ class AnalyticPlanner:
             R = _rotations_from_axes(x[None], y[None])[0]
             t = centre - self.depth * x
             q = (near - t) @ R  # grasp-frame coordinates
-            if _points_in_gripper(q, width, self.depth, g, self.approach_back) <= self.collision_tolerance:
+            if int(points_in_gripper(q, width, self.depth, g, self.approach_back)) <= self.collision_tolerance:
                 return R
         return None
-
-
-def _points_in_gripper(q: np.ndarray, width: float, depth: float, g: GripperGeometry, back: float) -> int:
-    """How many grasp-frame points lie in the fingers, the palm or their approach sweep."""
-    x, ay, az = q[:, 0], np.abs(q[:, 1]), np.abs(q[:, 2])
-    root = depth - g.finger_length
-    finger = (x <= depth) & (x >= root - back) & (ay >= 0.5 * width) & (ay <= 0.5 * width + g.finger_thickness) \
-        & (az <= 0.5 * g.finger_height)
-    palm = (x <= root) & (x >= root - g.palm_depth - back) & (ay <= 0.5 * g.palm_width) & (az <= 0.5 * g.palm_height)
-    return int(np.sum(finger | palm))
 
 
 # --- user planners ----------------------------------------------------------------------------------

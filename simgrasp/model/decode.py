@@ -4,7 +4,8 @@ Owns `decode_grasps`, following graspnet-baseline's pred_decode (test.py): keep 
 objects; per depth, the in-plane angle is the argmax angle class and the score, width and tolerance
 are read at that angle; the depth with the highest score wins; the grasp's score is then score ×
 tolerance / max tolerance (graspnet divides by GRASP_MAX_TOLERANCE = 0.05 m, here the tolerance bins'
-top), so a grasp that stays good under larger perturbations ranks higher. Rotation: x = approach,
+top), so a grasp that stays good under larger perturbations ranks higher; `view_weight` multiplies it
+by the chosen view's predicted view score as well. Rotation: x = approach,
 in-plane angle = class·π/A about x (viewpoint_to_matrix), translation = seed point, height 0.02 m,
 object_id −1. `use_tolerance=False` ranks by the score head alone.
 
@@ -35,13 +36,15 @@ GRASP_HEIGHT = 0.02  # m, graspnet-baseline's fixed finger height
 def decode_grasps(outputs: dict[str, torch.Tensor], cfg: NetConfig, topk: int | None = None,
                   batch_index: int = 0, mode: Literal["expected", "argmax"] = "expected",
                   width_scale: float = 1.0, objectness_only: bool = True, min_grasps: int = 0,
-                  use_tolerance: bool = True) -> np.ndarray:
+                  use_tolerance: bool = True, view_weight: bool = False) -> np.ndarray:
     """(N, 17) float64 GraspGroup rows for cloud `batch_index`, sorted by score (highest first).
 
     topk: keep the best `topk` (None = all). mode: how score and width bins are decoded.
     width_scale: multiplies the decoded width (graspnet-baseline uses 1.2 on its labels' widths);
     widths are clipped to the width bins' range afterwards. objectness_only: drop seeds whose
     objectness argmax is "background" (graspnet-baseline does). min_grasps: see the module docstring.
+    view_weight: also multiply the score by the seed's predicted view score at its chosen view
+    (ApproachNet's estimate of how graspable the seed is from that approach; graspnet-baseline does not).
     """
     if "score_logits" not in outputs:
         raise InputError("outputs lack 'score_logits'; pass the dict returned by GraspNet.forward")
@@ -60,6 +63,9 @@ def decode_grasps(outputs: dict[str, torch.Tensor], cfg: NetConfig, topk: int | 
         tol = decode_bins(outputs["tolerance_logits"][b], cfg.tolerance_bins, mode)  # (S, D, A), m
         tol = tol.gather(-1, angle_cls[..., None])[..., 0].gather(1, pick)[:, 0]
         score = score * tol / cfg.tolerance_bins.high
+    if view_weight:  # x the predicted view score of the chosen approach (how graspable the seed is from it)
+        vs = outputs["view_score"][b].gather(1, outputs["view_index"][b].long()[:, None])[:, 0]
+        score = score * vs.to(score.dtype).clamp(min=0.0)
     width = (width.gather(1, pick)[:, 0] * width_scale).clamp(cfg.width_bins.low, cfg.width_bins.high)
     angle = angle_cls.gather(1, pick)[:, 0].to(score.dtype) * (math.pi / a)
     depth = torch.as_tensor(cfg.depths, dtype=score.dtype, device=score.device)[best_depth]

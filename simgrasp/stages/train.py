@@ -67,8 +67,8 @@ class TrainStageConfig:
     ("score labels: hybrid (default: physical where verified, analytic elsewhere), physical (verified cells "
      "only) or analytic")
     supervision: Literal["graspnet", "best-angle", "all-cells"] | None = None
-    ("cells the score/width/tolerance heads learn from (default graspnet: graspable best-angle cells of "
-     "object seeds, as graspnet-baseline)")
+    ("cells the score/width/tolerance heads learn from (default best-angle: graspnet-baseline's graspable "
+     "best-angle cells of object seeds plus a 0 score where nothing is graspable; graspnet: those cells only)")
     assign_radius: float = 0.01
     """label assignment radius, m"""
     augment: bool = True

@@ -28,9 +28,13 @@ filled in, and `loss_record` holds the record (variant, γ, ξ, λ1, λ2, δ, α
 carries and results tables print.
 
 `supervision` (`simgrasp.train.loss`): which cells the score, width and tolerance heads learn from;
-"graspnet" (default: graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (the
-same plus a 0 score at the predicted angle where nothing is graspable) or "all-cells" (every cell of the
-chosen view, simgrasp's supervision before issue 11). docs/benchmarks.md "Supervision" measures them.
+"graspnet" (graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (default since
+issue 13: the same plus a 0 score at the predicted angle of each observed (seed, depth) where nothing is
+graspable, so decoding, which reads the score there to pick the depth and rank the seeds, learns where
+not to grasp) or "all-cells" (every cell of the chosen view, simgrasp's supervision before issue 11).
+docs/benchmarks.md "Supervision" and docs/results.md "A 60-minute training run" measure them; DESIGN §9
+names graspnet-baseline's, and `--supervision graspnet` gives it. Missing ground truth stays missing in
+every one: the extra 0 targets are on observed rows only.
 """
 
 from __future__ import annotations
@@ -51,7 +55,7 @@ GRASPNET_EPOCHS = 18
 GRASPNET_LR_DECAY = (8, 12, 16)
 LR_SCHEDULES = ("graspnet", "late")  # TrainConfig.scaled_to(epochs, decay=...)
 SUPERVISIONS = ("graspnet", "best-angle", "all-cells")
-DEFAULT_SUPERVISION = "graspnet"  # chosen from measurements (docs/benchmarks.md, "Supervision")
+DEFAULT_SUPERVISION = "best-angle"  # chosen from measurements (docs/results.md, "A 60-minute training run")
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,16 @@ briefly trained network separates objects from the table relative to its batch's
 running averages of a demo-sized run (even recomputed at the final weights) every objectness
 probability fell under 0.12 on its own training clouds (train-mode: 0.98 max, 86 % accuracy), so no
 seed survived the objectness filter. Per-cloud statistics match what the network saw in training.
+
+Widths are decoded x `width_scale` = 1.2, as graspnet-baseline's pred_decode does. `passes` (default 16): the network runs on that many different point subsets of the
+cropped cloud and the grasps of all passes are pooled (sorted by score): the `cpu` network has 256
+seeds, so one pass leaves about 30 grasps a view after NMS, fewer than the AP's top 50, and more
+passes give more seeds on the same cloud. `view_weight` (default on): the score is also multiplied by
+the predicted view score of the seed's chosen approach. `cloud_check` (default on): grasps whose
+fingers, palm or last `approach_back` m of approach sweep hold a point of the observed cloud (the whole
+view, table included, voxelised at `voxel`) are dropped, with the same test and settings the analytic
+planner picks its approaches with (`simgrasp.gripper.cloud_check`), so the two planners know the same
+about the scene. docs/results.md, "Decoding", measures each setting on validation piles.
 """
 
 from __future__ import annotations
@@ -34,9 +44,14 @@ from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation
 from simgrasp.data import DataConfig, workspace_mask
+from simgrasp.gripper.cloud_check import APPROACH_BACK, CLOUD_VOXEL, cloud_collides, voxel_mean
+from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.model import NetConfig, build_model, decode_grasps
 from simgrasp.train.checkpoint import load_checkpoint
 from simgrasp.train.compute import torch_threads
+
+DEFAULT_WIDTH_SCALE = 1.2  # graspnet-baseline's pred_decode
+DEFAULT_PASSES = 16  # point subsets pooled per view (docs/results.md, "Decoding")
 
 
 def _net_from_dict(d: dict) -> NetConfig:
@@ -74,12 +89,19 @@ class NetworkPlanner:
     fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: the
     package policy, `simgrasp.train.compute`). use_teacher: plan with the EMA teacher's weights when the
     run has one. use_tolerance: score x predicted tolerance (graspnet-baseline's decoding; False ranks by
-    the score head alone).
+    the score head alone). width_scale: decoded widths x this (graspnet-baseline: 1.2). passes: forward
+    passes on different point subsets whose grasps are pooled (1: one subset, as before issue 13).
+    cloud_check: drop grasps blocked by the observed cloud; view_weight: score x the chosen view's
+    predicted view score (module docstring).
     """
 
     def __init__(self, checkpoint: str | Path, name: str | None = None, topk: int | None = None, seed: int = 0,
                  threads: int | None = None, device: str = "cpu", use_teacher: bool = False,
-                 min_grasps: int = 0, bn_stats: str = "cloud", use_tolerance: bool = True) -> None:
+                 min_grasps: int = 0, bn_stats: str = "cloud", use_tolerance: bool = True,
+                 width_scale: float = DEFAULT_WIDTH_SCALE, passes: int = DEFAULT_PASSES,
+                 cloud_check: bool = True, view_weight: bool = True, voxel: float = CLOUD_VOXEL,
+                 approach_back: float = APPROACH_BACK,
+                 geometry: GripperGeometry | None = None) -> None:
         self.path = Path(checkpoint)
         if not self.path.exists():
             raise InputError(f"planner {checkpoint}: no such run directory or checkpoint; pass a RUN_DIR written by "
@@ -98,6 +120,11 @@ class NetworkPlanner:
         self.device = device
         self.topk, self.seed, self.threads = topk, int(seed), threads
         self.min_grasps = int(min_grasps)
+        if not width_scale > 0 or int(passes) < 1:
+            raise InputError(f"width_scale={width_scale}, passes={passes}: need width_scale > 0 and passes >= 1")
+        self.width_scale, self.passes, self.view_weight = float(width_scale), int(passes), bool(view_weight)
+        self.cloud_check, self.voxel, self.approach_back = bool(cloud_check), float(voxel), float(approach_back)
+        self.geometry = GripperGeometry() if geometry is None else geometry
         self.use_tolerance, self.use_teacher = bool(use_tolerance), bool(use_teacher)
         self.train_config = dict(doc.get("config") or {})
         if bn_stats not in ("cloud", "running"):
@@ -119,7 +146,10 @@ class NetworkPlanner:
         """The results' record of this planner: the run, its network and its training record."""
         return {"name": self.name, "kind": "network", "path": str(self.path), "net": self.net.name,
                 "epoch": self.epoch, "use_teacher": self.use_teacher, "use_tolerance": self.use_tolerance,
-                "bn_stats": self.bn_stats, "seed": self.seed, "loss": loss_record(self.train_config)}
+                "bn_stats": self.bn_stats, "seed": self.seed, "width_scale": self.width_scale, "passes": self.passes,
+                "view_weight": self.view_weight,
+                "cloud_check": self.cloud_check, "voxel": self.voxel, "approach_back": self.approach_back,
+                "loss": loss_record(self.train_config)}
 
     def plan(self, observation: Observation) -> GraspSet:
         """World-frame grasps from the observation's camera-frame cloud (the `Planner` protocol)."""
@@ -132,10 +162,11 @@ class NetworkPlanner:
         world = points_camera @ T_world_camera[:3, :3].T + T_world_camera[:3, 3]
         return points_camera[workspace_mask(world, float(self.workspace_margin), self.table_z)]
 
-    def sample(self, points: np.ndarray) -> np.ndarray:
-        """Indices of `num_points` points of the cloud (without replacement, padded by repeats)."""
+    def sample(self, points: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Indices of `num_points` points of the cloud (without replacement, padded by repeats); `rng`
+        (default: a Generator seeded by the planner's seed) draws them."""
         n, want = len(points), self.net.num_points
-        rng = np.random.default_rng(self.seed)
+        rng = np.random.default_rng(self.seed) if rng is None else rng
         if n >= want:
             return rng.choice(n, want, replace=False)
         return np.concatenate([np.arange(n), rng.choice(n, want - n, replace=True)])
@@ -148,12 +179,24 @@ class NetworkPlanner:
         T = np.asarray(T_world_camera, dtype=np.float64)
         if T.shape != (4, 4):
             raise InputError(f"T_world_camera must be a 4x4 transform, got {T.shape}")
+        full = pts
         pts = self.crop(pts, T)
-        x = torch.from_numpy(pts[self.sample(pts)].astype(np.float32))[None].to(self.device)
+        rng = np.random.default_rng(self.seed)  # one stream for all passes: pass 0 is the single-pass subset
+        found = []
         with torch_threads(self.threads), torch.no_grad():  # the package's thread policy (simgrasp.train.compute)
-            rows = decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps,
-                                 use_tolerance=self.use_tolerance)
+            for _ in range(self.passes):
+                # One cloud per forward: with per-cloud BatchNorm (bn_stats="cloud") a batch would mix statistics.
+                x = torch.from_numpy(pts[self.sample(pts, rng)].astype(np.float32))[None].to(self.device)
+                found.append(decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps,
+                                           use_tolerance=self.use_tolerance, width_scale=self.width_scale,
+                                           view_weight=self.view_weight))
+        rows = np.concatenate(found)
+        rows = rows[np.argsort(-rows[:, 0], kind="stable")][: self.topk]
         gs = GraspSet.from_graspgroup_array(rows)
         R = np.einsum("ij,njk->nik", T[:3, :3], gs.rotation)
         t = gs.translation @ T[:3, :3].T + T[:3, 3]
-        return GraspSet(gs.score, gs.width, gs.height, gs.depth, R, t, gs.object_id)
+        out = GraspSet(gs.score, gs.width, gs.height, gs.depth, R, t, gs.object_id)
+        if self.cloud_check and len(out):
+            cloud = voxel_mean(full @ T[:3, :3].T + T[:3, 3], self.voxel)
+            out = out[np.flatnonzero(~cloud_collides(cloud, out, self.geometry, self.approach_back))]
+        return out

@@ -54,3 +54,19 @@ def test_tolerance_reorders_grasps():
     plain = decode_grasps(out, cfg, use_tolerance=False)
     np.testing.assert_allclose(plain[:, 0], [0.9, 0.6], atol=1e-5)
     np.testing.assert_allclose(plain[:, 13], [0.0, 0.1])
+
+
+def test_view_weight_multiplies_by_the_chosen_views_score():
+    """view_weight: seed 0 (score 0.9) was chosen from a view scored 0.2, seed 1 (score 0.6) from one
+    scored 1.0, so 0.9 * 0.2 = 0.18 < 0.6 and seed 1 ranks first; without it seed 0 does."""
+    cfg = get_config("cpu")
+    sc = cfg.score_bins.centres()
+    s0, s1 = sc.index(pytest.approx(0.9)), sc.index(pytest.approx(0.6))
+    out = _outputs(cfg, (s0, s1), (5, 5), best_depth=(0, 0))
+    view_score = torch.zeros(1, 2, cfg.num_view)
+    view_score[0, 0, 3], view_score[0, 1, 7] = 0.2, 1.0
+    out.update(view_score=view_score, view_index=torch.tensor([[3, 7]]))
+    rows = decode_grasps(out, cfg, use_tolerance=False, view_weight=True)
+    np.testing.assert_allclose(rows[:, 0], [0.6, 0.18], atol=1e-5)
+    np.testing.assert_allclose(rows[:, 13], [0.1, 0.0])
+    assert decode_grasps(out, cfg, use_tolerance=False)[0, 13] == 0.0

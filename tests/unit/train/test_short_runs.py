@@ -80,7 +80,8 @@ def test_briefly_trained_net_plans_grasps_near_objects(synth_dataset, tmp_path):
     """A few dozen steps of the tiny network, then planning on a raw stored view (table and all)."""
     cfg = TrainConfig(net=TINY, loss="baseline", score="analytic", batch_size=2, threads=1, seed=0).scaled_to(16)
     train(synth_dataset, cfg, tmp_path / "run", progress=False)
-    planner = NetworkPlanner(tmp_path / "run")
+    # One point subset and no cloud check: the test is about where the network puts its seeds' grasps.
+    planner = NetworkPlanner(tmp_path / "run", passes=1, cloud_check=False)
     scenes = SceneDataset(synth_dataset)
     total, near = 0, 0
     for sid in scenes.scene_ids:

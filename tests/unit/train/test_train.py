@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from simgrasp.core.errors import DatasetError
+from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
+from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.losses import DEFAULT_ROBUST
 from simgrasp.model import CPU, BinSpec, build_model
 from simgrasp.train import (
@@ -110,7 +111,10 @@ def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
         "gamma": 0.95, "xi": 0.99, "lambda1": 1.0, "lambda2": 1.0, "delta": None, "alpha1": 1.0, "alpha2": 1.0}
     assert loss_record(tmp_path / "run") == {**rec, "score": cfg.score, "supervision": cfg.supervision}
     assert loss_label(rec).startswith(f"{DEFAULT_ROBUST} (gamma 0.95")
-    assert last["sup_analytic"] + last["sup_physics"] > 0 and last["sup_geometry"] == 0
+    assert last["sup_analytic"] + last["sup_physics"] > 0
+    # best-angle (the default) also supervises 0 scores where nothing is graspable, certain failures of the
+    # geometry stage among them; a geometry cell is never a positive target.
+    assert cfg.supervision == "best-angle" and last["sup_geometry"] > 0 and last["sup_geometry_positive"] == 0
     for head in ("view", "score", "angle", "width", "tol"):
         assert last[f"lu_rows_{head}"] > 0 and 0.0 <= last[f"lu_cover_{head}"] <= 1.0, head
 
@@ -132,7 +136,7 @@ def test_overfits_two_scenes(synth_dataset, tmp_path):
 def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
     train(synth_dataset, cfg, tmp_path / "run", progress=False)
-    planner = NetworkPlanner(tmp_path / "run", topk=20)
+    planner = NetworkPlanner(tmp_path / "run", topk=20, cloud_check=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
     s = ds[0]
     pts, T = s["points"].numpy(), s["T_world_camera"].numpy()
@@ -145,6 +149,47 @@ def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
     np.testing.assert_allclose(np.linalg.det(r), 1.0, atol=1e-5)
     again = planner.plan_cloud(pts, T)
     np.testing.assert_array_equal(gs.to_graspgroup_array(), again.to_graspgroup_array())
+
+
+def test_planner_pools_passes_and_scales_widths(synth_dataset, tmp_path):
+    """passes=K pools the grasps of K point subsets (pass 0 is the single-pass planner's subset), sorted
+    by score; width_scale multiplies the decoded widths (graspnet-baseline's 1.2), clipped to the bins."""
+    cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
+    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points * 2))
+    s = ds[0]
+    pts, T = s["points"].numpy(), s["T_world_camera"].numpy()  # twice the network's points: subsets differ
+    one = NetworkPlanner(tmp_path / "run", passes=1, width_scale=1.0, cloud_check=False).plan_cloud(pts, T)
+    three = NetworkPlanner(tmp_path / "run", passes=3, width_scale=1.0, cloud_check=False).plan_cloud(pts, T)
+    assert len(one) > 0 and len(three) > len(one)
+    assert np.all(np.diff(three.score) <= 0)  # pooled, then ranked by score
+    key = lambda g: {tuple(np.round(r, 9)) for r in g.to_graspgroup_array()}
+    assert key(one) <= key(three)  # the first pass is the one-pass planner's
+    wide = NetworkPlanner(tmp_path / "run", passes=1, width_scale=1.2, cloud_check=False).plan_cloud(pts, T)
+    np.testing.assert_allclose(wide.width, np.minimum(1.2 * one.width, TINY.width_bins.high), rtol=1e-6)
+    d = NetworkPlanner(tmp_path / "run").describe()
+    assert (d["passes"], d["width_scale"], d["cloud_check"]) == (16, 1.2, True)
+    with pytest.raises(InputError, match="passes"):
+        NetworkPlanner(tmp_path / "run", passes=0)
+
+
+def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp_path):
+    """cloud_check keeps the grasps whose gripper boxes hold no point of the whole observed cloud
+    (voxelised, as the analytic planner checks its approaches) and nothing else changes."""
+    from simgrasp.gripper.cloud_check import cloud_collides, voxel_mean
+
+    cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
+    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
+    s = ds[0]
+    pts, T = s["points"].numpy().astype(np.float64), s["T_world_camera"].numpy().astype(np.float64)
+    free = NetworkPlanner(tmp_path / "run", passes=2, cloud_check=False).plan_cloud(pts, T)
+    checked = NetworkPlanner(tmp_path / "run", passes=2).plan_cloud(pts, T)
+    # A cloud far from every grasp blocks nothing; the observed one blocks those it reaches.
+    cloud = voxel_mean(pts @ T[:3, :3].T + T[:3, 3], 0.004)
+    blocked = cloud_collides(cloud, free, GripperGeometry(), 0.05)
+    np.testing.assert_array_equal(checked.to_graspgroup_array(), free[np.flatnonzero(~blocked)].to_graspgroup_array())
+    assert not cloud_collides(cloud + 10.0, free, GripperGeometry(), 0.05).any()
 
 
 def test_cli_trains_one_epoch(synth_dataset, tmp_path):
