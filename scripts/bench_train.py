@@ -344,7 +344,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", type=Path, help="labeled dataset (simgrasp generate); needed but for 'network'")
     ap.add_argument("--sections", nargs="+", default=["network", "levers"],
-                    choices=("network", "levers", "threads", "learning"))
+                    choices=("network", "levers", "threads", "learning", "supervision"))
     ap.add_argument("--graspnet", action="store_true", help="network section: also one graspnet step")
     ap.add_argument("--batch", type=int, default=2)
     ap.add_argument("--steps", type=int, default=3, help="network section: timed steps per config")
