@@ -85,6 +85,7 @@ class NetworkPlanner:
     """A checkpoint (RUN directory or checkpoint.pt) as a planner.
 
     name: the results' row label (default: the run directory's name). topk: keep the best `topk` grasps
+    (after the cloud check)
     (None: every object seed's). seed: sampling of the cloud. min_grasps: `decode_grasps`' fallback when
     fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: the
     package policy, `simgrasp.train.compute`). use_teacher: plan with the EMA teacher's weights when the
@@ -187,11 +188,11 @@ class NetworkPlanner:
             for _ in range(self.passes):
                 # One cloud per forward: with per-cloud BatchNorm (bn_stats="cloud") a batch would mix statistics.
                 x = torch.from_numpy(pts[self.sample(pts, rng)].astype(np.float32))[None].to(self.device)
-                found.append(decode_grasps(self.model(x), self.net, topk=self.topk, min_grasps=self.min_grasps,
+                found.append(decode_grasps(self.model(x), self.net, min_grasps=self.min_grasps,
                                            use_tolerance=self.use_tolerance, width_scale=self.width_scale,
                                            view_weight=self.view_weight))
         rows = np.concatenate(found)
-        rows = rows[np.argsort(-rows[:, 0], kind="stable")][: self.topk]
+        rows = rows[np.argsort(-rows[:, 0], kind="stable")]
         gs = GraspSet.from_graspgroup_array(rows)
         R = np.einsum("ij,njk->nik", T[:3, :3], gs.rotation)
         t = gs.translation @ T[:3, :3].T + T[:3, 3]
@@ -199,4 +200,4 @@ class NetworkPlanner:
         if self.cloud_check and len(out):
             cloud = voxel_mean(full @ T[:3, :3].T + T[:3, 3], self.voxel)
             out = out[np.flatnonzero(~cloud_collides(cloud, out, self.geometry, self.approach_back))]
-        return out
+        return out if self.topk is None else out[: self.topk]  # the best `topk` of the unblocked grasps

@@ -190,6 +190,9 @@ def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp
     blocked = cloud_collides(cloud, free, GripperGeometry(), 0.05)
     np.testing.assert_array_equal(checked.to_graspgroup_array(), free[np.flatnonzero(~blocked)].to_graspgroup_array())
     assert not cloud_collides(cloud + 10.0, free, GripperGeometry(), 0.05).any()
+    # topk keeps the best of the unblocked grasps.
+    top = NetworkPlanner(tmp_path / "run", passes=2, topk=3).plan_cloud(pts, T)
+    np.testing.assert_array_equal(top.to_graspgroup_array(), checked[:3].to_graspgroup_array())
 
 
 def test_cli_trains_one_epoch(synth_dataset, tmp_path):
