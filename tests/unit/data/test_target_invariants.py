@@ -77,25 +77,36 @@ def test_noisy_changes_only_rotation_and_width(corrupted):
             assert np.array_equal(o[k], c[k])
 
 
-def test_loss_rows_never_carry_a_wrong_label(corrupted):
-    """What the loss reads: every supervised row of every head under `missing` has its clean label or is
-    unlabeled (-1), and every head has unlabeled rows (the L_u rows of the robust losses)."""
-    ds = GraspDataset(corrupted, TINY, DataConfig(num_points=TINY.num_points, score="hybrid"), corruption="m")
+def _assert_loss_rows_clean_or_unlabeled(root, overlay: str, scenes: tuple[int, ...]) -> None:
+    """Every supervised row of every head, under every supervision, has its clean label or is unlabeled
+    (-1); a row whose ground truth the overlay hid is never labeled (best-angle's extra 0 score targets
+    are on observed rows only); every head has unlabeled rows (the robust losses' L_u rows)."""
+    ds = GraspDataset(root, TINY, DataConfig(num_points=TINY.num_points, score="hybrid"), corruption=overlay)
     model = build_model(TINY, seed=0)
-    batch = collate([ds[0], ds[4]])
+    batch = collate([ds[i] for i in scenes])
     with torch.no_grad():
         out = model(batch["points"], view_fn=lambda o: label_view_index(batch, o, 1.0))
     t = seed_targets(batch, out)
+    supervised = {}
     for supervision in ("graspnet", "best-angle", "all-cells"):
         obs, clean = head_rows(out, t, supervision, "obs"), head_rows(out, t, supervision, "clean")
         for head in HEADS:
             o, c = obs[head], clean[head]
             lab = o.mask & (o.labels >= 0)
             assert torch.equal(o.labels[lab], c.labels[lab]) and bool(c.mask[lab].all()), (supervision, head)
+            assert not bool((lab & o.hidden).any()), (supervision, head)  # missing stays missing
             if head != "objectness":
                 assert bool((o.mask & (o.labels < 0) & o.hidden).any()), (supervision, head)
+        supervised[supervision] = int((obs["score"].mask & (obs["score"].labels >= 0)).sum())
+    # best-angle adds 0 score targets where nothing is graspable: more labeled score rows than graspnet's.
+    assert supervised["best-angle"] > supervised["graspnet"], supervised
     assert int((t["angle_obs"] == MISSING).sum()) > 0 and int((t["angle_clean"] >= 0).sum()) > 0
     assert bool((t["objectness"] >= 0).all()) and not bool((t["objectness"] == IGNORE).any())
+
+
+def test_loss_rows_never_carry_a_wrong_label(corrupted):
+    """What the loss reads under `missing` (pile scenes of the fixture)."""
+    _assert_loss_rows_clean_or_unlabeled(corrupted, "m", (0, 4))
 
 
 def test_score_sources(labelled_dataset_master):
@@ -143,3 +154,4 @@ def test_invariants_hold_in_the_other_scene_families(family, small_library_dir, 
     inv = target_invariants(root, "m", net=TINY)
     assert inv["missing_ok"] and all(c["missing"] > 0 for h, c in inv["heads"].items() if c["n"])
     assert target_invariants(root, "n", net=TINY)["noisy_ok"]
+    _assert_loss_rows_clean_or_unlabeled(root, "m", (0, 1))
