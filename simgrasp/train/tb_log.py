@@ -16,12 +16,15 @@ import json
 import logging
 import math
 import os
+import re
+import time
 from pathlib import Path
 from typing import Any
 
 log = logging.getLogger(__name__)
 
 TB_DIR = "tensorboard"
+_EVENT_TIME = re.compile(r"events\.out\.tfevents\.(\d+)\.")
 
 
 def tensorboard_available() -> bool:
@@ -35,6 +38,22 @@ def tensorboard_available() -> bool:
     return True
 
 
+def _wait_for_later_event_file(tb_dir: Path) -> None:
+    """Sleep (under 1 s) until a new event file's name sorts after every one in `tb_dir`.
+
+    TensorBoard reads a folder's event files in name order and purges by that order, and the name is
+    `events.out.tfevents.<whole seconds>.<host>.<pid>.<counter>`: two files of one process opened in one
+    second sort by the counter as text ("10" before "9"), so a quick resume's events could be read first.
+    """
+    if not tb_dir.is_dir():
+        return
+    stamps = [int(m.group(1)) for f in tb_dir.iterdir() if (m := _EVENT_TIME.match(f.name))]
+    if stamps:
+        wait = max(stamps) + 1 - time.time()
+        if wait > 0:
+            time.sleep(wait)
+
+
 class TensorBoardLog:
     """Scalars per step and per epoch and the config as text; every method is a no-op when disabled."""
 
@@ -44,6 +63,7 @@ class TensorBoardLog:
             return
         from torch.utils.tensorboard import SummaryWriter
 
+        _wait_for_later_event_file(Path(out) / TB_DIR)
         self.writer = SummaryWriter(str(Path(out) / TB_DIR), purge_step=start_step + 1 if start_step > 0 else None)
         if start_step == 0:
             text = json.dumps(config, indent=2, sort_keys=True, default=str)

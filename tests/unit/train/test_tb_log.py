@@ -46,3 +46,28 @@ def test_off_switch(tmp_path, monkeypatch):
     log.epoch(1, {"loss": 0.5})
     log.close()
     assert not tensorboard_available() and not log.enabled and not (tmp_path / "tensorboard").exists()
+
+
+def test_resumed_event_file_sorts_after_the_first(tmp_path, monkeypatch):
+    """TensorBoard reads event files in name order: a resume opened within the same second as the
+    first file (and with a writer counter that sorts lower as text, 10 < 9) must still be read last."""
+    from tensorboard.summary.writer import event_file_writer
+
+    from simgrasp.train.tb_log import TensorBoardLog
+
+    class Counter:
+        def __init__(self):
+            self.values = iter([9, 10])
+
+        def get(self):
+            return next(self.values)
+
+    monkeypatch.setattr(event_file_writer, "_global_uid", Counter())
+    first = TensorBoardLog(tmp_path, {"x": 1})
+    first.step(1, 0.5, {}, 1e-3)
+    first.close()
+    resumed = TensorBoardLog(tmp_path, {"x": 1}, start_step=1)
+    resumed.step(2, 0.25, {}, 1e-3)
+    resumed.close()
+    acc = _events(tmp_path)
+    assert [e.step for e in acc.Scalars("step/loss")] == [1, 2]
