@@ -285,8 +285,11 @@ class FolderPlanner:
         return load_graspgroup(p)
 
 
-def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
-    """A planner from its command-line string: analytic | random | oracle | grasps:FOLDER | RUN_DIR."""
+def make_planner(spec: str, seed: int = 0, name: str | None = None,
+                 network: dict[str, Any] | None = None) -> Planner:
+    """A planner from its command-line string: analytic | random | oracle | grasps:FOLDER | RUN_DIR.
+
+    network: `NetworkPlanner` keyword arguments (decoding options) for a RUN_DIR; the others ignore it."""
     s = str(spec)
     if s == "analytic":
         return AnalyticPlanner(seed=seed, name=name or "analytic")
@@ -304,4 +307,4 @@ def make_planner(spec: str, seed: int = 0, name: str | None = None) -> Planner:
                          "`simgrasp train`, or analytic|random|oracle|grasps:FOLDER")
     from simgrasp.train.planner import NetworkPlanner  # torch: only for a network
 
-    return NetworkPlanner(s, name=name)
+    return NetworkPlanner(s, name=name, **(network or {}))

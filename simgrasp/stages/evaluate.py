@@ -77,6 +77,30 @@ class EvaluateConfig:
      "of the grasp line)")
     no_plots: bool = False
     """no PNG plots"""
+    passes: int | None = None
+    """network planners: forward passes on different point subsets of a view, grasps pooled (default 16)"""
+    width_scale: float | None = None
+    """network planners: decoded widths x this (default 1.2, graspnet-baseline's)"""
+    no_tolerance: bool = False
+    """network planners: rank by the score head alone (default: score x predicted tolerance)"""
+    no_view_weight: bool = False
+    """network planners: do not multiply the score by the chosen view's predicted view score"""
+    no_cloud_check: bool = False
+    """network planners: keep grasps whose gripper meets the observed cloud (default: dropped)"""
+
+    def network_options(self) -> dict[str, Any]:
+        """`NetworkPlanner` keyword arguments of these settings (docs/results.md, "Decoding")."""
+        if self.passes is not None and self.passes < 1:
+            raise InputError(f"--passes {self.passes}: use 1 or more")
+        if self.width_scale is not None and not self.width_scale > 0:
+            raise InputError(f"--width-scale {self.width_scale}: use a number > 0")
+        opts: dict[str, Any] = {"use_tolerance": not self.no_tolerance, "view_weight": not self.no_view_weight,
+                                "cloud_check": not self.no_cloud_check}
+        if self.passes is not None:
+            opts["passes"] = self.passes
+        if self.width_scale is not None:
+            opts["width_scale"] = self.width_scale
+        return opts
 
     def eval_config(self, library: Path | None = None) -> Any:
         """The `EvalConfig` of these settings."""
@@ -100,6 +124,7 @@ class EvaluateConfig:
 
     def check(self) -> None:
         self.eval_config()
+        self.network_options()
 
 
 @dataclass(frozen=True)
@@ -138,7 +163,7 @@ def run_evaluate(config: EvaluateConfig, inputs: EvaluateInputs, out: Path, *,
     labels = inputs.label or (None,) * len(inputs.planner)
     docs, planners = [], []
     for spec, label in zip(inputs.planner, labels):
-        planner = make_planner(spec, seed=config.seed, name=label)
+        planner = make_planner(spec, seed=config.seed, name=label, network=config.network_options())
         if len(inputs.planner) > 1:
             say(f"evaluate: {label or spec} ({', '.join(ecfg.modes)} on {len(inputs.datasets)} dataset(s))")
         per = [evaluate_dataset(ds, planner, ecfg if k == len(inputs.datasets) - 1 else pooled,
