@@ -15,6 +15,8 @@ scenes and the same candidate grasps:
   and whether fast() turns reference failures into successes on any replica (a lever that is safe only
   for one set of float bits is not safe); every trial fast() flips gets `--chaos-replicas` more
   reference replicas, which say whether the reference outcome there is itself a coin flip;
+* `--segment-times`: where each configuration's time goes: per protocol segment, the trials simulated,
+  their trial-steps and the wall and CPU seconds of the rollouts (and CPU microseconds per trial-step);
 * `--approach-study`: the reference with blocking switched off (every approach continues to the end),
   binned by how far the hand ended from the grasp pose after the approach, with the fraction whose
   target was lifted and held: the data behind the blocked-approach rule (`approach_tolerance`).
@@ -34,6 +36,7 @@ collisions, misses and holds like an unfiltered candidate set would.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import os
@@ -50,6 +53,7 @@ from simgrasp.core.grasp import GraspSet
 from simgrasp.core.rng import make_rng
 from simgrasp.core.transforms import quat_to_mat
 from simgrasp.io.atomic import atomic_write_json
+from simgrasp.physics import backend
 from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import SEGMENTS, segment_steps
@@ -124,6 +128,35 @@ def raw_step_rate(tm: TrialModel, seconds: float = 0.5) -> float:
             mujoco.mj_step(tm.model, d)
         n += 50
     return n / max(time.thread_time() - c0, 1e-9)
+
+
+@contextlib.contextmanager
+def segment_clock(config: TrialConfig):
+    """Times every rollout call of the engine (`Runner.run`, one protocol segment of one batch) and
+    yields {segment: {trials, trial_steps, wall_s, cpu_s}}; the segment is known by its step count
+    (segments with the same count share one entry, named by both)."""
+    names: dict[int, list[str]] = {}
+    for seg, n in segment_steps(config).items():
+        names.setdefault(n, []).append(seg)
+    acc: dict[str, dict[str, float]] = {}
+    run = backend.Runner.run
+
+    def timed(self, models, state0, ctrl, *a, **k):
+        t0, c0 = time.perf_counter(), time.process_time()
+        out = run(self, models, state0, ctrl, *a, **k)
+        v = acc.setdefault("+".join(names.get(ctrl.shape[1], ["?"])),
+                           {"trials": 0, "trial_steps": 0, "wall_s": 0.0, "cpu_s": 0.0})
+        v["trials"] += ctrl.shape[0]
+        v["trial_steps"] += ctrl.shape[0] * ctrl.shape[1]
+        v["wall_s"] += time.perf_counter() - t0
+        v["cpu_s"] += time.process_time() - c0
+        return out
+
+    backend.Runner.run = timed  # type: ignore[method-assign]  # measurement only; restored below
+    try:
+        yield acc
+    finally:
+        backend.Runner.run = run  # type: ignore[method-assign]
 
 
 def run_config(models: list[TrialModel], grasps: list[GraspSet]) -> tuple[TrialResults, float, float]:
@@ -232,13 +265,18 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
                  "objects_per_scene": float(np.mean([len(s.objects) for s in scenes])),
                  "hulls_per_scene": float(np.mean(hulls)), "raw_step_rate_per_cpu_s": step_rate,
                  "engine_limit_full_trials_per_cpu_s": step_rate / steps_full, "levers": {}, "replicas": []}
-    ref, ref_wall, ref_cpu = run_config(ref_models, grasps)
+    clocks: dict[str, dict] = {}
+    with segment_clock(ref_cfg) as clock:
+        ref, ref_wall, ref_cpu = run_config(ref_models, grasps)
+    clocks["reference"] = clock
     out["reference"] = {"trials_per_s": n / ref_wall, "trials_per_cpu_s": n / ref_cpu, "wall_s": ref_wall,
                         "cpu_s": ref_cpu, "outcomes": ref.summary(), "decided": decided_counts(ref)}
     print(f"[{family}] reference: {n / ref_wall:.2f} trials/s, {n / ref_cpu:.2f} trials/CPU-s; {ref.summary()}", flush=True)
     lever_models = {name: [TrialModel(sc, lib, cfg) for sc in scenes] for name, cfg in configs.items()}
     for name, models in lever_models.items():
-        res, wall, cpu = run_config(models, grasps)
+        with segment_clock(configs[name]) as clock:
+            res, wall, cpu = run_config(models, grasps)
+        clocks[name] = clock
         conf = confusion(ref, res)
         out["levers"][name] = {"trials_per_s": n / wall, "trials_per_cpu_s": n / cpu, "wall_s": wall, "cpu_s": cpu,
                                "x_reference_wall": ref_wall / wall, "x_reference_cpu": ref_cpu / cpu,
@@ -251,6 +289,12 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
             again, _w, _c = run_config(models, grasps)
             if not again.equals(res):
                 raise SystemExit(f"[{family}] fast: a rerun gave different results (determinism broken)")
+    if args.segment_times:
+        out["segment_times"] = clocks
+        for name, clock in clocks.items():
+            parts = ", ".join(f"{seg} {v['trials']} trials {v['cpu_s']:.2f} CPU-s "
+                              f"({1e6 * v['cpu_s'] / max(v['trial_steps'], 1):.0f} us/step)" for seg, v in clock.items())
+            print(f"[{family}] {name} segments: {parts}", flush=True)
     rrng = make_rng(args.seed, 2)
     fast_conf = out["levers"]["fast"]
     flipped = [("base", grasps, fast_conf)]
@@ -306,6 +350,7 @@ def main() -> int:
     ap.add_argument("--chaos-replicas", type=int, default=6,
                     help="reference replicas of every trial fast() flips (is the reference stable there?)")
     ap.add_argument("--approach-study", action="store_true", help="also run the reference with blocking off")
+    ap.add_argument("--segment-times", action="store_true", help="report each configuration's time per protocol segment")
     ap.add_argument("--check-determinism", action="store_true", help="rerun fast() and require identical results")
     ap.add_argument("--library", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None)
