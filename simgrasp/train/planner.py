@@ -24,8 +24,9 @@ seed survived the objectness filter. Per-cloud statistics match what the network
 Widths are decoded x `width_scale` = 1.2, as graspnet-baseline's pred_decode does. `passes` (default
 16): the network runs on that many different point subsets of the cropped cloud and the grasps of all
 passes are pooled (sorted by score): the `cpu` network has 256 seeds, so one pass leaves about 30
-grasps a view after NMS, fewer than the AP's top 50, and more passes give more seeds on the same cloud. `view_weight` (default on): the score is also multiplied by
-the predicted view score of the seed's chosen approach. `cloud_check` (default on): grasps whose
+grasps a view after NMS, fewer than the AP's top 50, and more passes give more seeds on the same cloud.
+`view_weight` (default on): the score is also multiplied by the predicted view score of the seed's
+chosen approach. `cloud_check` (default on): grasps whose
 fingers, palm or last `approach_back` m of approach sweep hold a point of the observed cloud (the whole
 view, table included, voxelised at `voxel`) are dropped, with the same test and settings the analytic
 planner picks its approaches with (`simgrasp.gripper.cloud_check`), so the two planners know the same
@@ -85,8 +86,8 @@ class NetworkPlanner:
     """A checkpoint (RUN directory or checkpoint.pt) as a planner.
 
     name: the results' row label (default: the run directory's name). topk: keep the best `topk` grasps
-    left after the cloud check (None: every object seed's of every pass). seed: sampling of the cloud. min_grasps: `decode_grasps`' fallback when
-    fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: the
+    left after the cloud check (None: every object seed's of every pass). seed: sampling of the cloud.
+    min_grasps: `decode_grasps`' fallback when fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: the
     package policy, `simgrasp.train.compute`). use_teacher: plan with the EMA teacher's weights when the
     run has one. use_tolerance: score x predicted tolerance (graspnet-baseline's decoding; False ranks by
     the score head alone). width_scale: decoded widths x this (graspnet-baseline: 1.2). passes: forward

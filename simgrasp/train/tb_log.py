@@ -48,10 +48,14 @@ def _wait_for_later_event_file(tb_dir: Path) -> None:
     if not tb_dir.is_dir():
         return
     stamps = [int(m.group(1)) for f in tb_dir.iterdir() if (m := _EVENT_TIME.match(f.name))]
-    if stamps:
-        wait = max(stamps) + 1 - time.time()
-        if wait > 0:
-            time.sleep(wait)
+    if not stamps:
+        return
+    wait = max(stamps) + 1 - time.time()
+    if wait > 1.0:  # a file from the future (another machine's clock): waiting cannot put the new one after it
+        log.warning("%s holds an event file %.0f s in the future; TensorBoard may read this resume's steps "
+                    "before it", tb_dir, wait - 1.0)
+    elif wait > 0:
+        time.sleep(wait)
 
 
 class TensorBoardLog:

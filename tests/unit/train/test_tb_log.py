@@ -71,3 +71,18 @@ def test_resumed_event_file_sorts_after_the_first(tmp_path, monkeypatch):
     resumed.close()
     acc = _events(tmp_path)
     assert [e.step for e in acc.Scalars("step/loss")] == [1, 2]
+
+
+def test_an_event_file_from_the_future_warns_instead_of_waiting(tmp_path, caplog, monkeypatch):
+    """A folder copied from a machine whose clock runs ahead: the resume warns and does not sleep."""
+    import time
+
+    import simgrasp.train.tb_log as tb
+
+    slept = []
+    monkeypatch.setattr(tb.time, "sleep", slept.append)
+    (tmp_path / tb.TB_DIR).mkdir()
+    (tmp_path / tb.TB_DIR / f"events.out.tfevents.{int(time.time()) + 3600}.host.1.0").write_bytes(b"")
+    with caplog.at_level("WARNING"):
+        tb.TensorBoardLog(tmp_path, {"x": 1}, start_step=1).close()
+    assert slept == [] and "in the future" in caplog.text
