@@ -96,6 +96,13 @@ class GraspNet(nn.Module):
         )
         return out
 
+    def set_crop_nsample(self, nsample: int) -> None:
+        """Crop `nsample` points per cylinder from now on (the crop MLP's weights fit any count)."""
+        if int(nsample) < 1:
+            raise InputError(f"crop nsample {nsample} must be >= 1")
+        self.cfg = self.cfg.with_(crop_nsample=int(nsample))
+        self.crop.cfg = self.cfg
+
     def _check_plan(self, points: torch.Tensor, plan: dict[str, torch.Tensor]) -> None:
         b, n = points.shape[:2]
         want = {"fps0": (b, self.cfg.sa_npoints[0]), "crop_count": (b, self.cfg.num_seeds)}

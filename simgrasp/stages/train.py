@@ -79,6 +79,11 @@ class TrainStageConfig:
     """torch threads (default: $SIMGRASP_THREADS, else 1; simgrasp.train.compute)"""
     loader_workers: int | None = None
     """processes building the next batches beside the training step (default 1; 0: none)"""
+    dense_crop_epochs: int = 0
+    ("the last N epochs crop each seed with --dense-crop-nsample points (the cheap sparse crop before; "
+     "docs/benchmarks.md, \"Crop density\")")
+    dense_crop_nsample: int = 64
+    """points per seed crop in the dense epochs (graspnet-baseline: 64)"""
     point_subsets: int = 0
     ("K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached (default 0: a "
      "fresh subset every epoch)")
@@ -110,7 +115,9 @@ class TrainStageConfig:
                           loader_workers=DEFAULT_LOADER_WORKERS if self.loader_workers is None else self.loader_workers,
                           point_subsets=self.point_subsets, bn_recalibrate_samples=self.bn_recalibrate_samples,
                           **optional)
-        return cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
+        cfg = cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
+        # Set after scaling, so that the check against the run's epochs sees the final count.
+        return cfg.replace(dense_crop_epochs=self.dense_crop_epochs, dense_crop_nsample=self.dense_crop_nsample)
 
     def check(self) -> None:
         """The loss and its parameters checked at once, without torch (`simgrasp.core.loss_spec`); the rest

@@ -18,6 +18,12 @@ than the predicted one during training (`simgrasp.data.label_view_index`; graspn
 weights on that many training samples (`simgrasp.train.loop.recalibrate_bn`; graspnet-baseline: 0,
 its epochs are long enough for the running averages to settle).
 The robust paper itself states no schedule, so it trains GraspNet as GraspNet does.
+`dense_crop_epochs`: the last that many epochs crop each seed's cylinder with `dense_crop_nsample`
+points instead of the net's `crop_nsample` (`net_at`). The crop's MLP is shared by every point and
+max-pooled, so its weights do not depend on the count: the cheap sparse crop trains the backbone and the
+approach head, and the dense phase refines the score and angle heads, which read contact geometry from
+those points (docs/benchmarks.md, "Crop density"). The checkpoint records the net of its last epoch, so a
+planner crops as the network was trained.
 
 Loss: L = L_obj + L_view + head_weight·(L_score + L_angle + L_width + L_tol), head_weight 0.2, every
 head a classification through `simgrasp.losses.LOSSES[loss]` with `loss_params`; `noisy_delta` (robust
@@ -92,6 +98,8 @@ class TrainConfig:
     point_subsets: int = 0  # DataConfig.point_subsets: 0 a fresh point subset each epoch, K cycles K fixed ones
     scene_ids: tuple[int, ...] | None = None  # train on a subset of scenes (None: every labeled scene)
     views: tuple[int, ...] | None = None  # camera views per scene (None: all)
+    dense_crop_epochs: int = 0  # the last N epochs crop with dense_crop_nsample points (module docstring)
+    dense_crop_nsample: int = 64  # graspnet-baseline's CloudCrop count
     extra: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)  # free-form notes
     loss_requested: str | None = None  # the name asked for ("robust"); filled from `loss` at construction
     loss_record: dict[str, Any] = field(init=False, compare=False, hash=False)  # resolve_loss(...).as_dict()
@@ -123,6 +131,9 @@ class TrainConfig:
                               f"{self.lr_decay_rates} must have the same length")
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr={self.lr} must be positive")
+        if not 0 <= self.dense_crop_epochs <= self.epochs or self.dense_crop_nsample < 1:
+            raise ConfigError(f"TrainConfig.dense_crop_epochs={self.dense_crop_epochs} must lie in [0, epochs="
+                              f"{self.epochs}] and dense_crop_nsample={self.dense_crop_nsample} must be >= 1")
         if self.bn_recalibrate_samples < 0:
             raise ConfigError(f"TrainConfig.bn_recalibrate_samples={self.bn_recalibrate_samples} must be >= 0")
         if not 0.0 <= self.label_view_fraction <= 1.0:
@@ -135,6 +146,14 @@ class TrainConfig:
     @property
     def net_config(self) -> NetConfig:
         return self.net if isinstance(self.net, NetConfig) else get_config(self.net)
+
+    def net_at(self, epoch: int) -> NetConfig:
+        """The net that epoch `epoch` (0-based) trains: `net_config`, with the dense crop in the last
+        `dense_crop_epochs` epochs."""
+        net = self.net_config
+        if self.dense_crop_epochs and epoch >= self.epochs - self.dense_crop_epochs:
+            return net.with_(crop_nsample=self.dense_crop_nsample)
+        return net
 
     @property
     def params(self) -> dict[str, Any]:

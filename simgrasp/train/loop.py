@@ -41,7 +41,7 @@ from simgrasp.data.loader import EpochBatches, PlannedBatches, batch_loader, clo
 from simgrasp.io.atomic import atomic_write_json, atomic_write_text
 from simgrasp.io.meta import config_to_dict
 from simgrasp.losses import EMATeacher
-from simgrasp.model import build_model
+from simgrasp.model import GraspNet, build_model
 from simgrasp.train.checkpoint import CHECKPOINT, dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
 from simgrasp.train.compute import choose_threads
 from simgrasp.train.config import TrainConfig
@@ -197,10 +197,14 @@ def _restore(state: dict[str, Any] | None, model: torch.nn.Module, opt: torch.op
     return int(state["epoch"]), int(state["step"]), list(state["history"])
 
 
-def _begin_epoch(model: torch.nn.Module, opt: torch.optim.Optimizer, ds: GraspDataset, sampler: EpochBatches,
-                 config: TrainConfig, epoch: int) -> float:
+def _begin_epoch(model: GraspNet, opt: torch.optim.Optimizer, ds: GraspDataset, sampler: EpochBatches,
+                 config: TrainConfig, epoch: int, teacher: EMATeacher | None = None) -> float:
     """Set epoch `epoch`'s learning rate, BN momentum, augmentation stream and sample order; returns the lr."""
     lr = config.lr_at(epoch)
+    nsample = config.net_at(epoch).crop_nsample  # the dense-crop phase (TrainConfig.dense_crop_epochs)
+    model.set_crop_nsample(nsample)
+    if teacher is not None:
+        teacher.module.set_crop_nsample(nsample)  # type: ignore[operator]  # EMATeacher.module is a GraspNet copy
     for g in opt.param_groups:
         g["lr"] = lr
     set_bn_momentum(model, config.bn_momentum_at(epoch))
@@ -219,7 +223,7 @@ def _checkpoint(epoch: int, step: int, model: torch.nn.Module, opt: torch.optim.
         "epoch": epoch, "step": step, "model": model.state_dict(), "optimizer": opt.state_dict(),
         "teacher": teacher.state_dict() if teacher is not None else None,
         "rng": {"torch": torch.get_rng_state(), "numpy": "derived from (seed, epoch, sample)", "seed": config.seed},
-        "config": conf, "net": config_to_dict(config.net_config), "dataset_hash": d_hash, "overlay_hash": o_hash,
+        "config": conf, "net": config_to_dict(config.net_at(epoch - 1)), "dataset_hash": d_hash, "overlay_hash": o_hash,
         "history": history,
     }
 
@@ -267,7 +271,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         t_run = time.perf_counter()
         stopped = False
         for epoch in range(start, config.epochs):
-            lr = _begin_epoch(model, opt, ds, sampler, config, epoch)
+            lr = _begin_epoch(model, opt, ds, sampler, config, epoch, teacher)
             clock.start()
             t0 = time.perf_counter()
             metrics, step, stopped = _epoch_steps(model, opt, teacher, loader, config, epoch, step, bar,
