@@ -23,6 +23,10 @@ Sections:
   held-out scenes (same supervision for every variant) and analytic AP of the trained planner on
   ``--eval-views`` views of the held-out scenes (`simgrasp.evaluate`). Variants: cpu with a fresh point
   subset each epoch (K=0), cpu with point_subsets K=2, cpu-small.
+* ``crop``: crop density. Each `--crop-nsamples` count trains `--ft-epochs` more epochs from the weights
+  of `--init` at a constant `--ft-lr` (one loader-less process), the crop cutting that many points per
+  seed; then the planner's default decoding on `--val` (views 0-1): analytic AP and the five best grasps
+  per view executed in MuJoCo (top-5 success). Per count: steps/s, CPU s per step, angle accuracy.
 * ``supervision``: each `--supervisions` entry trains `--ft-epochs` more epochs from the weights of
   `--init` (a RUN_DIR) at a constant `--ft-lr`; the analytic AP on `--val` (views 0-1) with the decoding
   before issue 13 tells how much each teaches per step.
@@ -330,6 +334,45 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
     return rows
 
 
+def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]:
+    """Each crop count trains `--ft-epochs` more epochs from `--init` at `--ft-lr`, then AP and top-5
+    physics success of the default planner on `--val` (views 0-1)."""
+    from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
+    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.model import get_config
+    from simgrasp.train import TrainConfig, train
+    from simgrasp.train.checkpoint import load_checkpoint
+    from simgrasp.train.planner import NetworkPlanner
+
+    init = load_checkpoint(args.init)["model"]
+    build = loop_mod.build_model
+    rows = []
+    try:
+        loop_mod.build_model = lambda net, seed=None: _loaded(build(net, seed=seed), init)
+        for k in args.crop_nsamples:
+            cfg = TrainConfig(net=get_config("cpu").with_(crop_nsample=k), epochs=args.ft_epochs, lr=args.ft_lr,
+                              lr_decay_steps=(), lr_decay_rates=(), loader_workers=0, bn_momentum_init=0.01)
+            out = tmp / f"crop-{k}"
+            c0, t0 = cpu_now(), time.perf_counter()
+            s = train(dataset, cfg, out, progress=False)
+            cpu_s, wall_s = cpu_now() - c0, time.perf_counter() - t0
+            doc = evaluate_dataset(args.val, NetworkPlanner(out, threads=1), EvalConfig(
+                modes=("analytic", "physics"), views=(0, 1), plots=False,
+                physics=PhysicsEvalConfig(top_k=5, physics_ap=False, threads=1)))
+            agg = doc["aggregate"]["all"]
+            res = {"crop_nsample": k, "steps": s["steps"], "steps_s": s["steps"] / wall_s,
+                   "cpu_s_per_step": cpu_s / s["steps"], "AP": agg["AP"],
+                   "top5_success": 100 * agg["physics"]["topk_success_rate"],
+                   "success_at_1": 100 * agg["physics"]["success_at_1"],
+                   "analytic_topk_AP": agg["physics"]["analytic_topk_AP"], "loss": s["last"]["loss"],
+                   "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
+            rows.append(res)
+            print(f"# crop {k}: {json.dumps(res)}", file=sys.stderr, flush=True)
+    finally:
+        loop_mod.build_model = build
+    return rows
+
+
 def _loaded(model: torch.nn.Module, state: dict[str, Any]) -> torch.nn.Module:
     model.load_state_dict(state)
     return model
@@ -344,7 +387,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dataset", type=Path, help="labeled dataset (simgrasp generate); needed but for 'network'")
     ap.add_argument("--sections", nargs="+", default=["network", "levers"],
-                    choices=("network", "levers", "threads", "learning", "supervision"))
+                    choices=("network", "levers", "threads", "learning", "supervision", "crop"))
     ap.add_argument("--graspnet", action="store_true", help="network section: also one graspnet step")
     ap.add_argument("--batch", type=int, default=2)
     ap.add_argument("--steps", type=int, default=3, help="network section: timed steps per config")
@@ -365,6 +408,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--init", type=Path, help="supervision section: the RUN_DIR whose weights every variant starts from")
     ap.add_argument("--val", type=Path, help="supervision section: the scenes the AP is measured on")
     ap.add_argument("--supervisions", nargs="+", default=["graspnet", "best-angle", "all-cells"])
+    ap.add_argument("--crop-nsamples", type=int, nargs="+", default=[16, 64], help="crop section: points per crop")
     ap.add_argument("--ft-epochs", type=int, default=2)
     ap.add_argument("--ft-lr", type=float, default=3e-4)
     ap.add_argument("--json", type=Path, default=None, help="write the results here (also printed)")
@@ -394,6 +438,10 @@ def main(argv: list[str] | None = None) -> None:
             if args.dataset is None or args.init is None or args.val is None:
                 ap.error("the supervision section needs --dataset, --init and --val")
             doc["supervision"] = bench_supervision(args.dataset, args, Path(tmp))
+        if "crop" in args.sections:
+            if args.dataset is None or args.init is None or args.val is None:
+                ap.error("the crop section needs --dataset, --init and --val")
+            doc["crop"] = bench_crop(args.dataset, args, Path(tmp))
     doc["machine"]["load_avg_end"] = os.getloadavg()[0]
     text = json.dumps(loop_mod._jsonable(doc), indent=1)
     if args.json:
@@ -419,6 +467,10 @@ def _markdown(doc: dict[str, Any]) -> None:
     for r in doc.get("learning", []):
         print(f"| {r['variant']} | {r['steps']} | {r['train_cpu_s']:.0f} | {r['heldout_loss']:.3f} | {r['AP']:.1f} |",
               file=out)
+    for r in doc.get("crop", []):
+        print(f"| {r['crop_nsample']} | {r['steps']} | {r['steps_s']:.2f} | {r['cpu_s_per_step']:.2f} | "
+              f"{r['angle_acc']:.3f} | {r['AP']:.1f} | {r['success_at_1']:.1f} | {r['top5_success']:.1f} | "
+              f"{r['analytic_topk_AP']:.1f} |", file=out)
 
 
 if __name__ == "__main__":

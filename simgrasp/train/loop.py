@@ -170,7 +170,10 @@ def _resume_state(out: Path, conf: dict[str, Any], d_hash: str, o_hash: str | No
     # Loader workers change where batches are built, never what they hold (or the weights).
     old.pop("loader_workers", None)
     new.pop("loader_workers", None)
-    for k in ("epochs", "lr_decay_steps"):
+    old.setdefault("dense_crop_epochs", 0)  # runs written before the dense-crop phase had none
+    old.setdefault("dense_crop_nsample", TrainConfig.dense_crop_nsample)
+    # The dense phase sits at the run's end, so extending a run may add or lengthen it.
+    for k in ("epochs", "lr_decay_steps", "dense_crop_epochs"):
         if old.pop(k, None) != new.pop(k, None):
             log.warning("resuming %s with a different %s than it was started with", out, k)
     if old != new:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.errors import ConfigError, DatasetError, InputError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.losses import DEFAULT_ROBUST
@@ -94,6 +94,29 @@ def test_determinism_and_exact_resume(synth_dataset, tmp_path):
     assert [r["epoch"] for r in rows] == ["1", "2"] and float(rows[1]["lr"]) == 0.5e-3
     with pytest.raises(DatasetError, match="another config"):
         train(synth_dataset, cfg.replace(lr=0.1), tmp_path / "split", resume=True, progress=False)
+
+
+def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the_planner(synth_dataset, tmp_path):
+    cfg = TrainConfig(loss="baseline", epochs=3, dense_crop_epochs=1, dense_crop_nsample=24, **FAST)
+    assert [cfg.net_at(e).crop_nsample for e in range(3)] == [8, 8, 24]
+    assert TrainConfig(net=TINY, epochs=3).net_at(2) is TINY  # no dense phase: the net itself
+    with pytest.raises(ConfigError, match="dense_crop_epochs=4"):
+        TrainConfig(net=TINY, epochs=3, dense_crop_epochs=4)
+    full = train(synth_dataset, cfg, tmp_path / "full", progress=False)
+    assert load_checkpoint(tmp_path / "full")["net"]["crop_nsample"] == 24
+    # The sparse epochs' checkpoint records the sparse crop; resuming into the dense epoch gives the same weights.
+    train(synth_dataset, cfg.replace(epochs=2, dense_crop_epochs=0), tmp_path / "split", progress=False)
+    assert load_checkpoint(tmp_path / "split")["net"]["crop_nsample"] == 8
+    resumed = train(synth_dataset, cfg, tmp_path / "split", resume=True, progress=False)
+    _state_equal(full["model"].state_dict(), resumed["model"].state_dict())
+    # The dense epoch did crop 24 points: the same weights cropping 8 predict other scores.
+    planner = NetworkPlanner(tmp_path / "full", cloud_check=False)
+    assert planner.net.crop_nsample == 24 and planner.model.crop.cfg.crop_nsample == 24
+    pts = torch.from_numpy(GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))[0]["points"].numpy())
+    model = full["model"].eval()
+    dense = model(pts[None])["score_logits"]
+    model.set_crop_nsample(8)
+    assert not torch.allclose(dense, model(pts[None])["score_logits"])
 
 
 def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
