@@ -68,6 +68,9 @@ class DemoConfig:
     lr_schedule: Literal["late", "graspnet"] = "late"
     ("late: full lr until the last epoch, then x0.1; graspnet: graspnet-baseline's decays at the same "
      "fractions of the run (TrainConfig.scaled_to), which trained half of a short run at lr 1e-5..1e-6")
+    dense_crop_epochs: int = 0
+    ("the last N training epochs crop 64 points per seed (simgrasp train --dense-crop-epochs; not the "
+     "demo's default: docs/results.md)")
     eval_views: tuple[int, ...] = (0, 1)
     """test views evaluated per scene (AP, physics)"""
     losses: tuple[LossName, ...] = ("baseline", "robust")
@@ -90,7 +93,8 @@ class DemoConfig:
 
     def train_config(self, loss: str) -> TrainStageConfig:
         return TrainStageConfig(loss=loss, seed=self.seed, score=self.score, epochs=self.train_epochs,  # type: ignore[arg-type]  # loss: one of LossName
-                                lr_schedule=self.lr_schedule, bn_recalibrate_samples=8)
+                                lr_schedule=self.lr_schedule, bn_recalibrate_samples=8,
+                                dense_crop_epochs=self.dense_crop_epochs)
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,8 @@ Owns the checkpoint file (RUN/checkpoint.pt, a torch.save dict written with `sim
 ``kind``, ``schema_version``, ``epoch`` (epochs completed), ``step``, ``model``, ``optimizer``,
 ``teacher`` (or None), ``rng`` (torch's global generator state, and the seeds the numpy sampling
 streams derive from: they are pure functions of (seed, epoch, sample), so no numpy state has to be
-carried), ``config`` (the resolved TrainConfig), ``net`` (the resolved NetConfig), ``dataset_hash``,
+carried), ``config`` (the resolved TrainConfig), ``net`` (the resolved NetConfig of the last completed
+epoch: with `TrainConfig.dense_crop_epochs` its crop count, which the planner uses), ``dataset_hash``,
 ``overlay_hash``, ``history`` (the per-epoch metrics rows) and package versions.
 
 Loading never unpickles code: the file is read with `torch.load(weights_only=True)`, whose unpickler
