@@ -308,14 +308,10 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
     from simgrasp.evaluate.config import EvalConfig
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.train import TrainConfig, train
-    from simgrasp.train.checkpoint import load_checkpoint
     from simgrasp.train.planner import NetworkPlanner
 
-    init = load_checkpoint(args.init)["model"]
-    build = loop_mod.build_model
     rows = []
-    try:
-        loop_mod.build_model = lambda net, seed=None: _loaded(build(net, seed=seed), init)
+    with warm_started(args.init):
         for sup in args.supervisions:
             cfg = TrainConfig(epochs=args.ft_epochs, lr=args.ft_lr, lr_decay_steps=(), lr_decay_rates=(),
                               supervision=sup, loader_workers=0, bn_momentum_init=0.01)
@@ -329,8 +325,6 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
                    "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
             rows.append(res)
             print(f"# supervision {sup}: {json.dumps(res)}", file=sys.stderr, flush=True)
-    finally:
-        loop_mod.build_model = build
     return rows
 
 
@@ -341,14 +335,10 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.model import get_config
     from simgrasp.train import TrainConfig, train
-    from simgrasp.train.checkpoint import load_checkpoint
     from simgrasp.train.planner import NetworkPlanner
 
-    init = load_checkpoint(args.init)["model"]
-    build = loop_mod.build_model
     rows = []
-    try:
-        loop_mod.build_model = lambda net, seed=None: _loaded(build(net, seed=seed), init)
+    with warm_started(args.init):
         for k in args.crop_nsamples:
             cfg = TrainConfig(net=get_config("cpu").with_(crop_nsample=k), epochs=args.ft_epochs, lr=args.ft_lr,
                               lr_decay_steps=(), lr_decay_rates=(), loader_workers=0, bn_momentum_init=0.01)
@@ -368,9 +358,21 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
                    "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
             rows.append(res)
             print(f"# crop {k}: {json.dumps(res)}", file=sys.stderr, flush=True)
+    return rows
+
+
+@contextlib.contextmanager
+def warm_started(run: Path):
+    """While open, every model `simgrasp.train.train` builds starts from the weights of `run`."""
+    from simgrasp.train.checkpoint import load_checkpoint
+
+    init = load_checkpoint(run)["model"]
+    build = loop_mod.build_model
+    loop_mod.build_model = lambda net, seed=None: _loaded(build(net, seed=seed), init)
+    try:
+        yield
     finally:
         loop_mod.build_model = build
-    return rows
 
 
 def _loaded(model: torch.nn.Module, state: dict[str, Any]) -> torch.nn.Module:
