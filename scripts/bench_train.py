@@ -2,7 +2,7 @@
 
 Usage (docs/benchmarks.md, "Training throughput", has the exact commands):
 
-    .venv/bin/python scripts/bench_train.py --dataset DIR [--sections network levers threads learning supervision]
+    .venv/bin/python scripts/bench_train.py --dataset DIR [--sections network levers threads learning supervision crop]
         [--train-scenes 2 3 4 5] [--views 0 1 2 3] [--epochs 4] [--budget-cpu 150] [--json out.json]
 
 Sections:

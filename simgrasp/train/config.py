@@ -23,7 +23,8 @@ points instead of the net's `crop_nsample` (`net_at`). The crop's MLP is shared 
 max-pooled, so its weights do not depend on the count: the cheap sparse crop trains the backbone and the
 approach head, and the dense phase refines the score and angle heads, which read contact geometry from
 those points (docs/benchmarks.md, "Crop density"). The checkpoint records the net of its last epoch, so a
-planner crops as the network was trained.
+planner crops as the network was trained. The phase is counted from the run's end: extending a run
+(resume with more `epochs`) moves it to the new end, so extend before the phase starts.
 
 Loss: L = L_obj + L_view + head_weight·(L_score + L_angle + L_width + L_tol), head_weight 0.2, every
 head a classification through `simgrasp.losses.LOSSES[loss]` with `loss_params`; `noisy_delta` (robust
