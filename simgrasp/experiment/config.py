@@ -263,7 +263,8 @@ def _train_config(doc: dict[str, Any], src: str) -> tuple[Any, str]:
             "name", f"{base_net}-custom"
         )  # tables name the network; a changed one is not `cpu`
         net = replace_fields(get_config(base_net), net_over, f"{src} [train.net]")
-    cfg = replace_fields(TrainConfig(net=net, threads=1), d, f"{src} [train]")
+    # Built at the run's own epochs, so fields bounded by them (dense_crop_epochs) are checked against them.
+    cfg = replace_fields(TrainConfig(net=net, threads=1, epochs=epochs), d, f"{src} [train]")
     return cfg.scaled_to(epochs, decay=schedule), schedule
 
 
