@@ -87,11 +87,12 @@ class NetworkPlanner:
 
     name: the results' row label (default: the run directory's name). topk: keep the best `topk` grasps
     left after the cloud check (None: every object seed's of every pass). seed: sampling of the cloud.
-    min_grasps: `decode_grasps`' fallback when fewer seeds are classified as objects (0: none). threads: torch threads during a call (None: the
-    package policy, `simgrasp.train.compute`). use_teacher: plan with the EMA teacher's weights when the
-    run has one. use_tolerance: score x predicted tolerance (graspnet-baseline's decoding; False ranks by
-    the score head alone). width_scale: decoded widths x this (graspnet-baseline: 1.2). passes: forward
-    passes on different point subsets whose grasps are pooled (1: one subset, as before issue 13).
+    min_grasps: `decode_grasps`' fallback when fewer seeds are classified as objects (0: none).
+    threads: torch threads during a call (None: the package policy, `simgrasp.train.compute`).
+    use_teacher: plan with the EMA teacher's weights when the run has one. use_tolerance: score x
+    predicted tolerance (graspnet-baseline's decoding; False ranks by the score head alone).
+    width_scale: decoded widths x this (graspnet-baseline: 1.2). passes: forward passes on different
+    point subsets whose grasps are pooled (1: one subset, as before issue 13).
     cloud_check: drop grasps blocked by the observed cloud; view_weight: score x the chosen view's
     predicted view score (module docstring).
     """
