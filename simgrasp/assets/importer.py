@@ -54,6 +54,7 @@ from simgrasp.io.atomic import (
 )
 from simgrasp.io.hashing import sha256_file, sha256_json
 from simgrasp.io.meta import config_to_dict, package_versions
+from simgrasp.io.paths import inside
 
 log = logging.getLogger(__name__)
 
@@ -139,7 +140,7 @@ def _adopt_orphans(out: Path, objects: dict[str, ObjectRecord]) -> int:
             rec = ObjectRecord.from_json(json.loads(rec_path.read_text()))
         except (ValueError, KeyError, TypeError):
             continue
-        if rec.name == name and all((out / r).is_file() for r in (rec.visual_mesh, rec.collision_mesh, *rec.hulls)):
+        if rec.name == name and all(inside(out, r, str(rec_path)).is_file() for r in rec.files()):
             objects[name] = rec
             n += 1
     return n
@@ -154,7 +155,7 @@ def _load_existing(out: Path) -> tuple[dict[str, ObjectRecord], dict[str, Any]]:
         except (DatasetError, ValueError, KeyError, TypeError) as exc:
             raise InputError(f"--out {out} holds a {MANIFEST} simgrasp cannot extend ({exc}); choose another --out") from exc
         missing = [rel for o in lib.objects for rel in (o.visual_mesh, o.collision_mesh, *o.hulls)
-                   if not lib.path(rel).is_file()]
+                   if not lib.path(rel, check=False).is_file()]
         if missing:
             raise InputError(f"library {out} is incomplete ({len(missing)} files missing, e.g. {missing[0]}); "
                              "rebuild it or choose another --out")

@@ -19,9 +19,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from simgrasp.core.errors import DatasetError, InputError
+from simgrasp.core.errors import DamagedFileError, DatasetError, InputError
 from simgrasp.io.atomic import atomic_write_json
 from simgrasp.io.hashing import sha256_file
+from simgrasp.io.paths import inside
 
 LIBRARY_SCHEMA_VERSION = 1
 MANIFEST = "manifest.json"
@@ -50,6 +51,10 @@ class ObjectRecord:
     primitive: dict[str, Any] | None = None
     source: str | None = None  # the imported file this object came from, if any
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def files(self) -> tuple[str, ...]:
+        """Every file of the record (relative to the library root)."""
+        return (self.visual_mesh, self.collision_mesh, *self.hulls)
 
     @property
     def n_hulls(self) -> int:
@@ -82,6 +87,7 @@ class Library:
         self.files = dict(files)
         self.meta = dict(meta)
         self._by_name = {o.name: o for o in self.objects}
+        self._verified: set[str] = set()
         if len(self._by_name) != len(self.objects):
             raise DatasetError(f"library {self.root}: duplicate object names in {MANIFEST}")
 
@@ -104,8 +110,23 @@ class Library:
                 f"library {root} has schema version {meta.get('schema_version')}, this simgrasp reads "
                 f"{LIBRARY_SCHEMA_VERSION}; rebuild it"
             )
-        objects = [ObjectRecord.from_json(o) for o in meta.pop("objects")]
-        files = meta.pop("files", {})
+        fix = f"rebuild it (`simgrasp assets build`) or re-import into {root}"
+        try:
+            objects = [ObjectRecord.from_json(o) for o in meta.pop("objects")]
+            files = meta.pop("files", {})
+            if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
+                raise TypeError("its 'files' table is not {name: sha256}")
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise DatasetError(f"{mpath} is damaged (not an object-library manifest: "
+                               f"{type(exc).__name__} {exc}); {fix}") from None
+        for rel in files:
+            inside(root, rel, f"{mpath} (files)", fix)
+        for o in objects:
+            for rel in o.files():
+                inside(root, rel, f"{mpath} (object {o.name!r})", fix)
+                if rel not in files:
+                    raise DatasetError(f"{mpath}: object {o.name!r} names {rel!r}, which its 'files' table does "
+                                       f"not record (no sha256 to check it against); {fix}")
         return Library(root, objects, files, meta)
 
     def __len__(self) -> int:
@@ -132,9 +153,25 @@ class Library:
     def splits(self) -> list[str]:
         return sorted({o.split for o in self.objects})
 
-    def path(self, relpath: str) -> Path:
-        """Absolute path of a file named in a record."""
-        return self.root / relpath
+    def path(self, relpath: str, check: bool = True) -> Path:
+        """Path of a file named in a record, refused unless it lies inside the library; with `check` (the
+        readers' default) the file's content is checked against the sha256 the manifest records, once per
+        process, so no stage uses a library file that differs from its manifest."""
+        p = inside(self.root, relpath, f"library {self.root / MANIFEST}")
+        if check and relpath not in self._verified:
+            digest = self.files.get(relpath)
+            fix = f"rebuild the library (`simgrasp assets build`) or re-import into {self.root}"
+            if digest is None:
+                raise DamagedFileError(f"{p}: {self.root / MANIFEST} records no sha256 of it; {fix}")
+            try:
+                ok = sha256_file(p) == digest
+            except OSError as exc:
+                raise DamagedFileError(f"{p} cannot be read ({exc.strerror or exc}); {fix}") from None
+            if not ok:
+                raise DamagedFileError(f"{p} is damaged: its content differs from the sha256 recorded in "
+                                       f"{self.root / MANIFEST}; {fix}")
+            self._verified.add(relpath)
+        return p
 
     @cached_property
     def hash(self) -> str:
@@ -148,7 +185,7 @@ class Library:
         """Files whose content differs from the manifest (empty list: the library is intact)."""
         bad = []
         for rel, digest in sorted(self.files.items()):
-            p = self.root / rel
+            p = self.path(rel, check=False)
             if not p.is_file() or sha256_file(p) != digest:
                 bad.append(rel)
         return bad

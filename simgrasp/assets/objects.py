@@ -28,6 +28,7 @@ from simgrasp.assets.decompose import DecompositionConfig, convex_decomposition,
 from simgrasp.assets.library import ObjectRecord
 from simgrasp.core.errors import MeshError
 from simgrasp.io.atomic import atomic_write_text
+from simgrasp.io.paths import inside
 
 # A shape whose volume is within this fraction of its convex hull's volume is treated as convex.
 CONVEX_VOLUME_TOLERANCE = 0.005
@@ -205,4 +206,5 @@ def _hulls(collision: trimesh.Trimesh, com: np.ndarray, primitive: dict[str, Any
 
 def load_mesh(library_root: Path, relpath: str) -> trimesh.Trimesh:
     """Load a library mesh file exactly as written (no merging or reordering)."""
-    return trimesh.load(Path(library_root) / relpath, force="mesh", process=False)  # type: ignore[return-value]  # force='mesh' makes trimesh.load return a Trimesh
+    path = inside(library_root, relpath, f"library {library_root}")
+    return trimesh.load(path, force="mesh", process=False)  # type: ignore[return-value]  # force='mesh' makes trimesh.load return a Trimesh

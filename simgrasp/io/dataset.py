@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from simgrasp.core.errors import DamagedFileError, DatasetError
+from simgrasp.core.errors import DamagedFileError, DatasetError, InputError
 from simgrasp.core.vocabulary import scene_dir_name, scene_id_of
 from simgrasp.io.atomic import (
     atomic_directory,
@@ -53,6 +53,7 @@ from simgrasp.io.atomic import (
 )
 from simgrasp.io.hashing import load_npz, read_checked, read_json, sha256_file
 from simgrasp.io.meta import SCHEMA_VERSION
+from simgrasp.io.paths import inside
 
 DATASET_KIND = "scenes-dataset"
 META = "meta.json"
@@ -95,27 +96,52 @@ def shard_problems(root: Path, scene_id: int, record: dict[str, Any]) -> list[st
     d = shard_dir(root, scene_id)
     bad = []
     for name, digest in sorted(record.get("files", {}).items()):
-        if not (d / name).is_file() or sha256_file(d / name) != digest:
+        p = inside(d, name, str(d / SHARD_FILE), scenes_fix(root))
+        if not p.is_file() or sha256_file(p) != digest:
             bad.append(name)
     mdir = Path(root) / MESHES_DIR
-    bad += [f"{MESHES_DIR}/{m}" for m in record.get("meshes", []) if not (mdir / m).is_file()]
+    bad += [f"{MESHES_DIR}/{m}" for m in record.get("meshes", [])
+            if not inside(mdir, m, str(d / SHARD_FILE), scenes_fix(root)).is_file()]
     return bad
 
 
-def complete_shards(root: Path, verify: bool = False) -> dict[int, dict[str, Any]]:
+def _shard_record(root: Path, path: Path) -> dict[str, Any]:
+    """A shard.json checked for its shape (a DamagedFileError naming it and the rerun command)."""
+    rec = read_json(path, fix=scenes_fix(root))
+    files = rec.get("files") if isinstance(rec, dict) else None
+    meshes = rec.get("meshes", []) if isinstance(rec, dict) else None
+    if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()) \
+            or not isinstance(meshes, list) or rec.get("status") not in (STATUS_ACCEPTED, STATUS_FAILED):
+        raise DamagedFileError(f"{path} is damaged (not a shard record: status, files and meshes expected); "
+                               f"{scenes_fix(root)}")
+    for name in files:
+        inside(path.parent, name, str(path), scenes_fix(root))
+    for m in meshes:
+        inside(Path(root) / MESHES_DIR, m, str(path), scenes_fix(root))
+    return rec
+
+
+def complete_shards(root: Path, verify: bool = False, strict: bool = False) -> dict[int, dict[str, Any]]:
     """{scene_id: shard.json} of every complete shard (accepted or failed) under `root`; with `verify`
-    only those whose files match the hashes shard.json records."""
+    only those whose files match the hashes shard.json records. The writer skips a shard whose shard.json
+    is missing or unreadable (it redoes it); a reader (`strict`) refuses it with a DamagedFileError."""
     out: dict[int, dict[str, Any]] = {}
     sdir = Path(root) / SCENES_DIR
     if not sdir.is_dir():
         return out
     for p in sorted(sdir.iterdir()):
         i = _shard_id(p.name)
-        if i is None or not (p / SHARD_FILE).is_file():
+        if i is None:
+            continue
+        if not (p / SHARD_FILE).is_file():
+            if strict and p.is_dir():
+                raise DamagedFileError(f"{p / SHARD_FILE} is missing (the shard is incomplete); {scenes_fix(root)}")
             continue
         try:
-            rec = read_json(p / SHARD_FILE)
-        except DamagedFileError:
+            rec = _shard_record(Path(root), p / SHARD_FILE)
+        except (DamagedFileError, InputError):
+            if strict:
+                raise
             continue  # unreadable: treated as partial and redone
         if not isinstance(rec, dict) or (verify and shard_problems(root, i, rec)):
             continue
@@ -297,6 +323,31 @@ def read_meta(root: Path, resolve: bool = True) -> dict[str, Any]:
     return meta
 
 
+def _checked_json(root: Path, p: Path, digest: str | None) -> dict[str, Any]:
+    import json
+
+    if digest is None:
+        raise DamagedFileError(f"{p.parent / SHARD_FILE} records no sha256 of {p.name}; {scenes_fix(root)}")
+    data = read_checked(p, digest, scenes_fix(root), manifest=str(p.parent / SHARD_FILE))
+    try:
+        doc = json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise DamagedFileError(f"{p} is damaged (not valid JSON: {exc}); {scenes_fix(root)}") from None
+    if not isinstance(doc, dict):
+        raise DamagedFileError(f"{p} is damaged (not a JSON object); {scenes_fix(root)}")
+    return doc
+
+
+def read_scene_json(root: Path, scene_id: int) -> dict[str, Any]:
+    """scene.json of one accepted scene, checked against the sha256 its shard.json records (for a worker
+    that handles one scene without opening the whole dataset)."""
+    d = shard_dir(root, scene_id)
+    rec = _shard_record(Path(root), d / SHARD_FILE)
+    if rec.get("status") != STATUS_ACCEPTED:
+        raise DatasetError(f"{d}: scene {scene_id} is not an accepted scene")
+    return _checked_json(Path(root), d / SCENE_JSON, rec["files"].get(SCENE_JSON))
+
+
 class SceneDataset:
     """Read-only view of a scenes dataset (numpy and json only: safe on the training side).
 
@@ -307,7 +358,7 @@ class SceneDataset:
     def __init__(self, root: str | Path):
         self.root = Path(root)
         self.meta = read_meta(self.root)
-        self.shards = complete_shards(self.root)
+        self.shards = complete_shards(self.root, strict=True)
 
     @property
     def scene_ids(self) -> list[int]:
@@ -346,17 +397,8 @@ class SceneDataset:
 
     def scene_json(self, scene_id: int) -> dict[str, Any]:
         """scene.json (a SceneSpec as JSON; `simgrasp.scenes.spec.SceneSpec.from_json` reads it)."""
-        import json
-
         p, digest = self._file(scene_id, SCENE_JSON)
-        data = read_checked(p, digest, scenes_fix(self.root), manifest=str(p.parent / SHARD_FILE))
-        try:
-            doc: dict[str, Any] = json.loads(data)
-            return doc
-        except ValueError as exc:
-            raise DamagedFileError(
-                f"{p} is damaged (not valid JSON: {exc}); {scenes_fix(self.root)}"
-            ) from None
+        return _checked_json(self.root, p, digest)
 
     def views(self, scene_id: int, keys: Sequence[str] | None = None) -> dict[str, np.ndarray]:
         """views.npz arrays: depth, segmentation, K, T_world_camera (and depth_noisy if written); only

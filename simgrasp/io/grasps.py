@@ -41,4 +41,11 @@ def load_graspgroup(path: str | Path, max_width: float | None = None) -> GraspSe
         if "pickled" in text:
             text = "it holds Python objects, not numbers"
         raise InputError(f"grasp file {p} is not a readable numeric .npy array ({text})") from None
+    if arr.dtype.names is not None or arr.dtype.kind not in "biuf":
+        raise InputError(f"grasp file {p} holds {arr.dtype} values; pass a real-valued GraspGroup array of shape "
+                         "(N, 17)")
+    if arr.ndim != 2 or arr.shape[1] != 17:
+        raise InputError(f"grasp file {p} has shape {arr.shape}; pass a GraspGroup array of shape (N, 17)")
+    if not np.isfinite(arr).all():
+        raise InputError(f"grasp file {p} holds non-finite values (nan or inf); pass finite grasps")
     return GraspSet.from_graspgroup_array(arr, source=str(p)).check(str(p), max_width=max_width)

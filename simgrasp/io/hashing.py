@@ -121,3 +121,5 @@ def read_json(path: Path, fix: str | None = None, missing: str | None = None) ->
         raise DamagedFileError(
             f"{p} is damaged (not valid JSON: {exc.msg} at line {exc.lineno}){_fix(fix)}"
         ) from None
+    except RecursionError:
+        raise DamagedFileError(f"{p} is damaged (JSON nested too deeply to be simgrasp's){_fix(fix)}") from None

@@ -378,10 +378,16 @@ def scene_labels_complete(shard: Path, config_hash: str | None = None, verify: b
 
 
 def _checked_complete(shard: Path, root: Path) -> bool:
-    """`scene_labels_complete`, but labels of another simgrasp version are refused (readers' check)."""
-    rec = read_scene_record(shard) if (Path(shard) / LABELS_NPZ).is_file() else None
-    if rec is not None:
-        check_label_versions(rec, root, Path(shard) / LABELS_JSON)
+    """`scene_labels_complete`, but labels of another simgrasp version, and a labels.json that is missing,
+    unreadable or not a label record beside a labels.npz, are refused (readers' check)."""
+    shard = Path(shard)
+    if not (shard / LABELS_NPZ).is_file():
+        return False
+    rec = read_json(shard / LABELS_JSON, fix=label_fix(root))
+    if not isinstance(rec, dict) or not isinstance(rec.get("labels_npz_sha256"), str):
+        raise DamagedFileError(f"{shard / LABELS_JSON} is damaged (no label record with the sha256 of "
+                               f"{LABELS_NPZ}); {label_fix(root)}")
+    check_label_versions(rec, root, shard / LABELS_JSON)
     return scene_labels_complete(shard)
 
 

@@ -17,7 +17,6 @@ batch goes on.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import sys
@@ -105,7 +104,7 @@ def label_one(
     shard = ds.shard_dir(root, scene_id)
     seed = derive_seed(config.seed, scene_id)
     try:
-        spec = SceneSpec.from_json(json.loads((shard / "scene.json").read_text()))
+        spec = SceneSpec.from_json(ds.read_scene_json(root, scene_id))
         labels, stats = label_scene(spec, library, config, seed, threads=threads)
         # Timings stay out of labels.json so that the same config and seed give byte-identical shards.
         kept = {k: v for k, v in stats.items() if k != "timings_s"}
@@ -194,6 +193,8 @@ def run_labels(
     root = Path(dataset)
     check_backend(backend, workers, address)
     dset = ds.SceneDataset(root)
+    for sid in dset.scene_ids:  # every scene.json against its shard.json before any scene is labelled
+        dset.scene_json(sid)
     with output_lock(root, what="dataset"):
         return _run_locked(dset, config, (workers, backend, address), threads, library, overwrite, progress)
 
