@@ -67,6 +67,13 @@ def dump_to_folder(export_dir: str | Path, dump_dir: str | Path, out: str | Path
         recs.append((name, r))
     camera = safe_name(camera, "--camera")
     sources = sorted({r["dataset"] for _, r in recs})
+    if dataset is not None:
+        want = str(Path(dataset).resolve())
+        recs = [(n, r) for n, r in recs if r["dataset"] == want]
+        if not recs:
+            raise InputError(f"--dataset {dataset}: {export_dir} holds scenes of {sources}")
+    elif len(sources) > 1:
+        raise InputError(f"{export_dir} holds scenes of several datasets {sources}; pick one with --dataset")
     n_views = n_grasps = n_scenes = 0
     for name, rec in sorted(recs):
         src = inside(dump_dir, f"{name}/{camera}", f"--dump {dump_dir}")
