@@ -118,7 +118,8 @@ def _shard_record(root: Path, path: Path) -> dict[str, Any]:
         inside(path.parent, name, str(path), scenes_fix(root))
     for m in meshes:
         inside(Path(root) / MESHES_DIR, m, str(path), scenes_fix(root))
-    return rec
+    out: dict[str, Any] = rec
+    return out
 
 
 def complete_shards(root: Path, verify: bool = False, strict: bool = False) -> dict[int, dict[str, Any]]:
