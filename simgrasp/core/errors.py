@@ -40,5 +40,10 @@ class OutputLockedError(SimgraspError):
     """Another live process holds the exclusive lock of an output folder (`simgrasp.io.lock`)."""
 
 
+class OutputLockLostError(OutputLockedError):
+    """A worker of a distributed run found that the run holding its output's lock is gone (its driver
+    died): it stops before writing anything more."""
+
+
 class SimulationError(SimgraspError):
     """A MuJoCo model failed to compile or a simulation became numerically unstable."""

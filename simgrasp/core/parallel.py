@@ -119,10 +119,27 @@ def parallel_map(
 _RAY_WORKER_STATE: dict[str, str] = {}  # in a Ray worker process: the map whose initializer last ran
 
 
-def _ray_task(fn: Callable[[Any], Any], map_id: str, init: tuple[Callable[..., Any] | None, tuple[Any, ...]],
+# Per-task context that lower layers hand to a remote task: (capture, install) pairs registered at import.
+# `capture()` runs in the driver when a map starts; `install(value)` runs in the worker before each task
+# (simgrasp.io.lock registers the output locks this driver holds, so a task whose driver died stops
+# before it writes). Registration keeps this module free of imports from the layers above it.
+_TASK_CONTEXT: list[tuple[Callable[[], Any], Callable[[Any], None]]] = []
+
+
+def register_task_context(capture: Callable[[], Any], install: Callable[[Any], None]) -> None:
+    """Register a (capture, install) pair (see `_TASK_CONTEXT`); `install` must be picklable by reference."""
+    if (capture, install) not in _TASK_CONTEXT:
+        _TASK_CONTEXT.append((capture, install))
+
+
+def _ray_task(fn: Callable[[Any], Any], map_id: str,
+              init: tuple[Callable[..., Any] | None, tuple[Any, ...], list[tuple[Callable[[Any], None], Any]]],
               item: Any) -> Any:
-    """Body of every Ray task: run this map's initializer once per worker process, then `fn(item)`."""
-    initializer, initargs = init
+    """Body of every Ray task: install the driver's context, run this map's initializer once per worker
+    process, then `fn(item)`."""
+    initializer, initargs, context = init
+    for install, value in context:
+        install(value)
     if _RAY_WORKER_STATE.get("map") != map_id:
         if initializer is not None:
             initializer(*initargs)
@@ -166,24 +183,20 @@ def ensure_ray(workers: int | None = None, address: str | None = None) -> Any:
             raise ConfigError(f"--address {address}: cannot connect to a Ray cluster there ({exc}); start one "
                               "with `ray start --head` or check the address") from None
         return ray
-    saved = os.environ.get("PYTHONPATH")
-    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
-    try:
-        for attempt in range(LOCAL_START_ATTEMPTS):
-            try:
-                ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
-                         configure_logging=False, object_store_memory=RAY_LOCAL_OBJECT_STORE_BYTES)
-                break
-            except Exception as exc:  # noqa: BLE001 - Ray raises a bare Exception when its raylet starts late
-                ray.shutdown()
-                if "timed out during startup" not in str(exc) or attempt + 1 == LOCAL_START_ATTEMPTS:
-                    raise ConfigError(f"--backend ray: a local Ray instance did not start ({exc}; load average "
-                                      f"{os.getloadavg()[0]:.0f}); rerun, or use --backend process") from None
-    finally:
-        if saved is None:
-            os.environ.pop("PYTHONPATH", None)
-        else:
-            os.environ["PYTHONPATH"] = saved
+    # Workers import the same code as this process: its import path travels in Ray's runtime
+    # environment (this process's own environment is left as it is).
+    path = os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))
+    for attempt in range(LOCAL_START_ATTEMPTS):
+        try:
+            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False,
+                     configure_logging=False, object_store_memory=RAY_LOCAL_OBJECT_STORE_BYTES,
+                     runtime_env={"env_vars": {"PYTHONPATH": path}})
+            break
+        except Exception as exc:  # noqa: BLE001 - Ray raises a bare Exception when its raylet starts late
+            ray.shutdown()
+            if "timed out during startup" not in str(exc) or attempt + 1 == LOCAL_START_ATTEMPTS:
+                raise ConfigError(f"--backend ray: a local Ray instance did not start ({exc}; load average "
+                                  f"{os.getloadavg()[0]:.0f}); rerun, or use --backend process") from None
     return ray
 
 
@@ -195,7 +208,7 @@ def _ray_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None, addr
         workers = max(1, int(ray.cluster_resources().get("CPU", 1) // max(cpus_per_item, 1e-9)))
     limit = max_in_flight or 2 * workers
     task = ray.remote(_ray_task).options(num_cpus=cpus_per_item, max_retries=retries, retry_exceptions=False)
-    init_ref = ray.put((initializer, initargs))
+    init_ref = ray.put((initializer, initargs, [(install, capture()) for capture, install in _TASK_CONTEXT]))
     map_id = uuid.uuid4().hex
     it = iter(items)
     pending: list[Any] = []

@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from simgrasp.io.lock import check_fences
+
 TMP_MARK = ".tmp-"
 BACKUP_SUFFIX = TMP_MARK + "old"
 CRASH_ENV = "SIMGRASP_CRASH_AT"
@@ -92,6 +94,7 @@ def fsync_dir(path: Path) -> None:
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write `data` to `path` atomically (temp file in the same directory, fsync, rename, fsync dir)."""
     path = Path(path)
+    check_fences()
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + TMP_MARK, dir=path.parent)
     try:
@@ -102,6 +105,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             f.flush()
             os.fsync(f.fileno())
         crash_point("file:before-rename")
+        check_fences()
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -169,6 +173,7 @@ def atomic_directory(path: Path, keep_backup: bool = False) -> Iterator[Path]:
     cleans up.
     """
     path = Path(path)
+    check_fences()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=path.name + TMP_MARK, dir=path.parent))
     os.chmod(tmp, 0o777 & ~_UMASK)
@@ -250,6 +255,7 @@ def replace_directory(staged: Path, dest: Path, keep_backup: bool = False) -> Pa
     the new one; `recover_directory(dest, expected)` then picks the version the manifest names.
     """
     staged, dest = Path(staged), Path(dest)
+    check_fences()  # a distributed run's task whose driver died stops here
     if staged.parent.resolve() != dest.parent.resolve():
         # Every version of a destination stays beside it, where recovery looks.
         sib = _sibling_temp(dest, "new")

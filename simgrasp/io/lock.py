@@ -28,17 +28,21 @@ import os
 import socket
 import sys
 import time
+import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
-from simgrasp.core.errors import DestinationError, OutputLockedError
+from simgrasp.core.errors import DestinationError, OutputLockedError, OutputLockLostError
+from simgrasp.core.parallel import register_task_context
 
 log = logging.getLogger(__name__)
 
 LOCK_NAME = ".simgrasp.lock"
 _HELD: dict[str, list[int]] = {}  # realpath of a lock file -> [fd, depth]
+_TOKENS: dict[str, str] = {}  # realpath of a lock file this process holds -> the token written into it
+_FENCES: dict[str, str] = {}  # in a distributed run's worker: lock file -> token of the driver that holds it
 
 
 def lock_file(path: Path, beside: bool = False) -> Path:
@@ -123,6 +127,19 @@ def _holder(fd: int) -> dict[str, Any]:
         return {}
 
 
+def _flock_briefly_retried(fd: int) -> None:
+    """flock LOCK_EX, retried for a moment: a distributed run's worker checks a lock by taking it shared
+    for an instant (`check_fences`), which must not look like a second writer."""
+    for attempt in range(20):
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except BlockingIOError:
+            if attempt == 19:
+                raise
+            time.sleep(0.01)
+
+
 def _open_locked(path: Path, lf: Path, what: str) -> int:
     """Open and flock `lf` (retrying if a releasing holder unlinked it meanwhile); returns the fd."""
     while True:
@@ -133,7 +150,7 @@ def _open_locked(path: Path, lf: Path, what: str) -> int:
                 f"cannot write to {what} {path}: {_describe_os_error(exc)}; choose a writable location"
             ) from None
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            _flock_briefly_retried(fd)
         except BlockingIOError:
             info = _holder(fd)
             os.close(fd)
@@ -180,8 +197,10 @@ def output_lock(path: str | Path, what: str = "output", beside: bool = False) ->
     if isinstance(pid, int) and pid != os.getpid():
         state = "not running" if not _alive(pid) else "its lock released"
         log.info("%s: took over the lock left by PID %s (%s)", path, pid, state)
+    token = uuid.uuid4().hex
     doc = {
         "pid": os.getpid(),
+        "token": token,
         "command": " ".join(os.path.basename(a) if i == 0 else a for i, a in enumerate(sys.argv))[:300],
         "host": socket.gethostname(),
         "since": time.strftime("%Y-%m-%dT%H:%M:%S"),
@@ -199,10 +218,12 @@ def output_lock(path: str | Path, what: str = "output", beside: bool = False) ->
             "location with free space"
         ) from None
     _HELD[key] = [fd, 1]
+    _TOKENS[key] = token
     try:
         yield lf
     finally:
         del _HELD[key]
+        _TOKENS.pop(key, None)
         try:
             os.unlink(lf)
         except OSError:
@@ -257,3 +278,49 @@ def is_locked(path: str | Path, beside: bool = False) -> int | None:
         return None
     finally:
         os.close(fd)
+
+
+# --- fences: a distributed run's workers write only while their driver holds the lock ------------------
+
+
+def held_tokens() -> dict[str, str]:
+    """{lock file: token} of every output lock this process holds (what a remote task checks)."""
+    return dict(_TOKENS)
+
+
+def install_fences(tokens: dict[str, str]) -> None:
+    """In a worker of a distributed run: write only while the driver still holds these locks (checked now
+    and by `check_fences` before every rename of the atomic writers)."""
+    _FENCES.clear()
+    _FENCES.update({k: v for k, v in tokens.items() if k not in _TOKENS})
+    check_fences()
+
+
+def check_fences() -> None:
+    """An OutputLockLostError if a lock this worker's driver held is released (its process died: the
+    kernel released the flock) or taken by another run (another token); a no-op outside such workers."""
+    for lf, token in _FENCES.items():
+        try:
+            fd = os.open(lf, os.O_RDONLY | os.O_CLOEXEC)
+        except OSError:
+            _lost(lf, "its lock file is gone")
+        try:
+            if _holder(fd).get("token") != token:
+                _lost(lf, "another run holds its lock now")
+            try:
+                fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                continue  # held exclusively: the driver is alive
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            _lost(lf, "no process holds its lock (the driver died)")
+        finally:
+            os.close(fd)
+
+
+def _lost(lf: str, why: str) -> NoReturn:
+    out = Path(lf).parent if Path(lf).name == LOCK_NAME else Path(lf)
+    raise OutputLockLostError(f"the run writing {out} is gone ({why}); this task stops without writing; rerun "
+                              "the command to resume")
+
+
+register_task_context(held_tokens, install_fences)
