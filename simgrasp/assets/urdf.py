@@ -116,11 +116,17 @@ def _link_poses(root: ElementTree.Element, links: list[str]) -> dict[str, np.nda
         if parent is not None and child is not None:
             parent_of[child.get("link", "")] = (parent.get("link", ""), _origin(joint.find("origin")))
 
-    def T_root_link(link: str, depth: int = 0) -> np.ndarray:
-        if link not in parent_of or depth > len(links):
-            return np.eye(4)
-        parent, T_parent_link = parent_of[link]
-        return T_root_link(parent, depth + 1) @ T_parent_link
+    def T_root_link(link: str) -> np.ndarray:
+        T, seen = np.eye(4), [link]
+        while link in parent_of:
+            link, T_parent_link = parent_of[link]
+            if link in seen:  # a URDF's joints form a tree; a cycle has no root to pose the links from
+                chain = " -> ".join([*seen[seen.index(link):], link])
+                raise MeshError(f"unreadable: URDF joints form a cycle ({chain}); a URDF's links must form a "
+                                "tree, fix the file")
+            seen.append(link)
+            T = T_parent_link @ T
+        return T
 
     return {name: T_root_link(name) for name in links}
 

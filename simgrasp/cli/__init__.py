@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from simgrasp import __version__
-from simgrasp.cli.guard import EXIT_USER_ERROR, debug_requested, run_guarded
+from simgrasp.cli.guard import EXIT_USER_ERROR, debug_requested, describe_error, run_guarded
 
 # Command -> (module, one-line help), in the order `--help` lists them. A group ("assets") has actions.
 _HELP = {  # one line each: the first paragraph of the command dataclass's docstring (tests/unit/cli)
@@ -91,7 +91,11 @@ def find_command(argv: Sequence[str]) -> tuple[Any, list[str]] | str:
 
 
 def _check(parsed: Any) -> None:
-    """A stage config's own checks (typed loss / corruption parameters ...), before any data is read."""
+    """No nan or inf in any setting, then a stage config's own checks (typed loss / corruption parameters,
+    ranges ...), before any data is read."""
+    from simgrasp.core.ranges import refuse_non_finite
+
+    refuse_non_finite(parsed)
     check = getattr(parsed, "check", None) or getattr(getattr(parsed, "config", None), "check", None)
     if callable(check):
         check()
@@ -127,6 +131,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USER_ERROR
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
+    except Exception as exc:  # reading the command line and its config file: the one error path too
+        if debug_requested(debug):
+            raise
+        msg, code = describe_error(exc)
+        print(f"simgrasp {args[0] if args else ''}: error: {msg}", file=sys.stderr)
+        return code
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO,
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     debug = debug_requested(debug)

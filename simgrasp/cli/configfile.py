@@ -121,11 +121,17 @@ def load_config(cls: type, path: Path, missing: Any = _UNSET) -> Any:
         import tomli as tomllib  # type: ignore[no-redef,import-not-found]
 
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"--config-file {path}: {exc.strerror or exc}; check the path") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"--config-file {path}: not a text file (byte {exc.start} is not UTF-8); pass a TOML "
+                          "file (see --print-config)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"--config-file {path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ConfigError(f"--config-file {path}: values nested too deeply to be settings; pass a TOML file "
+                          "of flat keys (see --print-config)") from None
     return config_from_dict(cls, data, str(path), missing)
 
 

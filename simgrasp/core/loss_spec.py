@@ -110,12 +110,11 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
         default = defaults[key]
         if isinstance(default, (int, float)) and not isinstance(default, bool):
             try:
-                float(value)
-                ok = not isinstance(value, bool)
+                ok = not isinstance(value, bool) and math.isfinite(float(value))
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r}")
+                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a finite number for {key!r}")
         if isinstance(default, str) and not isinstance(value, str):
             raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
     if noisy_delta is not None and name not in ROBUST_VARIANTS:

@@ -32,6 +32,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, w
 from typing import Any, TypeVar
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.core.ranges import LIMITS
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -72,8 +73,8 @@ def check_backend(backend: str, workers: int | None, address: str | None) -> Non
     """Raise ConfigError (one line, naming the flag) for a backend / workers / address that cannot run."""
     if backend not in BACKENDS:
         raise ConfigError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {workers}")
+    if workers is not None and not 1 <= workers <= LIMITS["workers"]:
+        raise ConfigError(f"--workers must be in [1, {LIMITS['workers']}], got {workers}")
     if address is not None and backend != "ray":
         raise ConfigError("--address is only used with --backend ray; add --backend ray or drop --address")
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.physics.config import TrialConfig
@@ -121,6 +122,9 @@ class EvalConfig:
     plots: bool = True
 
     def __post_init__(self) -> None:
+        check_range("--scenes", self.max_scenes, 1, LIMITS["scenes"], integer=True)
+        if self.views is not None and (not self.views or min(self.views) < 0):
+            raise ConfigError(f"--views {list(self.views)}: give one or more view numbers >= 0")
         bad = [m for m in self.modes if m not in MODES]
         if bad or not self.modes:
             raise ConfigError(f"EvalConfig.modes = {self.modes}: use a subset of {MODES} (or 'all')")

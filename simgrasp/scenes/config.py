@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.core.ranges import LIMITS, check_range
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -102,6 +103,20 @@ def validate_scene_config(cfg: SceneConfig, source: str = "SceneConfig") -> None
     if cfg.family not in FAMILIES:
         raise _err(source, "family", f"must be one of {FAMILIES}, got {cfg.family!r}")
     _range(cfg, "n_objects", source, lo=1, integer=True)
+    if cfg.n_objects[1] > LIMITS["objects"]:
+        raise _err(source, "n_objects", f"must be at most {LIMITS['objects']} objects per scene, got {list(cfg.n_objects)}")
+    for f in fields(cfg):  # every number finite (nan passes every comparison)
+        v = getattr(cfg, f.name)
+        for x in v if isinstance(v, tuple) else (v,):
+            if isinstance(x, float):
+                check_range(f"{source}: field {f.name!r}", x)
+    for f in fields(cfg.settle):
+        v = getattr(cfg.settle, f.name)
+        if not isinstance(v, bool):  # simulated seconds, tolerances and counts: bounded to keep a scene cheap
+            check_range(f"{source}: field 'settle.{f.name}'", v, hi=60.0 if f.name.endswith("_s") else 10_000)
+    if cfg.max_attempts > 1000 or cfg.packed_tries > 10_000:
+        raise _err(source, "max_attempts" if cfg.max_attempts > 1000 else "packed_tries",
+                   "must be at most 1000 (max_attempts) / 10000 (packed_tries)")
     _range(cfg, "drop_height", source)
     _range(cfg, "drop_gap", source)
     _range(cfg, "friction", source, strict=True)
@@ -183,9 +198,16 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise ConfigError(f"config file {p} does not exist; pass one of scenes/pile.toml, packed.toml, bin.toml")
     try:
-        return tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"config file {p} cannot be read ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: not a text file (byte {exc.start} is not UTF-8); pass a scene-family TOML "
+                          "file such as scenes/pile.toml") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: values nested too deeply to be a scene family") from None
 
 
 def load_scene_config(path: str | Path) -> SceneConfig:

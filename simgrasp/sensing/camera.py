@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import ConfigError
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.core.transforms import look_at
 
 
@@ -31,8 +32,10 @@ class CameraConfig:
     far: float = 2.0
 
     def __post_init__(self) -> None:
-        if self.width < 1 or self.height < 1:
-            raise ConfigError(f"camera: 'width' and 'height' must be >= 1, got {self.width}x{self.height}")
+        check_range("camera: 'width'", self.width, 1, LIMITS["pixels"], integer=True)
+        check_range("camera: 'height'", self.height, 1, LIMITS["pixels"], integer=True)
+        for name in ("fx", "fy", "cx", "cy", "near", "far"):
+            check_range(f"camera: {name!r}", getattr(self, name))
         if self.fx <= 0 or self.fy <= 0:
             raise ConfigError(f"camera: 'fx' and 'fy' must be > 0, got {self.fx}, {self.fy}")
         if not 0 < self.near < self.far:
@@ -69,8 +72,11 @@ class ViewConfig:
     target_z: float = 0.0  # height of the look-at point above the table top
 
     def __post_init__(self) -> None:
-        if self.count < 1:
-            raise ConfigError(f"views: 'count' must be >= 1, got {self.count}")
+        check_range("views: 'count'", self.count, 1, LIMITS["views"], integer=True)
+        for name in ("radius", "elevation_deg"):
+            for x in getattr(self, name):
+                check_range(f"views: {name!r}", x)
+        check_range("views: 'target_z'", self.target_z)
         if not (0 < self.radius[0] <= self.radius[1]):
             raise ConfigError(f"views: 'radius' must be [min, max] with 0 < min <= max, got {list(self.radius)}")
         e0, e1 = self.elevation_deg

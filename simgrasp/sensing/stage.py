@@ -27,6 +27,7 @@ from simgrasp.assets.library import Library
 from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.progress import stage_bar
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.io import dataset as ds
 from simgrasp.io.lock import output_lock
@@ -69,8 +70,7 @@ class ScenesStageConfig:
     crop_margin: float | None = 0.05
 
     def __post_init__(self) -> None:
-        if self.count < 0:
-            raise ConfigError(f"scenes stage: 'count' must be >= 0, got {self.count}")
+        check_range("count", self.count, 0, LIMITS["scenes"], integer=True)
         if self.seed < 0:
             raise ConfigError(f"scenes stage: 'seed' must be >= 0, got {self.seed}")
 

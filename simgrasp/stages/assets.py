@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 from tyro.conf import OmitArgPrefixes, Positional
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.ranges import check_range
 from simgrasp.stages.base import ParallelOptions, StageReport
 
 
@@ -82,6 +83,7 @@ class ImportStageConfig:
             except ValueError:
                 raise InputError(f"--scale {self.scale!r}: use 'auto' or a positive number (metres per file unit)"
                                  ) from None
+            check_range("--scale", scale, 0.0, 1000.0, lo_open=True)
         extra: dict[str, Any] = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
         return ImportConfig(split=self.split, scale=scale, density_kg_m3=self.density, max_hulls=self.max_hulls,
                             time_limit_s=self.time_limit if self.time_limit > 0 else None, repair=self.repair,
@@ -89,6 +91,13 @@ class ImportStageConfig:
                             reuse_convex_pieces=not self.no_reuse_pieces, progress=not self.no_progress, **extra)
 
     def check(self) -> None:
+        from simgrasp.io.paths import safe_name
+
+        safe_name(self.split, "--split")
+        check_range("--time-limit", self.time_limit, 0.0, 86_400.0)
+        check_range("--density", self.density, 0.0, 100_000.0, lo_open=True)
+        check_range("--max-hulls", self.max_hulls, 1, 256, integer=True)
+        check_range("--coacd-threshold", self.coacd_threshold, 0.0, 1.0, lo_open=True)
         self.import_config()
 
 

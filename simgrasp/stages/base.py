@@ -61,9 +61,12 @@ def int_list(text: str | None, flag: str) -> tuple[int, ...] | None:
     if text is None:
         return None
     try:
-        return tuple(int(x) for x in str(text).split(",") if x.strip())
+        out = tuple(int(x) for x in str(text).split(",") if x.strip())
     except ValueError:
         raise InputError(f"{flag} {text!r}: use comma-separated integers, e.g. 0,1") from None
+    if not out or min(out) < 0:
+        raise InputError(f"{flag} {text!r}: use one or more comma-separated integers >= 0, e.g. 0,1")
+    return out
 
 
 def elapsed(t0: float) -> float:

@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 from tyro.conf import OmitArgPrefixes
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.stages.base import ParallelOptions, StageReport, elapsed
 
 
@@ -60,7 +61,8 @@ class LabelsConfig:
                                     sampling="all" if budget is None else "stratified")
 
     def check(self) -> None:
-        self.budget()
+        check_range("--threads", self.threads, 1, LIMITS["threads"], integer=True)
+        check_range("--physics-budget", self.budget(), 0, 1_000_000, integer=True)
 
 
 @dataclass(frozen=True)

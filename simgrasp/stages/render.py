@@ -9,6 +9,7 @@ from pathlib import Path
 from tyro.conf import Positional
 
 from simgrasp.core.errors import InputError
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.stages.base import StageReport
 
 
@@ -48,10 +49,16 @@ class RenderConfig:
             w, h = (int(x) for x in self.size.lower().split("x"))
         except ValueError:
             raise InputError(f"--size {self.size!r}: use WIDTHxHEIGHT, e.g. 960x720") from None
+        check_range("--size width", w, 1, LIMITS["pixels"], integer=True)
+        check_range("--size height", h, 1, LIMITS["pixels"], integer=True)
         return w, h
 
     def check(self) -> None:
         self.width_height()
+        check_range("--distance", self.distance, 0.0, 100.0, lo_open=True)
+        check_range("--elevation", self.elevation, -90.0, 90.0)
+        check_range("--azimuth", self.azimuth, -360.0, 360.0)
+        check_range("--top", self.top, 0, 1_000_000, integer=True)
 
 
 @dataclass(frozen=True)

@@ -79,6 +79,8 @@ def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None)
         from simgrasp.io.overlays import read_overlay_meta
 
         read_overlay_meta(inputs.dataset, inputs.corruption)
+    if config.views is not None:
+        _check_views(inputs, config.views)
     lines: list[str] = []
     q = dataset_quality(inputs.dataset)
     agreement = ["split", "mu", "n", "fc_success", "fc_fail", "nofc_success", "nofc_fail", "agreement", "precision",
@@ -99,6 +101,22 @@ def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None)
 
         atomic_write_json(out, q)
     return StatsReport(lines=tuple(lines), figures=q)
+
+
+def _check_views(inputs: StatsInputs, views: tuple[int, ...]) -> None:
+    """--views names views every scene has, and only where a target-level check reads them."""
+    from simgrasp.core.errors import InputError
+    from simgrasp.io.dataset import SceneDataset
+
+    if inputs.corruption is None:
+        raise InputError("--views: only the target-level check of an overlay reads views; add --corruption NAME "
+                         "or drop --views")
+    dset = SceneDataset(inputs.dataset)
+    for sid in dset.scene_ids:
+        n = len(dset.camera_poses(sid))
+        if not views or any(not 0 <= v < n for v in views):
+            raise InputError(f"--views {','.join(map(str, views))}: scene {sid} of {inputs.dataset} has {n} views "
+                             f"(0..{n - 1}); pass view ids in that range")
 
 
 def _corruption(config: StatsConfig, inputs: StatsInputs, name: str, lines: list[str]) -> dict[str, Any]:

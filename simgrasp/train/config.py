@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError, InputError
+from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.data.config import FAR_SEEDS
 from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
 from simgrasp.losses import ResolvedLoss, resolve_loss
@@ -132,6 +133,10 @@ class TrainConfig:
                               f"{self.lr_decay_rates} must have the same length")
         if not self.lr > 0:
             raise ConfigError(f"TrainConfig.lr={self.lr} must be positive")
+        check_range("TrainConfig.lr", self.lr, 0.0, 10.0, lo_open=True)
+        check_range("TrainConfig.epochs", self.epochs, 1, LIMITS["epochs"], integer=True)
+        check_range("TrainConfig.batch_size", self.batch_size, 1, LIMITS["batch"], integer=True)
+        check_range("TrainConfig.threads", self.threads, 1, LIMITS["threads"], integer=True)
         if not 0 <= self.dense_crop_epochs <= self.epochs or self.dense_crop_nsample < 1:
             raise ConfigError(f"TrainConfig.dense_crop_epochs={self.dense_crop_epochs} must lie in [0, epochs="
                               f"{self.epochs}] and dense_crop_nsample={self.dense_crop_nsample} must be >= 1")
