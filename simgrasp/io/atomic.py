@@ -107,9 +107,11 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         crash_point("file:before-rename")
         check_fences()
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None  # name the file the error is about
         raise
     fsync_dir(path.parent)
 

@@ -216,9 +216,9 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
     if library.hash != spec.library_hash:
         raise DatasetError(f"library {library.root} is not the one scene {sid} was made with; pass it with --library")
     rec = rr.RecordingStream("simgrasp", recording_id=f"{root.name}-scene-{sid}")
-    if save is not None:
-        Path(save).parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(save))
+    # Recorded in memory and written in one atomic step: a full disk is one OSError, never a partial .rrd
+    # under the final name.
+    memory = rec.memory_recording() if save is not None else None
     if spawn:
         rec.spawn(connect=save is None)
     report: dict[str, Any] = {"scene": sid, "save": str(save) if save else None}
@@ -253,6 +253,9 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
                              "shown (the planner's top-k, else the labelled grasps)")
         report["trial"] = _log_trial(rec, spec, library, shown[np.array([config.trial])], config.trial_fps)
     rec.flush(timeout_sec=60.0)
-    if save is not None:
+    if memory is not None:
+        from simgrasp.io.atomic import atomic_write_bytes
+
+        atomic_write_bytes(Path(str(save)), memory.drain_as_bytes())
         rec.disconnect()
     return report
