@@ -407,6 +407,10 @@ def bad_inputs(tmp: Path) -> dict:
                 continue
             proc = run_cli(*argv(case, p), timeout=1800)
             kind = classify(proc)
+            if case.exit == 1:  # a batch item rejected: its reason in the report, exit 1
+                ok = proc.returncode == 1 and "Traceback" not in proc.stderr and any(
+                    all(n in ln for n in needles(case, p)) for ln in proc.stdout.splitlines())
+                kind = "clean" if ok else kind
             counts["tried"] += 1
             counts[kind] += 1
             if kind == "clean" and not all(n in proc.stderr for n in needles(case, p)):

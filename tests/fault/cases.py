@@ -9,6 +9,7 @@ traceback. Used by tests/fault/test_bad_inputs.py and scripts/fault_campaign.py.
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ class Case:
     argv: tuple[str, ...]
     needles: tuple[str, ...]
     needs: str = ""  # "ro" / "full": only where that mount exists
+    exit: int = 2  # 1: a batch command that reports the item it rejected (needles in its stdout) and goes on
 
 
 def _grasps(path: Path, rotation=None, width: float = 0.05, dtype=np.float64) -> Path:
@@ -138,6 +140,84 @@ def prepare(tmp: Path) -> dict[str, str]:
 REPO_LIBRARY = Path(__file__).resolve().parents[2] / "assets" / "library"
 
 _T = ("trial", "{scenes}", "--scene", "0", "--grasps")
+_DUMP = ("export", "--format", "graspnet1b-dump", "--dump", "{dump}", "--out", "{tmp}/dumped")
+# Trust boundaries: paths out of a folder, files that differ from their manifest, config files, ranges.
+TRUST_CASES: tuple[Case, ...] = (
+    Case("scenes: library names /etc/passwd", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+                                               "{lib_abs}", "--out", "{tmp}/p1"), ("/etc/passwd", "absolute")),
+    Case("scenes: library names ../outside", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+                                              "{lib_up}", "--out", "{tmp}/p2"), ("../outside/secret.txt", "leaves")),
+    Case("scenes: library mesh is a symlink out", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+                                                   "{lib_link}", "--out", "{tmp}/p3"), ("/etc/passwd", "outside")),
+    Case("label: shipped library names /etc/passwd", ("label", "{shipped}", "--physics-budget", "0",
+                                                      "--overwrite"), ("/etc/passwd", "absolute")),
+    Case("export graspnet1b: shipped library names /etc/passwd", ("export", "{shipped}", "--format", "graspnet1b",
+                                                                  "--out", "{tmp}/gn1"), ("/etc/passwd",)),
+    Case("label: edited scene.json", ("label", "{edited_scene}", "--physics-budget", "0"),
+         ("scene.json", "differs", "shard.json", "simgrasp scenes")),
+    Case("label: truncated shard.json", ("label", "{trunc_shard}", "--physics-budget", "0"),
+         ("shard.json", "damaged", "simgrasp scenes")),
+    Case("render: edited scene.json", ("render", "{edited_scene}", "--scene", "0", "--out", "{tmp}/e.png"),
+         ("scene.json", "differs")),
+    Case("stats: garbage labels.json", ("stats", "{garbage_labels}"), ("labels.json", "damaged", "simgrasp label")),
+    Case("train: garbage labels.json", ("train", "{garbage_labels}", "--loss", "baseline", "--out", "{tmp}/g1"),
+         ("labels.json", "damaged")),
+    Case("scenes: --config-file not UTF-8", ("scenes", "--config", "{cfg}", "--config-file", "{binary}",
+                                            "--out", "{tmp}/c1"), ("binary.toml", "UTF-8")),
+    Case("scenes: --config-file nested 50000 deep", ("scenes", "--config", "{cfg}", "--config-file", "{deep}",
+                                                    "--out", "{tmp}/c2"), ("deep.toml", "nested")),
+    Case("train: --config-file not UTF-8", ("train", "{synth}", "--config-file", "{binary}", "--out", "{tmp}/c3"),
+         ("binary.toml", "UTF-8")),
+    Case("scenes: binary scene-family file", ("scenes", "--config", "{binary}", "--count", "1", "--out", "{tmp}/c4"),
+         ("binary.toml", "UTF-8")),
+    Case("scenes: count 2^63-1 in a config file", ("scenes", "--config", "{cfg}", "--config-file", "{huge_count}",
+                                                  "--out", "{tmp}/c5"), ("count", "100000")),
+    Case("scenes: --views 1e8", ("scenes", "--config", "{cfg}", "--count", "1", "--views", "100000000",
+                                 "--out", "{tmp}/c6"), ("count", "256")),
+    Case("scenes: --n-objects 1000 1000", ("scenes", "--config", "{cfg}", "--count", "1", "--n-objects", "1000",
+                                           "1000", "--out", "{tmp}/c7"), ("n_objects", "64")),
+    Case("scenes: --workers 100000", ("scenes", "--config", "{cfg}", "--count", "1", "--workers", "100000",
+                                      "--out", "{tmp}/c8"), ("--workers",)),
+    Case("train: --lr inf", ("train", "{synth}", "--loss", "baseline", "--lr", "inf", "--out", "{tmp}/c9"),
+         ("--lr", "finite")),
+    Case("train: --lr nan", ("train", "{synth}", "--loss", "baseline", "--lr", "nan", "--out", "{tmp}/c10"),
+         ("--lr", "finite")),
+    Case("train: --loss-param gamma=nan", ("train", "{synth}", "--loss", "robust", "--loss-param", "gamma=nan",
+                                           "--out", "{tmp}/c11"), ("gamma", "finite")),
+    Case("train: --epochs 1e12", ("train", "{synth}", "--loss", "baseline", "--epochs", "1000000000000",
+                                  "--out", "{tmp}/c12"), ("epochs", "100000")),
+    Case("label: --threads 0", ("label", "{scenes}", "--physics-budget", "0", "--threads", "0"), ("--threads",)),
+    Case("evaluate: --views ''", ("evaluate", "{scenes}", "--planner", "random", "--views", "", "--out",
+                                  "{tmp}/ev6"), ("--views",)),
+    Case("evaluate: --scenes -1", ("evaluate", "{scenes}", "--planner", "random", "--scenes", "-1", "--out",
+                                   "{tmp}/ev7"), ("--scenes",)),
+    Case("stats: --views 99", ("stats", "{synth}", "--corruption", "missing-0.5", "--views", "99"),
+         ("--views 99", "views")),
+    Case("stats: --views without an overlay", ("stats", "{synth}", "--views", "0"), ("--views", "--corruption")),
+    Case("render: --size 100000x100000", ("render", "{scenes}", "--scene", "0", "--size", "100000x100000",
+                                          "--out", "{tmp}/r2.png"), ("--size", "4096")),
+    Case("render: --distance nan", ("render", "{scenes}", "--scene", "0", "--distance", "nan",
+                                    "--out", "{tmp}/r3.png"), ("--distance", "finite")),
+    Case("trial: structured-dtype grasps", (*_T, "{g_struct}"), ("structured.npy", "real-valued")),
+    Case("trial: complex128 grasps", (*_T, "{g_complex}"), ("complex.npy", "complex128")),
+    Case("assets import: cyclic URDF", ("assets", "import", "{cyclic}", "--out", "{tmp}/lib-cyc", "--no-progress"),
+         ("loop.urdf", "cycle"), exit=1),
+    Case("assets import: --split ../evil", ("assets", "import", "{tmp}/box.obj", "--split", "../evil",
+                                            "--out", "{tmp}/lib-s"), ("--split", "../evil")),
+    Case("assets import: --time-limit -5", ("assets", "import", "{tmp}/box.obj", "--time-limit", "-5",
+                                            "--out", "{tmp}/lib-t"), ("--time-limit",)),
+    Case("graspnet1b-dump: abc.npy", ("export", "{exp_ok}", "--format", "graspnet1b-dump", "--dump", "{dump_abc}",
+                                      "--out", "{tmp}/dd1"), ("abc.npy",)),
+    Case("graspnet1b-dump: truncated simgrasp_export.json", ("export", "{exp_trunc}", *_DUMP[1:]),
+         ("simgrasp_export.json", "damaged")),
+    Case("graspnet1b-dump: simgrasp_export.json without scenes", ("export", "{exp_nokeys}", *_DUMP[1:]),
+         ("simgrasp_export.json", "scenes")),
+    Case("graspnet1b-dump: scene_id ../../../../outside", ("export", "{exp_escape}", *_DUMP[1:]),
+         ("simgrasp_export.json", "scene_id")),
+    Case("graspnet1b-dump: wrong-shape camera_poses.npy", ("export", "{exp_shape}", *_DUMP[1:]),
+         ("camera_poses.npy", "poses")),
+)
+
 CASES: tuple[Case, ...] = (
     # grasps entering trial
     Case("trial: all-zero rotation", (*_T, "{g_zero}"), ("zero.npy", "not a proper rotation")),
@@ -262,7 +342,9 @@ CASES: tuple[Case, ...] = (
          ("No space left",), needs="full"),
     Case("export: full disk", ("export", "{synth}", "--scene", "0", "--grasps", "{full}/g.npy"),
          ("No space left",), needs="full"),
-)
+    Case("view --save: full disk", ("view", "{scenes}", "--scene", "0", "--save", "{full}/v.rrd"),
+         ("v.rrd", "No space left"), needs="full"),
+) + TRUST_CASES
 
 
 def extra_inputs(p: dict[str, str]) -> None:
@@ -272,6 +354,100 @@ def extra_inputs(p: dict[str, str]) -> None:
     import trimesh
 
     trimesh.creation.box((0.05, 0.04, 0.03)).export(tmp / "box.obj")
+    trust_inputs(p)
+
+
+def _craft_manifest(lib: Path, visual: str) -> None:
+    m = json.loads((lib / "manifest.json").read_text())
+    for o in m["objects"]:
+        o["visual_mesh"] = visual
+    (lib / "manifest.json").write_text(json.dumps(m))
+
+
+def trust_inputs(p: dict[str, str]) -> None:
+    """Crafted files that name paths outside their folder, files that differ from their manifest, config
+    files no parser should choke on, and settings beyond their ranges."""
+    tmp = Path(p["tmp"])
+    # Libraries whose manifest names a file outside the library, and one whose mesh is a symlink out.
+    for key, visual in (("lib_abs", "/etc/passwd"), ("lib_up", "../outside/secret.txt")):
+        shutil.copytree(REPO_LIBRARY, tmp / key)
+        _craft_manifest(tmp / key, visual)
+        p[key] = str(tmp / key)
+    shutil.copytree(REPO_LIBRARY, tmp / "lib_link")
+    m = json.loads((tmp / "lib_link" / "manifest.json").read_text())
+    victim = tmp / "lib_link" / m["objects"][0]["visual_mesh"]
+    victim.unlink()
+    victim.symlink_to("/etc/passwd")
+    p["lib_link"] = str(tmp / "lib_link")
+    # A labelled dataset shipped with its own library, the library's manifest then crafted: label and
+    # export must not read (or copy) /etc/passwd.
+    ship = tmp / "shipped"
+    shutil.copytree(REPO_LIBRARY, ship / "lib")
+    r = run_cli("scenes", "--config", p["cfg"], "--count", "1", "--out", ship / "ds", "--library", ship / "lib",
+                "--no-progress")
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = run_cli("label", ship / "ds", "--physics-budget", "0", "--no-progress")
+    assert r.returncode == 0, r.stderr[-3000:]
+    _craft_manifest(ship / "lib", "/etc/passwd")
+    p["shipped"] = str(ship / "ds")
+    # Scene shards and label records that differ from what their manifests say.
+    s1 = "scenes/scene_00000"
+    edited = tmp / "edited-scene"
+    shutil.copytree(p["scenes"], edited)
+    sj = edited / s1 / "scene.json"
+    sj.chmod(0o644)
+    sj.write_text(sj.read_text().replace('"name": "', '"name": "X', 1))
+    p["edited_scene"] = str(edited)
+    p["trunc_shard"] = str(_truncate(Path(p["scenes"]), tmp / "t-shard", f"{s1}/shard.json", keep=40))
+    garbage = tmp / "garbage-labels"
+    shutil.copytree(p["synth"], garbage)
+    (garbage / s1 / "labels.json").chmod(0o644)
+    (garbage / s1 / "labels.json").write_text('{"garbage": [1, 2')
+    p["garbage_labels"] = str(garbage)
+    # Config files: not UTF-8, nested 50 000 deep, a scene family that is binary, a count that is 2^63-1.
+    (tmp / "binary.toml").write_bytes(b"\xff\xfe\x00\x01 count = 1\n")
+    (tmp / "deep.toml").write_text("count = " + "[" * 50_000 + "]" * 50_000 + "\n")
+    (tmp / "huge-count.toml").write_text("count = 9223372036854775807\n")
+    p.update(binary=str(tmp / "binary.toml"), deep=str(tmp / "deep.toml"), huge_count=str(tmp / "huge-count.toml"))
+    # Grasp files of a record dtype and of complex numbers.
+    rec = np.zeros(3, dtype=[("score", "f8"), ("width", "f8")])
+    np.save(tmp / "structured.npy", rec)
+    np.save(tmp / "complex.npy", np.load(p["g_ok"]).astype(np.complex128))
+    p.update(g_struct=str(tmp / "structured.npy"), g_complex=str(tmp / "complex.npy"))
+    # A URDF whose joints form a cycle.
+    urdf = tmp / "cyclic" / "loop.urdf"
+    urdf.parent.mkdir()
+    urdf.write_text('<robot name="loop">'
+                    '<link name="a"><collision><geometry><box size="0.05 0.04 0.03"/></geometry></collision></link>'
+                    '<link name="b"><collision><geometry><box size="0.02 0.02 0.02"/></geometry></collision></link>'
+                    '<joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>'
+                    '<joint name="ba" type="fixed"><parent link="b"/><child link="a"/></joint></robot>')
+    p["cyclic"] = str(urdf)
+    # graspnet-baseline dumps against a crafted export folder.
+    for key, meta, poses in (
+        ("exp_trunc", None, (1, 4, 4)),
+        ("exp_nokeys", {"layout": {}}, (1, 4, 4)),
+        ("exp_escape", {"scenes": {"scene_0000": {"dataset": p["scenes"], "scene_id": "../../../../outside"}}},
+         (1, 4, 4)),
+        ("exp_shape", {"scenes": {"scene_0000": {"dataset": p["scenes"], "scene_id": 0}}}, (3, 3)),
+        ("exp_ok", {"scenes": {"scene_0000": {"dataset": p["scenes"], "scene_id": 0}}}, (1, 4, 4)),
+    ):
+        exp = tmp / key
+        cam = exp / "scenes" / "scene_0000" / "realsense"
+        cam.mkdir(parents=True)
+        np.save(cam / "camera_poses.npy", np.broadcast_to(np.eye(4)[: poses[-2], : poses[-1]], poses).copy())
+        np.save(cam / "cam0_wrt_table.npy", np.eye(4))
+        text = json.dumps(meta) if meta is not None else '{"scenes": {"scene_0000": {"data'
+        (exp / "simgrasp_export.json").write_text(text)
+        p[key] = str(exp)
+    dump = tmp / "dump" / "scene_0000" / "realsense"
+    dump.mkdir(parents=True)
+    shutil.copy(p["g_ok"], dump / "0000.npy")
+    p["dump"] = str(tmp / "dump")
+    bad_dump = tmp / "dump-abc" / "scene_0000" / "realsense"
+    bad_dump.mkdir(parents=True)
+    shutil.copy(p["g_ok"], bad_dump / "abc.npy")
+    p["dump_abc"] = str(tmp / "dump-abc")
 
 
 def argv(case: Case, p: dict[str, str]) -> list[str]:

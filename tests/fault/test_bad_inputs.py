@@ -4,9 +4,10 @@ that names it (exit 2, no traceback); unwritable destinations are refused before
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import pytest
-from cases import CASES, argv, extra_inputs, needles, prepare, unmount
+from cases import CASES, TRUST_CASES, argv, extra_inputs, needles, prepare, unmount
 from faults import check_one_line_error, run_cli
 
 
@@ -27,6 +28,17 @@ def test_bad_input_is_one_clean_line(inputs, case):
     if case.needs and not inputs[case.needs]:
         pytest.skip(f"no {case.needs} mount here (needs root and mount)")
     proc = run_cli(*argv(case, inputs), timeout=600)
+    check_case(proc, case, inputs)
+
+
+def check_case(proc: subprocess.CompletedProcess, case, inputs) -> None:
+    """One clean error line naming the input (exit 2); or, for a batch item it rejects (`case.exit` 1), the
+    rejection in the report and exit 1."""
+    if case.exit == 1:
+        assert proc.returncode == 1 and "Traceback" not in proc.stderr, (proc.returncode, proc.stderr[-2000:])
+        line = next((ln for ln in proc.stdout.splitlines() if all(n in ln for n in needles(case, inputs))), None)
+        assert line is not None, proc.stdout[-2000:]
+        return
     check_one_line_error(proc, *needles(case, inputs))
 
 
@@ -73,3 +85,26 @@ def test_unwritable_destination_is_found_before_the_work(inputs):
     )
     check_one_line_error(proc, "/proc")
     assert "outcome" not in proc.stdout  # no trial ran
+
+
+@pytest.mark.parametrize("case", [c for c in TRUST_CASES if not c.needs], ids=[c.name for c in TRUST_CASES if not c.needs])
+def test_trust_boundary_case(inputs, case, capsys):
+    """Every crafted path, damaged record, config file and out-of-range setting: refused in one line naming
+    it, through the same `main` in this process (the slow test above runs each as its own process)."""
+    from simgrasp.cli import main
+
+    rc = main(argv(case, inputs))
+    out, err = capsys.readouterr()
+    check_case(subprocess.CompletedProcess(argv(case, inputs), rc, out, err), case, inputs)
+    assert not (Path(inputs["tmp"]) / "gn1" / "models").exists()  # nothing of /etc/passwd was copied
+
+
+SUBPROCESS_SHARE = ("scenes: --config-file nested 50000 deep", "train: --config-file not UTF-8",
+                    "export graspnet1b: shipped library names /etc/passwd", "label: edited scene.json")
+
+
+@pytest.mark.parametrize("name", SUBPROCESS_SHARE)
+def test_trust_boundary_case_as_its_own_process(inputs, name):
+    """A share of them as real `simgrasp` processes: no traceback reaches the terminal."""
+    case = {c.name: c for c in TRUST_CASES}[name]
+    check_case(run_cli(*argv(case, inputs), timeout=600), case, inputs)
