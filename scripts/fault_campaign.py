@@ -10,8 +10,11 @@ Every fault is injected into a real command in a real subprocess (helpers: tests
 * random kills: SIGKILL to the process group of scenes (2 workers), labels, corrupt and train at random
   times, then a rerun to completion, compared byte for byte (train: weights and metrics);
 * two writers: a second `scenes` on a folder the first is writing, at several start offsets;
+* driver kills: a Ray-backed `scenes` run's process group SIGKILLed with tasks in flight; files created or
+  changed in the dataset afterwards (by its orphaned Ray workers) are counted;
 * bad inputs: every case of tests/fault/cases.py, classified clean (one error line, exit 2), traceback,
-  internal error (exit 70) or other.
+  internal error (exit 70), wrong exit 0 or other; the crafted-path cases again under strace, counting
+  every open of a file outside the roots their inputs name.
 """
 
 from __future__ import annotations
@@ -388,7 +391,10 @@ def bad_inputs(tmp: Path) -> dict:
     from cases import CASES, argv, extra_inputs, needles, prepare, unmount
 
     p = prepare(tmp / "bad")
-    extra_inputs(p)
+    sentinel = tmp / "bad" / "outside" / "abs-secret.txt"  # what crafted manifests name; nothing may open it
+    sentinel.parent.mkdir(parents=True, exist_ok=True)
+    sentinel.write_text("a file outside every root\n")
+    extra_inputs(p, absolute=str(sentinel))
     counts = {
         "tried": 0,
         "clean": 0,
@@ -418,11 +424,56 @@ def bad_inputs(tmp: Path) -> dict:
                 kind = "missing_needle"
             if kind != "clean":
                 failures.append({"case": case.name, "kind": kind, "stderr": proc.stderr[-400:]})
+        outside = outside_accesses(p, CASES, argv)
     finally:
         for key in ("ro", "full"):
             if p[key]:
                 unmount(Path(p[key]))
-    return {"counts": counts, "failures": failures}
+    return {"counts": counts, "failures": failures, "outside": outside}
+
+
+OUTSIDE_CASES = ("scenes: library names /etc/passwd", "scenes: library names ../outside",
+                 "scenes: library mesh is a symlink out", "label: shipped library names /etc/passwd",
+                 "export graspnet1b: shipped library names /etc/passwd", "graspnet1b-dump: scene_id ../../../../outside",
+                 "assets import: --split ../evil")
+
+
+def outside_accesses(p: dict, cases, argv) -> dict:
+    """The crafted-path cases again under `strace -f`: every open of a file outside the roots their inputs
+    name (the sentinel files under OUTSIDE, the export's copy target), and any file the run left outside
+    its output. Without strace: skipped."""
+    if shutil.which("strace") is None:
+        return {"skipped": "no strace here"}
+    outside = Path(p["tmp"]) / "outside"
+    before = sorted(q.name for q in outside.iterdir())
+    opened, rows = 0, []
+    by_name = {c.name: c for c in cases}
+    for name in OUTSIDE_CASES:
+        log = Path(p["tmp"]) / "strace.log"
+        subprocess.run(["strace", "-f", "-qq", "-e", "trace=open,openat,creat,rename,renameat,renameat2,mkdir",
+                        "-o", str(log), *cli_argv(*argv(by_name[name], p))], env=env(), capture_output=True,
+                       text=True, check=False, timeout=900)
+        hits = [ln for ln in log.read_text(errors="replace").splitlines()
+                if str(outside) in ln and "ENOENT" not in ln]
+        opened += len(hits)
+        rows.append({"case": name, "syscalls_outside": len(hits), "examples": hits[:3]})
+    after = sorted(q.name for q in outside.iterdir())
+    copied = [str(q) for q in Path(p["tmp"]).rglob("*") if q.is_file() and not q.is_symlink()
+              and q.stat().st_size == len(b"a file outside every root\n") and q.parent != outside
+              and q.read_bytes() == b"a file outside every root\n"]
+    return {"cases": rows, "syscalls_outside": opened, "created_outside": sorted(set(after) - set(before)),
+            "copies_of_outside_files": copied, "evil_split_folder": (Path(p["tmp"]) / "evil").exists()}
+
+
+def driver_kills(tmp: Path, trials: int = 3) -> list[dict]:
+    """A Ray-backed `scenes` run's driver SIGKILLed with tasks in flight: what is written afterwards."""
+    from faults import kill_ray_driver_mid_run
+
+    rows = []
+    for k in range(trials):
+        r = kill_ray_driver_mid_run(tmp / f"driver-{k}")
+        rows.append({**r, "written_after_kill": len(r["added_after_kill"]) + len(r["changed_after_kill"])})
+    return rows
 
 
 def totals(doc: dict) -> dict:
@@ -444,10 +495,14 @@ def totals(doc: dict) -> dict:
         "clean_errors": bad.get("clean", 0),
         "tracebacks": bad.get("traceback", 0),
         "internal_errors": bad.get("internal", 0),
+        "wrong_exit_0": bad.get("ok", 0),
+        "syscalls_outside_a_root": doc.get("bad_inputs", {}).get("outside", {}).get("syscalls_outside"),
+        "driver_kills": len(doc.get("driver_kills", [])),
+        "written_after_driver_kill": sum(r["written_after_kill"] for r in doc.get("driver_kills", [])),
     }
 
 
-PHASES = ("crash", "kills", "writers", "bad")
+PHASES = ("crash", "kills", "writers", "driver", "bad")
 
 
 def main() -> None:
@@ -481,6 +536,9 @@ def main() -> None:
             save()
         if "writers" in phases:
             doc["two_writers"] = two_writers(tmp)
+            save()
+        if "driver" in phases:
+            doc["driver_kills"] = driver_kills(tmp)
             save()
         if "bad" in phases:
             doc["bad_inputs"] = bad_inputs(tmp)

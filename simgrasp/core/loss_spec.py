@@ -114,7 +114,8 @@ def resolve_loss(name: str, params: Mapping[str, Any] | None = None, noisy_delta
             except (TypeError, ValueError):
                 ok = False
             if not ok:
-                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a finite number for {key!r}")
+                raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a number for {key!r} "
+                                 "(finite: no nan or inf)")
         if isinstance(default, str) and not isinstance(value, str):
             raise InputError(f"--loss-param {key}={value!r}: loss {name!r} takes a name for {key!r}")
     if noisy_delta is not None and name not in ROBUST_VARIANTS:

@@ -144,15 +144,15 @@ _DUMP = ("export", "--format", "graspnet1b-dump", "--dump", "{dump}", "--out", "
 # Trust boundaries: paths out of a folder, files that differ from their manifest, config files, ranges.
 TRUST_CASES: tuple[Case, ...] = (
     Case("scenes: library names /etc/passwd", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
-                                               "{lib_abs}", "--out", "{tmp}/p1"), ("/etc/passwd", "absolute")),
+                                               "{lib_abs}", "--out", "{tmp}/p1"), ("{abs_target}", "absolute")),
     Case("scenes: library names ../outside", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
                                               "{lib_up}", "--out", "{tmp}/p2"), ("../outside/secret.txt", "leaves")),
     Case("scenes: library mesh is a symlink out", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
-                                                   "{lib_link}", "--out", "{tmp}/p3"), ("/etc/passwd", "outside")),
+                                                   "{lib_link}", "--out", "{tmp}/p3"), ("{abs_target}", "outside")),
     Case("label: shipped library names /etc/passwd", ("label", "{shipped}", "--physics-budget", "0",
-                                                      "--overwrite"), ("/etc/passwd", "absolute")),
+                                                      "--overwrite"), ("{abs_target}", "absolute")),
     Case("export graspnet1b: shipped library names /etc/passwd", ("export", "{shipped}", "--format", "graspnet1b",
-                                                                  "--out", "{tmp}/gn1"), ("/etc/passwd",)),
+                                                                  "--out", "{tmp}/gn1"), ("{abs_target}",)),
     Case("label: edited scene.json", ("label", "{edited_scene}", "--physics-budget", "0"),
          ("scene.json", "differs", "shard.json", "simgrasp scenes")),
     Case("label: truncated shard.json", ("label", "{trunc_shard}", "--physics-budget", "0"),
@@ -347,14 +347,15 @@ CASES: tuple[Case, ...] = (
 ) + TRUST_CASES
 
 
-def extra_inputs(p: dict[str, str]) -> None:
-    """Inputs some cases need beyond `prepare` (kept apart so `prepare` stays readable)."""
+def extra_inputs(p: dict[str, str], absolute: str = "/etc/passwd") -> None:
+    """Inputs some cases need beyond `prepare` (kept apart so `prepare` stays readable); `absolute`: the
+    file outside every root that crafted manifests name (the campaign names a sentinel it watches)."""
     tmp = Path(p["tmp"])
     (tmp / "nosplit.toml").write_text(TINY_TOML.replace('split = "seen"', 'split = "kitchen"'))
     import trimesh
 
     trimesh.creation.box((0.05, 0.04, 0.03)).export(tmp / "box.obj")
-    trust_inputs(p)
+    trust_inputs(p, absolute)
 
 
 def _craft_manifest(lib: Path, visual: str) -> None:
@@ -364,12 +365,15 @@ def _craft_manifest(lib: Path, visual: str) -> None:
     (lib / "manifest.json").write_text(json.dumps(m))
 
 
-def trust_inputs(p: dict[str, str]) -> None:
+def trust_inputs(p: dict[str, str], absolute: str = "/etc/passwd") -> None:
     """Crafted files that name paths outside their folder, files that differ from their manifest, config
     files no parser should choke on, and settings beyond their ranges."""
     tmp = Path(p["tmp"])
+    p["abs_target"] = absolute
+    (tmp / "outside").mkdir(exist_ok=True)
+    (tmp / "outside" / "secret.txt").write_text("a file outside every root\n")
     # Libraries whose manifest names a file outside the library, and one whose mesh is a symlink out.
-    for key, visual in (("lib_abs", "/etc/passwd"), ("lib_up", "../outside/secret.txt")):
+    for key, visual in (("lib_abs", absolute), ("lib_up", "../outside/secret.txt")):
         shutil.copytree(REPO_LIBRARY, tmp / key)
         _craft_manifest(tmp / key, visual)
         p[key] = str(tmp / key)
@@ -377,7 +381,7 @@ def trust_inputs(p: dict[str, str]) -> None:
     m = json.loads((tmp / "lib_link" / "manifest.json").read_text())
     victim = tmp / "lib_link" / m["objects"][0]["visual_mesh"]
     victim.unlink()
-    victim.symlink_to("/etc/passwd")
+    victim.symlink_to(absolute)
     p["lib_link"] = str(tmp / "lib_link")
     # A labelled dataset shipped with its own library, the library's manifest then crafted: label and
     # export must not read (or copy) /etc/passwd.
@@ -388,7 +392,7 @@ def trust_inputs(p: dict[str, str]) -> None:
     assert r.returncode == 0, r.stderr[-3000:]
     r = run_cli("label", ship / "ds", "--physics-budget", "0", "--no-progress")
     assert r.returncode == 0, r.stderr[-3000:]
-    _craft_manifest(ship / "lib", "/etc/passwd")
+    _craft_manifest(ship / "lib", absolute)
     p["shipped"] = str(ship / "ds")
     # Scene shards and label records that differ from what their manifests say.
     s1 = "scenes/scene_00000"

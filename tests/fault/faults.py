@@ -203,3 +203,57 @@ def classify(proc: subprocess.CompletedProcess) -> str:
     if proc.returncode == 70:
         return "internal"
     return "clean" if len(error_lines(proc.stderr)) == 1 else "other"
+
+
+# --- a distributed run's driver killed -------------------------------------------------------------
+
+
+def _snapshot(root: Path) -> dict[str, int | None]:
+    """{path: mtime} of every file under `root` (folders: None; removing an entry changes a folder's mtime,
+    and removing is no write)."""
+    out: dict[str, int | None] = {}
+    for p in root.rglob("*"):
+        try:
+            st = p.lstat()
+            out[p.relative_to(root).as_posix()] = None if p.is_dir() else st.st_mtime_ns
+        except FileNotFoundError:
+            pass  # removed while listing (an aborted task's temporary)
+    return out
+
+
+def _final(rel: str) -> bool:
+    return ".tmp-" not in rel
+
+
+def kill_ray_driver_mid_run(tmp_path: Path, wait_s: float = 8.0) -> dict:
+    """SIGKILL `simgrasp scenes --backend ray --workers 2`'s process group once two shards are in place;
+    what was created or changed in the dataset in the `wait_s` after the kill."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY_TOML)
+    out = tmp_path / "ds"
+    proc = subprocess.Popen(cli_argv("scenes", "--config", cfg, "--count", "40", "--out", out, "--backend", "ray",
+                                     "--workers", "2", "--no-progress"),
+                            env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            shards = [p for p in (out / "scenes").glob("scene_*") if _final(p.name)] if (out / "scenes").is_dir() else []
+            if len(shards) >= 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read()[-2000:]}"
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        at_kill = _snapshot(out)
+        time.sleep(wait_s)  # orphaned tasks used to rename shards into place up to 1.6 s after the kill
+        later = _snapshot(out)
+        return {"shards_at_kill": sum(1 for r in at_kill if r.startswith("scenes/scene_") and "/" not in r[7:]
+                                      and _final(r)),
+                "added_after_kill": sorted(r for r in later if r not in at_kill),
+                "changed_after_kill": sorted(r for r in later if r in at_kill and later[r] != at_kill[r]
+                                             and not r.endswith(".simgrasp.lock")),
+                "temporaries_left": sorted(r for r in later if not _final(r))}
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()

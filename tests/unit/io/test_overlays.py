@@ -11,6 +11,7 @@ import pytest
 
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.io import overlays as ov
+from simgrasp.io.hashing import sha256_file
 from simgrasp.io.labels import LABEL_SEMANTICS, LABELS_JSON, LABELS_META, LABELS_NPZ, LABELS_SCHEMA_VERSION
 
 
@@ -31,7 +32,8 @@ def fake_dataset(tmp_path):
         shard.mkdir(parents=True)
         (shard / LABELS_NPZ).write_bytes(f"labels {sid}".encode())
         (shard / LABELS_JSON).write_text(json.dumps({"label_schema_version": LABELS_SCHEMA_VERSION,
-                                                               "label_semantics": LABEL_SEMANTICS}))
+                                                               "label_semantics": LABEL_SEMANTICS,
+                                                               "labels_npz_sha256": sha256_file(shard / LABELS_NPZ)}))
     (root / LABELS_META).write_text("{}")
     return root
 
