@@ -292,12 +292,18 @@ def replace_directory(staged: Path, dest: Path, keep_backup: bool = False) -> Pa
 
 def verify_tree(root: Path, expected: Mapping[str, str]) -> list[str]:
     """Relative paths of `expected` ({relpath: sha256}) whose file under `root` is missing or differs."""
+    from simgrasp.core.errors import InputError
     from simgrasp.io.hashing import sha256_file
+    from simgrasp.io.paths import inside
 
     root = Path(root)
     bad = []
     for rel, digest in sorted(expected.items()):
-        p = root / rel
+        try:
+            p = inside(root, rel, "manifest")
+        except InputError:
+            bad.append(rel)  # a name outside the folder is never read: the version does not match
+            continue
         if not p.is_file() or sha256_file(p) != digest:
             bad.append(rel)
     return bad
