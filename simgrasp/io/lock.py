@@ -305,8 +305,11 @@ def check_fences() -> None:
         except OSError:
             _lost(lf, "its lock file is gone")
         try:
-            if _holder(fd).get("token") != token:
+            holder = _holder(fd)
+            if holder.get("token") != token:
                 _lost(lf, "another run holds its lock now")
+            if holder.get("host") != socket.gethostname():
+                continue  # flock may not reach across hosts (network filesystems): the token check only
             try:
                 fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
             except BlockingIOError:
