@@ -52,12 +52,17 @@ def label_png(segmentation: np.ndarray, graspnet_ids: np.ndarray) -> np.ndarray:
 
 
 def meta_mat_bytes(cls_indexes: np.ndarray, poses_camera: np.ndarray, K: np.ndarray, factor_depth: float) -> bytes:
-    """meta/NNNN.mat: `cls_indexes` (n, 1) (GraspNet id + 1, the label image's values), `poses` (3, 4, n)
-    T_camera_object, `intrinsic_matrix` (3, 3), `factor_depth` (1, 1)."""
+    """meta/NNNN.mat with the dtypes and shapes of GraspNet-1Billion's own frames (graspnet-baseline's
+    example meta.mat): `cls_indexes` (1, n) int64 (GraspNet id + 1, the label image's values), `poses`
+    (3, 4, n) float32 T_camera_object, `intrinsic_matrix` (3, 3) float64, `factor_depth` (1, 1) float64.
+
+    float32 poses matter: graspnet-baseline's `process_grasp_labels` multiplies them with float32 label
+    points in torch, which refuses mixed dtypes. Full-precision poses are in annotations/NNNN.xml."""
     import scipy.io
 
     poses = np.ascontiguousarray(np.transpose(np.asarray(poses_camera, dtype=np.float64)[:, :3, :4], (1, 2, 0)))
-    doc = {"cls_indexes": np.asarray(cls_indexes, dtype=np.float64).reshape(-1, 1), "poses": poses,
+    doc = {"cls_indexes": np.asarray(cls_indexes, dtype=np.int64).reshape(1, -1),
+           "poses": poses.astype(np.float32),
            "intrinsic_matrix": np.asarray(K, dtype=np.float64), "factor_depth": np.array([[float(factor_depth)]])}
     buf = io.BytesIO()
     scipy.io.savemat(buf, doc, do_compression=False)

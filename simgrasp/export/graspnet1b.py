@@ -59,6 +59,7 @@ from simgrasp.io.atomic import atomic_directory, atomic_write_bytes, atomic_writ
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.hashing import sha256_bytes
 from simgrasp.io.labels import LabelDataset, SceneLabels
+from simgrasp.io.lock import LOCK_NAME
 from simgrasp.io.meta import artifact_meta, config_to_dict
 
 log = logging.getLogger(__name__)
@@ -135,7 +136,8 @@ def _write_once(path: Path, data: bytes, what: str) -> None:
 def _read_export_meta(out: Path) -> dict[str, Any] | None:
     p = out / EXPORT_META
     if not p.is_file():
-        if out.is_dir() and any(out.iterdir()):
+        # The command line's output guard holds OUT/.simgrasp.lock while this runs: that file is not content.
+        if out.is_dir() and any(p.name != LOCK_NAME for p in out.iterdir()):
             raise DatasetError(f"{out} is not empty and holds no {EXPORT_META}; choose a new --out")
         return None
     meta = json.loads(p.read_text())
