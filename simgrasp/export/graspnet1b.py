@@ -16,7 +16,8 @@ What graspnet-baseline's `GraspNetDataset` / `load_grasp_labels` and graspnetAPI
     OUT/tolerance/OOO_tolerance.npy                   # (Np, V, A, D), generate_tolerance_label.py's rule
     OUT/collision_label/scene_NNNN/collision_labels.npz  # arr_i (Np, V, A, D) bool per object i of the scene
     OUT/scene_label/scene_NNNN/labels.npz             # per-scene labels (scene label mode only, below)
-    OUT/models/OOO/nontextured.ply, textured.obj      # the collision mesh the labels were computed on
+    OUT/models/OOO/nontextured.ply, textured.obj, textured.sdf  # the collision mesh the labels were computed
+                                                      # on: dense cloud, mesh, signed distance (export.models)
     OUT/splits.json, OUT/simgrasp_export.json         # GraspNet scene ids per split; what was exported
 
 Object ids OOO are the object's index in its library's manifest (stable across exports of one library);
@@ -65,7 +66,7 @@ from simgrasp.io.meta import artifact_meta, config_to_dict
 log = logging.getLogger(__name__)
 
 EXPORT_KIND = "graspnet1b-export"
-EXPORT_SCHEMA_VERSION = 1
+EXPORT_SCHEMA_VERSION = 2
 EXPORT_META = "simgrasp_export.json"
 SCENE_RECORD = "simgrasp.json"
 # graspnet-baseline's and graspnetAPI's scene id blocks: split -> [first, end)
@@ -87,6 +88,8 @@ class GraspNet1BConfig:
     factor_depth: float = 1000.0  # depth PNG units per metre (GraspNet: millimetres)
     first_id: int | None = None  # first GraspNet scene id (default: the split's next free id)
     scene_ids: tuple[int, ...] | None = None  # simgrasp scene ids to export (default: every labelled scene)
+    model_spacing: float = 0.001  # m: models/OOO/nontextured.ply holds a surface sample per model_spacing^2
+    sdf_dim: int = 100  # models/OOO/textured.sdf cells per axis (dex-net's default)
     mu_thresh: float = 0.55  # tolerance labels: generate_tolerance_label.py's defaults
     pos_ratio_thresh: float = 0.8
 
@@ -221,13 +224,16 @@ def _object_files(out: Path, gid: int, arrays: GraspNetArrays, mode: str, config
         label = npz_bytes({"points": arrays.points, "simgrasp_scene_labels": np.array(True)})
     _write_once(out / "grasp_label" / f"{gid:03d}_labels.npz", label, f"grasp labels of {name}")
     mdir = out / "models" / f"{gid:03d}"
-    if not (mdir / "nontextured.ply").is_file():
+    if not (mdir / "textured.sdf").is_file():  # written last: its presence means the model folder is whole
         import trimesh
+
+        from simgrasp.export import models
 
         rec = library.get(name)
         mesh = trimesh.load(library.path(rec.collision_mesh), force="mesh", process=False)
-        atomic_write_bytes(mdir / "nontextured.ply", mesh.export(file_type="ply"))  # type: ignore[call-arg]  # trimesh returns bytes when no file object is given
-        atomic_write_bytes(mdir / "textured.obj", library.path(rec.visual_mesh).read_bytes())
+        atomic_write_bytes(mdir / "nontextured.ply", models.model_ply_bytes(mesh, config.model_spacing))
+        atomic_write_bytes(mdir / "textured.obj", models.mesh_obj_bytes(mesh))
+        atomic_write_bytes(mdir / "textured.sdf", models.sdf_file_bytes(*models.sdf_grid(mesh, config.sdf_dim)))
 
 
 def _scene_labels(L: SceneLabels, dataset: Path, sid: int, config: GraspNet1BConfig) -> list[GraspNetArrays]:
@@ -339,6 +345,7 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     first = ldset.labels(want[0]) if want else None
     layout = {"library_hash": library.hash, "camera": config.camera, "label_mode": config.label_mode,
               "factor_depth": config.factor_depth,
+              "models": {"spacing": config.model_spacing, "sdf_dim": config.sdf_dim},
               "grid": None if first is None else {"views": len(first.views), "angles": len(first.angles),
                                                   "depths": [float(d) for d in first.depths]}}
     meta = _read_export_meta(out)
