@@ -68,13 +68,12 @@ def _scenes_toml(spec: str, base_dir: Path) -> Path:
         if not p.is_file():
             raise ConfigError(f"[dataset] scenes = {spec!r}: {p} does not exist")
         return p
-    repo = Path(__file__).resolve().parents[2] / "scenes" / f"{spec}.toml"
-    if not repo.is_file():
-        raise ConfigError(
-            f"[dataset] scenes = {spec!r}: no scenes/{spec}.toml; give a family (pile, packed, bin) "
-            "or a path to a scene-family TOML"
-        )
-    return repo
+    from simgrasp.scenes.families import resolve_family
+
+    try:
+        return resolve_family(spec)
+    except ConfigError as exc:
+        raise ConfigError(f"[dataset] scenes = {spec!r}: {exc}") from None
 
 
 def scenes_config(cfg: ExperimentConfig, split: str, count: int, seed: int) -> Any:

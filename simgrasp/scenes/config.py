@@ -181,7 +181,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     """Parse a TOML file, with errors that name the file."""
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"config file {p} does not exist; pass one of scenes/pile.toml, packed.toml, bin.toml")
+        raise ConfigError(f"config file {p} does not exist; check the path")
     try:
         return tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
@@ -189,5 +189,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
 
 
 def load_scene_config(path: str | Path) -> SceneConfig:
-    """Load a scene-family file such as `scenes/pile.toml`."""
-    return scene_config_from_dict(read_toml(path), source=str(path))
+    """Load a scene family: a TOML file, or a packaged family's name (`pile`; `simgrasp.scenes.families`)."""
+    from simgrasp.scenes.families import resolve_family
+
+    return scene_config_from_dict(read_toml(resolve_family(path)), source=str(path))

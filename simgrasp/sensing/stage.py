@@ -77,8 +77,11 @@ class ScenesStageConfig:
 
 def load_stage_config(path: str | Path, **overrides: Any) -> ScenesStageConfig:
     """A stage config from a scene-family TOML file ([views], [camera], [noise], [output] sections) plus
-    keyword overrides (count, seed, library, views=<int> for the view count, ...)."""
-    doc = read_toml(path)
+    keyword overrides (count, seed, library, views=<int> for the view count, ...). `path` may name a
+    packaged family (`pile`; `simgrasp.scenes.families.resolve_family`)."""
+    from simgrasp.scenes.families import resolve_family
+
+    doc = read_toml(resolve_family(path))
     src = str(path)
     scene = scene_config_from_dict(doc, source=src)
     try:

@@ -24,7 +24,6 @@ from typing import Annotated, Any, Literal
 
 from tyro.conf import arg
 
-from simgrasp.core.errors import InputError
 from simgrasp.stages.base import ParallelOptions, StageReport
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
 from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
@@ -32,7 +31,6 @@ from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 from simgrasp.stages.train import LossName, TrainInputs, TrainStageConfig, run_train
 
-REPO = Path(__file__).resolve().parents[2]
 Say = Callable[[str], None]
 
 
@@ -183,9 +181,9 @@ def run_demo(config: DemoConfig, inputs: DemoInputs, out: Path, *, progress: Say
         line = f"[demo {time.perf_counter() - t_start:6.0f} s] {msg}"
         (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(line)
 
-    family = inputs.family or REPO / "scenes" / "pile.toml"
-    if not family.is_file():
-        raise InputError(f"demo: no scene family file {family}; pass --family scenes/pile.toml")
+    from simgrasp.scenes.families import resolve_family
+
+    family = resolve_family(inputs.family or "pile")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     train_ds, tests, overlay, timings = _data(config, family, out, say)
