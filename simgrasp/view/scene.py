@@ -3,7 +3,8 @@
 Entities (world frame = simgrasp's: table top at z = 0, z up)::
 
     world/scene/<body>/g<k>          the scene's visual geoms as MuJoCo has them (meshes, table)
-    world/cameras/view_<v>           camera pose + pinhole (K), with its depth and segmentation images
+    world/cameras/view_<v>           camera pose + pinhole (K), with its RGB (MuJoCo render), depth and
+                                     segmentation images
     world/clouds/view_<v>            that view's point cloud, coloured by object (class ids: object id + 1)
     world/labels                     labelled grasps (gripper outlines) coloured by score or trial outcome
     world/planner/<name>             a planner's top-k on one view, coloured by rank (or outcome, executed)
@@ -85,10 +86,15 @@ def _log_grasps(rec: Any, path: str, grasps: GraspSet, rgb: np.ndarray, labels: 
                                   labels=[lab for lab in labels for _ in range(2)], show_labels=False), static=True)
 
 
-def _log_cameras(rec: Any, dset: Any, sid: int, n_objects: int, names: list[str], views: tuple[int, ...] | None) -> None:
+def _log_cameras(rec: Any, dset: Any, sid: int, spec: Any, library: Any, views: tuple[int, ...] | None) -> None:
     import rerun as rr
 
     from simgrasp.scenes.build import object_rgba
+    from simgrasp.sensing.camera import CameraConfig
+    from simgrasp.sensing.render import SceneRenderer, render_model
+
+    names = [o.name for o in spec.objects]
+    n_objects = len(names)
 
     ann = [rr.AnnotationInfo(id=0, label="table/background", color=(120, 120, 120))]
     ann += [rr.AnnotationInfo(id=i + 1, label=f"{i}: {names[i]}",
@@ -96,13 +102,20 @@ def _log_cameras(rec: Any, dset: Any, sid: int, n_objects: int, names: list[str]
     rec.log("world", rr.AnnotationContext(ann), static=True)
     v = dset.views(sid)
     n = len(v["T_world_camera"])
-    for k in (range(n) if views is None else [x for x in views if 0 <= x < n]):
+    shown = list(range(n)) if views is None else [x for x in views if 0 <= x < n]
+    # the dataset stores no colour: render it from the same camera, as the GraspNet export does
+    cam_cfg = CameraConfig(**dset.meta["config"]["camera"])
+    model, data = render_model(spec, library, cam_cfg)
+    with SceneRenderer(model, data, cam_cfg) as renderer:
+        rgb = {k: renderer.rgb(v["T_world_camera"][k]) for k in shown}
+    for k in shown:
         T = v["T_world_camera"][k]
         cam = f"world/cameras/view_{k}"
         h, w = v["depth"][k].shape
         rec.log(cam, rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
         rec.log(cam, rr.Pinhole(image_from_camera=v["K"], resolution=[w, h], camera_xyz=rr.ViewCoordinates.RDF),
                 static=True)
+        rec.log(f"{cam}/rgb", rr.Image(rgb[k]), static=True)
         rec.log(f"{cam}/depth", rr.DepthImage(v.get("depth_noisy", v["depth"])[k], meter=1.0), static=True)
         rec.log(f"{cam}/segmentation", rr.SegmentationImage(v["segmentation"][k].astype(np.int32) + 1), static=True)
         pts, ids = dset.cloud(sid, k)
@@ -201,6 +214,7 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
 
     from simgrasp.assets.library import Library
     from simgrasp.core.errors import DatasetError
+    from simgrasp.core.vocabulary import OUTCOMES
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.scenes.build import compile_scene
     from simgrasp.scenes.spec import SceneSpec
@@ -226,8 +240,7 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
     model, data = compile_scene(spec, library)
     mujoco.mj_forward(model, data)
     report["bodies"] = len(log_model(rec, model, data, "world/scene"))
-    names = [o.name for o in spec.objects]
-    _log_cameras(rec, dset, sid, len(names), names, config.views)
+    _log_cameras(rec, dset, sid, spec, library, config.views)
     shown: GraspSet | None = None
     if config.labels != "none":
         shown, rgb, labels = _labelled(root, sid, config)
@@ -241,7 +254,8 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
             rgb = np.array([SUCCESS_RGB if o == 0 else FAIL_RGB if o == 1 else UNKNOWN_RGB for o in outcome],
                            dtype=np.uint8).reshape(-1, 3)
             labels = [f"rank {k + 1}: {r}" for k, r in enumerate(reasons)]
-            report["outcomes"] = [int(o) for o in outcome]
+            report["outcomes"] = [OUTCOMES[int(o)] for o in outcome]
+            report["reasons"] = list(reasons)
         else:
             rgb = score_rgb(np.linspace(0.2, 1.2, max(len(shown), 1))[: len(shown)])  # rank 1 green
             labels = [f"rank {k + 1}, score {s:.3f}" for k, s in enumerate(shown.score)]

@@ -29,14 +29,23 @@ def test_view_writes_scene_clouds_labels_planner_and_trial(gn_dataset, tmp_path)
     cfg = SceneViewConfig(scene=0, planner="analytic", top_k=3, execute=True, trial=0, trial_fps=20.0)
     rep = view_scene(gn_dataset, cfg, save=rrd)
     assert rrd.is_file() and rep["planned"] == 3 and len(rep["outcomes"]) == 3 and rep["trial"]["frames"] > 10
+    assert set(rep["outcomes"]) <= {"success", "fail", "invalid"}  # names, not codes
     chunks = _chunks(rrd)
     paths = {c.entity_path for c in chunks}
     dset = SceneDataset(gn_dataset)
     n_views = len(dset.views(0)["K"])
     n_obj = len(dset.scene_json(0)["objects"])
     for v in range(n_views):
-        assert {f"/world/cameras/view_{v}", f"/world/cameras/view_{v}/depth", f"/world/cameras/view_{v}/segmentation",
+        assert {f"/world/cameras/view_{v}", f"/world/cameras/view_{v}/rgb", f"/world/cameras/view_{v}/depth",
+                f"/world/cameras/view_{v}/segmentation",
                 f"/world/clouds/view_{v}"} <= paths
+        rgb = next(c for c in chunks if c.entity_path == f"/world/cameras/view_{v}/rgb")
+        fmt = _column(rgb, "Image:format")[0][0]
+        h, w = dset.views(0)["depth"][v].shape
+        assert (fmt["height"], fmt["width"]) == (h, w)
+        img = np.asarray(_column(rgb, "Image:buffer")[0][0], dtype=np.uint8).reshape(h, w, 3)
+        seg = dset.views(0)["segmentation"][v]
+        assert img[seg >= 0].std() > 5 and not np.array_equal(img[seg >= 0].mean(0), img[seg < 0].mean(0))
         pts, ids = dset.cloud(0, v)
         c = next(c for c in chunks if c.entity_path == f"/world/clouds/view_{v}")
         assert len(_column(c, "Points3D:positions")[0]) == len(pts)
