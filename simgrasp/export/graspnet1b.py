@@ -69,10 +69,14 @@ EXPORT_KIND = "graspnet1b-export"
 EXPORT_SCHEMA_VERSION = 2
 EXPORT_META = "simgrasp_export.json"
 SCENE_RECORD = "simgrasp.json"
+PLACEHOLDER_KEY = "simgrasp_no_object"  # an empty label file of an id no exported object has (--size graspnet)
 # graspnet-baseline's and graspnetAPI's scene id blocks: split -> [first, end)
 GRASPNET_SPLITS = {"train": (0, 100), "test_seen": (100, 130), "test_similar": (130, 160), "test_novel": (160, 190)}
 AUTO_SPLIT = {"seen": "train", "similar": "test_similar", "novel": "test_novel"}
 CAMERAS = ("realsense", "kinect")  # graspnetAPI accepts only these camera names
+# What graspnet-baseline hard-codes (dataset/graspnet_dataset.py, train.py, models/graspnet.py): 256 images
+# of 1280 x 720 a scene, labels on 300 views x 12 angles x 4 depths, label files 000..087 without 018.
+GRASPNET_SIZE = {"views": 256, "width": 1280, "height": 720, "grid": (300, 12, 4), "objects": 88, "skipped_id": 18}
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,7 @@ class GraspNet1BConfig:
     factor_depth: float = 1000.0  # depth PNG units per metre (GraspNet: millimetres)
     first_id: int | None = None  # first GraspNet scene id (default: the split's next free id)
     scene_ids: tuple[int, ...] | None = None  # simgrasp scene ids to export (default: every labelled scene)
+    size: str = "any"  # "graspnet": refuse what graspnet-baseline's hard-coded sizes cannot read (GRASPNET_SIZE)
     model_spacing: float = 0.001  # m: models/OOO/nontextured.ply holds a surface sample per model_spacing^2
     sdf_dim: int = 100  # models/OOO/textured.sdf cells per axis (dex-net's default)
     mu_thresh: float = 0.55  # tolerance labels: generate_tolerance_label.py's defaults
@@ -105,6 +110,8 @@ class GraspNet1BConfig:
                              "an overlay or a physical/hybrid score needs --labels scene")
         if self.camera not in CAMERAS:
             raise InputError(f"--camera {self.camera!r}: graspnetAPI accepts {' or '.join(CAMERAS)}")
+        if self.size not in ("any", "graspnet"):
+            raise InputError(f"--size {self.size!r}: use any or graspnet")
         if not self.factor_depth > 0:
             raise InputError(f"--factor-depth {self.factor_depth}: must be > 0 (GraspNet: 1000)")
 
@@ -121,9 +128,59 @@ def graspnet1b_scene_name(graspnet_id: int) -> str:
     return f"scene_{int(graspnet_id):04d}"
 
 
-def library_object_ids(library: Library) -> dict[str, int]:
-    """GraspNet object id of every library object: its index in the manifest (sorted by name)."""
-    return {o.name: k for k, o in enumerate(library.objects)}
+def library_object_ids(library: Library, size: str = "any") -> dict[str, int]:
+    """GraspNet object id of every library object: its index in the manifest (sorted by name). At
+    `size="graspnet"` the id graspnet-baseline skips (18: `if i == 18: continue`) is left out, so every
+    object it loads has labels: index k gets id k + (k >= 18)."""
+    skip = GRASPNET_SIZE["skipped_id"] if size == "graspnet" else None
+    return {o.name: k + (skip is not None and k >= skip) for k, o in enumerate(library.objects)}
+
+
+def _check_graspnet_size(dset: SceneDataset, first: SceneLabels | None, specs: dict[int, Any],
+                         splits: dict[int, str], obj_ids: dict[str, int], root: Path) -> None:
+    """--size graspnet: the dataset has graspnet-baseline's image count, resolution and grid, and every
+    object of a training scene has an id its load_grasp_labels reads (0..87)."""
+    cam, n_views = dset.meta["config"]["camera"], dset.meta["config"]["views"]["count"]
+    want = GRASPNET_SIZE
+    if (n_views, cam["width"], cam["height"]) != (want["views"], want["width"], want["height"]):
+        raise InputError(f"--size graspnet: {root} has {n_views} images of {cam['width']} x {cam['height']} a scene; "
+                         "graspnet-baseline reads 256 of 1280 x 720: generate with --config graspnet")
+    if first is not None and (len(first.views), len(first.angles), len(first.depths)) != want["grid"]:
+        raise InputError(f"--size graspnet: {root} is labelled on {len(first.views)} x {len(first.angles)} x "
+                         f"{len(first.depths)}; graspnet-baseline hard-codes 300 x 12 x 4: label with --grid graspnet")
+    for sid, spec in specs.items():
+        if splits[sid] != "train":
+            continue  # test scenes are read without labels (test.py: load_label=False)
+        high = [o.name for o in spec.objects if obj_ids[o.name] >= want["objects"]]
+        if high:
+            raise InputError(f"--size graspnet: training scene {sid} holds {high[0]} (GraspNet id "
+                             f"{obj_ids[high[0]]}); graspnet-baseline loads labels of ids 0..87 only: build the "
+                             "library with at most 87 objects, or export without --size graspnet")
+
+
+def _placeholder_labels(out: Path, grid: dict[str, Any]) -> list[int]:
+    """Empty label and tolerance files for the ids 0..87 no exported object has, so that graspnet-baseline's
+    load_grasp_labels (which opens every one) runs; no scene holds such an id. Returns the ids written."""
+    V, A, D = grid["views"], grid["angles"], len(grid["depths"])
+    done = []
+    for gid in range(GRASPNET_SIZE["objects"]):
+        label_path = out / "grasp_label" / f"{gid:03d}_labels.npz"
+        if gid == GRASPNET_SIZE["skipped_id"] or label_path.is_file():
+            continue
+        atomic_write_bytes(out / "tolerance" / f"{gid:03d}_tolerance.npy",
+                           files.npy_bytes(np.zeros((0, V, A, D), dtype=np.float32)))
+        atomic_write_bytes(label_path, npz_bytes({
+            "points": np.zeros((0, 3), np.float32), "offsets": np.zeros((0, V, A, D, 3), np.float32),
+            "scores": np.zeros((0, V, A, D), np.float32), PLACEHOLDER_KEY: np.array(True)}))
+        done.append(gid)
+    return done
+
+
+def _is_placeholder(path: Path) -> bool:
+    if not path.is_file():
+        return False
+    with np.load(path, allow_pickle=False) as z:
+        return PLACEHOLDER_KEY in z.files
 
 
 def _write_once(path: Path, data: bytes, what: str) -> None:
@@ -158,9 +215,9 @@ def _check_compatible(meta: dict[str, Any], layout: dict[str, Any], out: Path) -
 
 
 def _assign_ids(meta: dict[str, Any] | None, source: str, scenes: list[tuple[int, str]],
-                first_id: int | None) -> dict[int, int]:
+                first_id: int | None, size: str = "any") -> dict[int, int]:
     """GraspNet id of each (simgrasp scene id, split): the id it already has (a rerun), else the next free
-    id of its split's block (or from `first_id`)."""
+    id of its split's block (or from `first_id`). At size "graspnet" an id past the block is refused."""
     used: dict[int, str] = {}
     had: dict[tuple[int, str], int] = {}
     for rec in (meta or {}).get("scenes", {}).values():
@@ -175,6 +232,10 @@ def _assign_ids(meta: dict[str, Any] | None, source: str, scenes: list[tuple[int
         gid = GRASPNET_SPLITS[split][0] if first_id is None else first_id
         while gid in used:
             gid += 1
+        lo, hi = GRASPNET_SPLITS[split]
+        if size == "graspnet" and not lo <= gid < hi:
+            raise InputError(f"--size graspnet: split {split} holds GraspNet scenes {lo}..{hi - 1} and this export "
+                             f"would put a scene at {gid}; export at most {hi - lo} {split} scenes (--scenes)")
         used[gid] = split
         out[sid] = gid
     return out
@@ -212,6 +273,9 @@ def _render_rgb(spec: Any, library: Library, camera_cfg: dict[str, Any], T_wc: n
 def _object_files(out: Path, gid: int, arrays: GraspNetArrays, mode: str, config: GraspNet1BConfig,
                   library: Library, name: str) -> None:
     """grasp_label, tolerance and model files of one object (written once, identical on every export)."""
+    if _is_placeholder(out / "grasp_label" / f"{gid:03d}_labels.npz"):  # an object of this id arrives now
+        (out / "tolerance" / f"{gid:03d}_tolerance.npy").unlink(missing_ok=True)
+        (out / "grasp_label" / f"{gid:03d}_labels.npz").unlink()
     if mode == "object":
         label = npz_bytes({"points": arrays.points, "offsets": arrays.offsets, "scores": arrays.scores})
         tol_path = out / "tolerance" / f"{gid:03d}_tolerance.npy"
@@ -315,10 +379,13 @@ def _export_scene(out: Path, root: Path, dset: SceneDataset, ldset: LabelDataset
     _write_scene(out, int(rec["graspnet_id"]), dset, sid, spec, library, arrays, ids, config, rec)
 
 
-def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BConfig = GraspNet1BConfig()
-                      ) -> dict[str, Any]:
+def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BConfig = GraspNet1BConfig(),
+                      progress: bool = False) -> dict[str, Any]:
     """Export the labelled scenes of `dataset` into GraspNet-1Billion directory `out` (created, or added to:
-    several datasets, e.g. a train set and test sets, go into one directory). Returns the export record."""
+    several datasets, e.g. a train set and test sets, go into one directory). Returns the export record.
+    `progress`: a bar of scenes on stderr."""
+    from simgrasp.core.progress import stage_bar
+
     from simgrasp.labels.stage import scenes_dataset_hash
     from simgrasp.scenes.spec import SceneSpec
 
@@ -341,11 +408,11 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     unlabelled = sorted(set(dset.scene_ids) - set(labelled)) if config.scene_ids is None else []
     if unlabelled:
         log.warning("%s: %d accepted scenes without labels are not exported: %s", root, len(unlabelled), unlabelled[:5])
-    obj_ids = library_object_ids(library)
+    obj_ids = library_object_ids(library, config.size)
     first = ldset.labels(want[0]) if want else None
     layout = {"library_hash": library.hash, "camera": config.camera, "label_mode": config.label_mode,
               "factor_depth": config.factor_depth,
-              "models": {"spacing": config.model_spacing, "sdf_dim": config.sdf_dim},
+              "models": {"spacing": config.model_spacing, "sdf_dim": config.sdf_dim}, "size": config.size,
               "grid": None if first is None else {"views": len(first.views), "angles": len(first.angles),
                                                   "depths": [float(d) for d in first.depths]}}
     meta = _read_export_meta(out)
@@ -354,13 +421,16 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     source = scenes_dataset_hash(root)
     specs = {sid: SceneSpec.from_json(dset.scene_json(sid)) for sid in want}
     splits = {sid: _split_of(config, specs[sid].split, sid) for sid in want}
-    gids = _assign_ids(meta, source, [(sid, splits[sid]) for sid in want], config.first_id)
+    if config.size == "graspnet":
+        _check_graspnet_size(dset, first, specs, splits, obj_ids, root)
+    gids = _assign_ids(meta, source, [(sid, splits[sid]) for sid in want], config.first_id, config.size)
     out.mkdir(parents=True, exist_ok=True)
     records = dict((meta or {}).get("scenes", {}))
     doc = None
     if meta is None:  # claim the directory first: a kill before the first scene leaves it resumable
         meta = _write_export_meta(out, None, {}, layout, config, root, source, 0)
         meta["exports"] = []
+    bar = stage_bar(len(want), "export", "scene", progress)
     for sid in want:
         name = graspnet1b_scene_name(gids[sid])
         rec = {"source": source, "dataset": str(root.resolve()), "scene_id": int(sid), "graspnet_id": gids[sid],
@@ -369,12 +439,17 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
                "objects": {str(obj_ids[o.name]): o.name for o in specs[sid].objects}}
         if _scene_done(out / "scenes" / name, rec):  # a rerun after a kill resumes here
             records[name] = json.loads((out / "scenes" / name / SCENE_RECORD).read_text())
+            bar.update(1)
             continue
         _export_scene(out, root, dset, ldset, sid, specs[sid], library, obj_ids, config, first, rec)  # type: ignore[arg-type]  # labels are read for every exported scene (ldset is set)
         records[name] = rec
         # The directory's record after every scene: a killed export leaves a consistent, resumable directory.
         doc = _write_export_meta(out, meta, records, layout, config, root, source, len(want))
         log.info("exported scene %d of %s as %s (%s)", sid, root, name, splits[sid])
+        bar.update(1)
+    bar.close()
+    if config.size == "graspnet" and layout["grid"] is not None:
+        _placeholder_labels(out, layout["grid"])
     return doc if doc is not None else _write_export_meta(out, meta, records, layout, config, root, source, len(want))
 
 
@@ -385,6 +460,9 @@ def _write_export_meta(out: Path, meta: dict[str, Any] | None, records: dict[str
     for rec in records.values():
         by_split.setdefault(rec["split"], []).append(int(rec["graspnet_id"]))
     split_doc = {s: sorted(v) for s, v in sorted(by_split.items())}
+    # how full each of graspnet-baseline's fixed scene blocks is (its loaders open every id of a block)
+    blocks = {s: {"scenes": sum(lo <= g < hi for g in split_doc.get(s, [])), "of": hi - lo}
+              for s, (lo, hi) in GRASPNET_SPLITS.items()}
     atomic_write_json(out / "splits.json", split_doc)
     objects = dict((meta or {}).get("objects", {}))
     for rec in records.values():
@@ -392,7 +470,7 @@ def _write_export_meta(out: Path, meta: dict[str, Any] | None, records: dict[str
     this = {"dataset": str(root.resolve()), "source": source, "config": config_to_dict(config), "scenes": n_scenes}
     exports = [e for e in (meta or {}).get("exports", []) if e != this] + [this]  # a rerun is listed once
     doc = artifact_meta(EXPORT_KIND, config, None, source, schema_version=EXPORT_SCHEMA_VERSION,
-                        layout=layout, scenes=dict(sorted(records.items())), splits=split_doc,
+                        layout=layout, scenes=dict(sorted(records.items())), splits=split_doc, graspnet_blocks=blocks,
                         objects=dict(sorted(objects.items(), key=lambda kv: int(kv[0]))), exports=exports)
     atomic_write_json(out / EXPORT_META, doc)
     return doc

@@ -69,6 +69,11 @@ class ExportConfig:
     """graspnet1b: first GraspNet scene id (default: the split's next free)"""
     scenes: str | None = None
     """graspnet1b: comma-separated simgrasp scene ids (default: every labelled scene)"""
+    size: Literal["any", "graspnet"] = "any"
+    ("graspnet1b: graspnet: check that graspnet-baseline reads the export unmodified (256 images of 1280 x 720, "
+     "the 300 x 12 x 4 grid, scene ids inside its blocks, label files 000..087 without 018)")
+    no_progress: bool = False
+    """graspnet1b: no progress bar"""
     scene: int | None = None
     """graspgroup: scene id"""
     score: Literal["physical", "analytic", "hybrid"] | None = None
@@ -116,8 +121,8 @@ def run_export(config: ExportConfig, inputs: ExportInputs, out: ExportOutputs) -
     cfg = GraspNet1BConfig(split=config.split, overlay=config.overlay, score=config.score or "analytic",
                            labels=config.labels, camera=config.camera, rgb=not config.no_rgb,
                            factor_depth=config.factor_depth, first_id=config.first_id,
-                           scene_ids=int_list(config.scenes, "--scenes"))
-    full = export_graspnet1b(inputs.dataset, out.out, cfg)
+                           scene_ids=int_list(config.scenes, "--scenes"), size=config.size)
+    full = export_graspnet1b(inputs.dataset, out.out, cfg, progress=not config.no_progress)
     doc = {"out": str(out.out), "label_mode": full["layout"]["label_mode"], "splits": full["splits"],
-           "objects": len(full["objects"]), "grid": full["layout"]["grid"]}
+           "objects": len(full["objects"]), "grid": full["layout"]["grid"], "graspnet_blocks": full["graspnet_blocks"]}
     return ExportReport(lines=(json.dumps(doc, indent=2),), figures=doc)

@@ -23,7 +23,7 @@ def _cli(*args, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_repository_paths_are_the_packaged_files():
-    assert family_names() == ["bin", "packed", "pile"]
+    assert family_names() == ["bin", "graspnet", "packed", "pile"]
     for name in family_names():
         assert (ROOT / "scenes" / f"{name}.toml").resolve() == (FAMILY_DIR / f"{name}.toml").resolve()
 
@@ -46,5 +46,5 @@ def test_scenes_command_outside_the_repository(tmp_path):
         assert json.loads((tmp_path / f"d{k}" / "meta.json").read_text())["status"] == "complete"
     r = _cli("scenes", "--config", "scenes/heap.toml", "--count", "1", "--out", tmp_path / "bad", cwd=tmp_path)
     assert r.returncode == 2
-    assert "'scenes/heap.toml'" in r.stderr and "bin, packed, pile or a path" in r.stderr
+    assert "'scenes/heap.toml'" in r.stderr and "bin, graspnet, packed, pile or a path" in r.stderr
     assert "scenes/pile.toml, packed.toml" not in r.stderr

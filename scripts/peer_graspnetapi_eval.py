@@ -1,0 +1,137 @@
+"""graspnetAPI's own evaluator (`GraspNetEval.eval_scene`, and `eval_seen` when the 30 seen test scenes are
+there) beside simgrasp's analytic AP, on the same grasps of one planner, on a simgrasp GraspNet-1B export.
+
+    python scripts/peer_graspnetapi_eval.py --graspnetapi ~/src/graspnetAPI --export data/graspnet \
+        --dataset data/test_seen --planner analytic --out runs/peer_eval
+
+For every exported scene of --dataset and every one of its images (graspnetAPI's eval_scene reads 256),
+the planner plans on that view's cloud (`simgrasp.evaluate.planners.plan_view`, the cloud collision
+filter included, as `simgrasp evaluate` does); the grasps are
+
+* written as graspnet-baseline's test.py dump (`OUT/dump/scene_NNNN/<camera>/VVVV.npy`, camera frame),
+  which graspnetAPI's `eval_scene` reads and scores with its dex-net models (the export's
+  models/OOO/textured.obj and textured.sdf) and its 8 mm model clouds (nontextured.ply);
+* scored by simgrasp's `evaluate_view_ap` (exact geometry) in the world frame.
+
+graspnetAPI is imported from --graspnetapi (its source checkout; it is not a dependency of simgrasp). Its
+own imports must resolve in this interpreter (docs/interop.md: transforms3d, autolab_core, cvxopt,
+grasp_nms, ...). Its code predates NumPy 1.24, which removed the `np.int` / `np.float` / `np.bool` aliases its
+SDF and grasp code still use; they are set back to the builtins before it is imported.
+
+Writes OUT/results.json: per scene and overall AP, AP_0.8, AP_0.4 from both evaluators, and the time each took.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _import_graspnetapi(path: Path):
+    for alias, builtin in (("int", int), ("float", float), ("bool", bool)):
+        if alias not in np.__dict__:
+            setattr(np, alias, builtin)
+    sys.path.insert(0, str(path))
+    from graspnetAPI import GraspNetEval
+
+    return GraspNetEval
+
+
+def _summary(acc: np.ndarray) -> dict[str, float]:
+    """graspnetAPI's numbers from an accuracy array (..., 50, 6) over mu 0.2 ... 1.2 (percent)."""
+    a = np.asarray(acc, dtype=np.float64)
+    return {"AP": 100 * float(a.mean()), "AP_0.8": 100 * float(a[..., 3].mean()), "AP_0.4": 100 * float(a[..., 1].mean())}
+
+
+def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, camera: str,
+                  scenes: list[int] | None) -> dict:
+    """Plan every exported view, write the dump, score with simgrasp; returns per-scene records."""
+    from simgrasp.assets.library import Library
+    from simgrasp.core.transforms import invert_T
+    from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
+    from simgrasp.evaluate.config import APConfig
+    from simgrasp.evaluate.planners import Observation, SceneTruth, make_planner, plan_view
+    from simgrasp.io.dataset import SceneDataset
+    from simgrasp.io.grasps import save_graspgroup
+    from simgrasp.scenes.spec import SceneSpec
+
+    meta = json.loads((export / "simgrasp_export.json").read_text())
+    dset = SceneDataset(dataset)
+    lib = Library.load(dset.meta.get("library_root"))
+    planner = make_planner(planner_spec)
+    cfg = APConfig()
+    want = str(dataset.resolve())
+    recs = {}
+    for name, rec in sorted(meta["scenes"].items()):
+        if rec["dataset"] != want or (scenes is not None and int(rec["graspnet_id"]) not in scenes):
+            continue
+        sid = int(rec["scene_id"])
+        spec = SceneSpec.from_json(dset.scene_json(sid))
+        geom = SceneGeometry(spec, lib, cfg)
+        truth = SceneTruth(spec, lib, dataset)
+        views = dset.views(sid)
+        precision, n_grasps, t0 = [], 0, time.perf_counter()
+        for v in range(len(views["T_world_camera"])):
+            pts, _ = dset.cloud(sid, v)
+            T_wc = views["T_world_camera"][v]
+            planned = plan_view(planner, Observation(pts, T_wc, scene_id=sid, view=v), truth).grasps
+            precision.append(evaluate_view_ap(planned, geom, cfg).precision)
+            T_cw = invert_T(T_wc)
+            cam = type(planned)(planned.score, planned.width, planned.height, planned.depth,
+                                np.einsum("ij,njk->nik", T_cw[:3, :3], planned.rotation),
+                                planned.translation @ T_cw[:3, :3].T + T_cw[:3, 3], planned.object_id)
+            save_graspgroup(out / "dump" / name / camera / f"{v:04d}.npy", cam)
+            n_grasps += len(planned)
+        recs[name] = {"graspnet_id": int(rec["graspnet_id"]), "scene_id": sid, "views": len(precision),
+                      "grasps": n_grasps, "simgrasp": ap_summary(np.stack(precision), cfg.friction),
+                      "simgrasp_s": time.perf_counter() - t0, "precision": np.stack(precision)}
+        print(f"{name}: simgrasp AP {recs[name]['simgrasp']['AP']:.2f} over {len(precision)} views", flush=True)
+    if not recs:
+        raise SystemExit(f"{export} holds no scene exported from {dataset}")
+    return recs
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--graspnetapi", type=Path, required=True, help="graspnetAPI source checkout (its repo root)")
+    ap.add_argument("--export", type=Path, required=True, help="simgrasp export --format graspnet1b directory")
+    ap.add_argument("--dataset", type=Path, required=True, help="the simgrasp dataset those test scenes came from")
+    ap.add_argument("--planner", default="analytic", help="analytic | random | RUN_DIR (a trained network)")
+    ap.add_argument("--camera", default="realsense")
+    ap.add_argument("--scenes", default=None, help="comma-separated GraspNet scene ids (default: every one)")
+    ap.add_argument("--proc", type=int, default=1, help="graspnetAPI eval_seen processes")
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args(argv)
+    GraspNetEval = _import_graspnetapi(a.graspnetapi)
+    scenes = None if a.scenes is None else [int(s) for s in a.scenes.split(",")]
+    recs = plan_and_dump(a.export, a.dataset, a.planner, a.out, a.camera, scenes)
+    ge = GraspNetEval(str(a.export), a.camera, split="custom")
+    for name, r in recs.items():
+        t0 = time.perf_counter()
+        acc = np.array(ge.eval_scene(r["graspnet_id"], str(a.out / "dump")))
+        r["graspnetapi"], r["graspnetapi_s"] = _summary(acc), time.perf_counter() - t0
+        r["graspnetapi_acc"] = acc
+        print(f"\n{name}: graspnetAPI AP {r['graspnetapi']['AP']:.2f}, simgrasp AP {r['simgrasp']['AP']:.2f}", flush=True)
+    doc: dict = {"planner": a.planner, "export": str(a.export), "dataset": str(a.dataset), "scenes": {}}
+    for name, r in recs.items():
+        doc["scenes"][name] = {k: v for k, v in r.items() if k not in ("precision", "graspnetapi_acc")}
+    doc["simgrasp"] = _summary(np.concatenate([r["precision"] for r in recs.values()]))
+    doc["graspnetapi"] = _summary(np.concatenate([r["graspnetapi_acc"] for r in recs.values()]))
+    seen = set(range(100, 130))
+    if seen <= {r["graspnet_id"] for r in recs.values()}:
+        _res, doc["graspnetapi_eval_seen_AP"] = ge.eval_seen(str(a.out / "dump"), proc=a.proc)
+        doc["graspnetapi_eval_seen_AP"] = 100 * float(doc["graspnetapi_eval_seen_AP"])
+    np.savez(a.out / "accuracy.npz", **{f"{n}_simgrasp": r["precision"] for n, r in recs.items()},
+             **{f"{n}_graspnetapi": r["graspnetapi_acc"] for n, r in recs.items()})
+    (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
+    print(json.dumps({k: doc[k] for k in ("simgrasp", "graspnetapi")}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
