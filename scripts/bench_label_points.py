@@ -31,10 +31,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simgrasp.assets.library import Library  # noqa: E402
-from simgrasp.candidates import CandidateConfig, label_scene_analytic  # noqa: E402
-from simgrasp.io.dataset import SceneDataset  # noqa: E402
-from simgrasp.scenes.spec import SceneSpec  # noqa: E402
+from simgrasp.assets.library import Library
+from simgrasp.candidates import CandidateConfig, label_scene_analytic
+from simgrasp.io.dataset import SceneDataset
+from simgrasp.scenes.spec import SceneSpec
 
 
 def main() -> int:
