@@ -76,7 +76,7 @@ AUTO_SPLIT = {"seen": "train", "similar": "test_similar", "novel": "test_novel"}
 CAMERAS = ("realsense", "kinect")  # graspnetAPI accepts only these camera names
 # What graspnet-baseline hard-codes (dataset/graspnet_dataset.py, train.py, models/graspnet.py): 256 images
 # of 1280 x 720 a scene, labels on 300 views x 12 angles x 4 depths, label files 000..087 without 018.
-GRASPNET_SIZE = {"views": 256, "width": 1280, "height": 720, "grid": (300, 12, 4), "objects": 88, "skipped_id": 18}
+GRASPNET_SIZE: dict[str, Any] = {"views": 256, "width": 1280, "height": 720, "grid": (300, 12, 4), "objects": 88, "skipped_id": 18}
 
 
 @dataclass(frozen=True)
@@ -447,8 +447,8 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
         log.info("exported scene %d of %s as %s (%s)", sid, root, name, splits[sid])
         bar.update(1)
     bar.close()
-    if config.size == "graspnet" and layout["grid"] is not None:
-        _placeholder_labels(out, layout["grid"])
+    if config.size == "graspnet" and first is not None:
+        _placeholder_labels(out, {"views": len(first.views), "angles": len(first.angles), "depths": first.depths})
     return doc if doc is not None else _write_export_meta(out, meta, records, layout, config, root, source, len(want))
 
 

@@ -47,7 +47,10 @@ def model_ply_bytes(mesh, spacing: float = DENSE_SPACING_M, seed: int = 0) -> by
     dense = dense_surface_points(mesh, spacing, seed)
     out = trimesh.Trimesh(np.concatenate([np.asarray(mesh.vertices, dtype=np.float64), dense]),
                           np.asarray(mesh.faces), process=False)
-    return out.export(file_type="ply")  # type: ignore[no-any-return]  # bytes when no file object is given
+    data = out.export(file_type="ply")
+    if not isinstance(data, bytes):  # trimesh returns bytes for a binary PLY when no file object is given
+        raise TypeError(f"trimesh PLY export gave {type(data).__name__}, not bytes")
+    return data
 
 
 def mesh_obj_bytes(mesh) -> bytes:
@@ -63,9 +66,9 @@ def signed_distance(mesh, points: np.ndarray) -> np.ndarray:
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
-                        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)))
-    q = o3d.core.Tensor(np.ascontiguousarray(points, dtype=np.float32))
+    scene.add_triangles(o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                        o3d.core.Tensor.from_numpy(np.ascontiguousarray(mesh.faces, dtype=np.uint32)))
+    q = o3d.core.Tensor.from_numpy(np.ascontiguousarray(points, dtype=np.float32))
     return np.asarray(scene.compute_signed_distance(q).numpy(), dtype=np.float64)
 
 
