@@ -11,7 +11,8 @@ filter included, as `simgrasp evaluate` does); the grasps are
 * written as graspnet-baseline's test.py dump (`OUT/dump/scene_NNNN/<camera>/VVVV.npy`, camera frame),
   which graspnetAPI's `eval_scene` reads and scores with its dex-net models (the export's
   models/OOO/textured.obj and textured.sdf) and its 8 mm model clouds (nontextured.ply);
-* scored by simgrasp's `evaluate_view_ap` (exact geometry) in the world frame.
+* scored by simgrasp's `evaluate_view_ap` (exact geometry) in the world frame, with its own contact rule
+  and with graspnetAPI's (`APConfig(contact_rule="graspnetapi")`), which isolates that one difference.
 
 graspnetAPI is imported from --graspnetapi (its source checkout; it is not a dependency of simgrasp). Its
 own imports must resolve in this interpreter (docs/interop.md: transforms3d, autolab_core, cvxopt,
@@ -27,6 +28,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -48,16 +50,23 @@ def _summary(acc: np.ndarray) -> dict[str, float]:
     return {"AP": 100 * float(a.mean()), "AP_0.8": 100 * float(a[..., 3].mean()), "AP_0.4": 100 * float(a[..., 1].mean())}
 
 
+def _moved(g, T: np.ndarray):
+    """GraspSet `g` with every grasp pose premultiplied by the rigid transform T (4, 4)."""
+    return type(g)(g.score, g.width, g.height, g.depth, np.einsum("ij,njk->nik", T[:3, :3], g.rotation),
+                   g.translation @ T[:3, :3].T + T[:3, 3], g.object_id)
+
+
 def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, camera: str,
-                  scenes: list[int] | None) -> dict:
-    """Plan every exported view, write the dump, score with simgrasp; returns per-scene records."""
+                  scenes: list[int] | None) -> Iterator[tuple[str, dict]]:
+    """Plan every exported view (or read the dump a killed run left), write the dump, score with simgrasp;
+    yields (scene name, record) one scene at a time."""
     from simgrasp.assets.library import Library
     from simgrasp.core.transforms import invert_T
     from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
     from simgrasp.evaluate.config import APConfig
     from simgrasp.evaluate.planners import Observation, SceneTruth, make_planner, plan_view
     from simgrasp.io.dataset import SceneDataset
-    from simgrasp.io.grasps import save_graspgroup
+    from simgrasp.io.grasps import load_graspgroup, save_graspgroup
     from simgrasp.scenes.spec import SceneSpec
 
     meta = json.loads((export / "simgrasp_export.json").read_text())
@@ -65,35 +74,50 @@ def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, cam
     lib = Library.load(dset.meta.get("library_root"))
     planner = make_planner(planner_spec)
     cfg = APConfig()
+    cfg_rule = APConfig(contact_rule="graspnetapi")  # graspnetAPI's contact rule, simgrasp's exact geometry
     want = str(dataset.resolve())
-    recs = {}
-    for name, rec in sorted(meta["scenes"].items()):
-        if rec["dataset"] != want or (scenes is not None and int(rec["graspnet_id"]) not in scenes):
-            continue
+    picked = [(name, rec) for name, rec in sorted(meta["scenes"].items())
+              if rec["dataset"] == want and (scenes is None or int(rec["graspnet_id"]) in scenes)]
+    if not picked:
+        raise SystemExit(f"{export} holds no scene exported from {dataset}")
+    for name, rec in picked:
         sid = int(rec["scene_id"])
         spec = SceneSpec.from_json(dset.scene_json(sid))
         geom = SceneGeometry(spec, lib, cfg)
         truth = SceneTruth(spec, lib, dataset)
         views = dset.views(sid)
-        precision, n_grasps, t0 = [], 0, time.perf_counter()
+        precision, precision_rule, n_grasps, t0 = [], [], 0, time.perf_counter()
         for v in range(len(views["T_world_camera"])):
-            pts, _ = dset.cloud(sid, v)
             T_wc = views["T_world_camera"][v]
-            planned = plan_view(planner, Observation(pts, T_wc, scene_id=sid, view=v), truth).grasps
+            f = out / "dump" / name / camera / f"{v:04d}.npy"
+            if f.is_file():  # a rerun resumes: the dump is the planner's output, read back to the world frame
+                planned = _moved(load_graspgroup(f), T_wc)
+            else:
+                pts, _ = dset.cloud(sid, v)
+                planned = plan_view(planner, Observation(pts, T_wc, scene_id=sid, view=v), truth).grasps
+                save_graspgroup(f, _moved(planned, invert_T(T_wc)))
             precision.append(evaluate_view_ap(planned, geom, cfg).precision)
-            T_cw = invert_T(T_wc)
-            cam = type(planned)(planned.score, planned.width, planned.height, planned.depth,
-                                np.einsum("ij,njk->nik", T_cw[:3, :3], planned.rotation),
-                                planned.translation @ T_cw[:3, :3].T + T_cw[:3, 3], planned.object_id)
-            save_graspgroup(out / "dump" / name / camera / f"{v:04d}.npy", cam)
+            precision_rule.append(evaluate_view_ap(planned, geom, cfg_rule).precision)
             n_grasps += len(planned)
-        recs[name] = {"graspnet_id": int(rec["graspnet_id"]), "scene_id": sid, "views": len(precision),
-                      "grasps": n_grasps, "simgrasp": ap_summary(np.stack(precision), cfg.friction),
-                      "simgrasp_s": time.perf_counter() - t0, "precision": np.stack(precision)}
-        print(f"{name}: simgrasp AP {recs[name]['simgrasp']['AP']:.2f} over {len(precision)} views", flush=True)
-    if not recs:
-        raise SystemExit(f"{export} holds no scene exported from {dataset}")
-    return recs
+        r = {"graspnet_id": int(rec["graspnet_id"]), "scene_id": sid, "views": len(precision), "grasps": n_grasps,
+             "simgrasp": ap_summary(np.stack(precision), cfg.friction),
+             "simgrasp_graspnetapi_contact_rule": ap_summary(np.stack(precision_rule), cfg.friction),
+             "simgrasp_s": time.perf_counter() - t0,
+             "precision": np.stack(precision)}
+        print(f"{name}: simgrasp AP {r['simgrasp']['AP']:.2f} over {len(precision)} views", flush=True)
+        yield name, r
+
+
+def _write(a: argparse.Namespace, recs: dict[str, dict]) -> dict:
+    doc: dict = {"planner": a.planner, "export": str(a.export), "dataset": str(a.dataset), "scenes": {}}
+    for name, r in recs.items():
+        doc["scenes"][name] = {k: v for k, v in r.items() if k not in ("precision", "graspnetapi_acc")}
+    doc["simgrasp"] = _summary(np.concatenate([r["precision"] for r in recs.values()]))
+    doc["graspnetapi"] = _summary(np.concatenate([r["graspnetapi_acc"] for r in recs.values()]))
+    np.savez(a.out / "accuracy.npz", **{f"{n}_simgrasp": r["precision"] for n, r in recs.items()},
+             **{f"{n}_graspnetapi": r["graspnetapi_acc"] for n, r in recs.items()})
+    (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
+    return doc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -109,26 +133,21 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     GraspNetEval = _import_graspnetapi(a.graspnetapi)
     scenes = None if a.scenes is None else [int(s) for s in a.scenes.split(",")]
-    recs = plan_and_dump(a.export, a.dataset, a.planner, a.out, a.camera, scenes)
     ge = GraspNetEval(str(a.export), a.camera, split="custom")
-    for name, r in recs.items():
+    recs: dict[str, dict] = {}
+    for name, r in plan_and_dump(a.export, a.dataset, a.planner, a.out, a.camera, scenes):
         t0 = time.perf_counter()
         acc = np.array(ge.eval_scene(r["graspnet_id"], str(a.out / "dump")))
-        r["graspnetapi"], r["graspnetapi_s"] = _summary(acc), time.perf_counter() - t0
-        r["graspnetapi_acc"] = acc
-        print(f"\n{name}: graspnetAPI AP {r['graspnetapi']['AP']:.2f}, simgrasp AP {r['simgrasp']['AP']:.2f}", flush=True)
-    doc: dict = {"planner": a.planner, "export": str(a.export), "dataset": str(a.dataset), "scenes": {}}
-    for name, r in recs.items():
-        doc["scenes"][name] = {k: v for k, v in r.items() if k not in ("precision", "graspnetapi_acc")}
-    doc["simgrasp"] = _summary(np.concatenate([r["precision"] for r in recs.values()]))
-    doc["graspnetapi"] = _summary(np.concatenate([r["graspnetapi_acc"] for r in recs.values()]))
-    seen = set(range(100, 130))
-    if seen <= {r["graspnet_id"] for r in recs.values()}:
-        _res, doc["graspnetapi_eval_seen_AP"] = ge.eval_seen(str(a.out / "dump"), proc=a.proc)
-        doc["graspnetapi_eval_seen_AP"] = 100 * float(doc["graspnetapi_eval_seen_AP"])
-    np.savez(a.out / "accuracy.npz", **{f"{n}_simgrasp": r["precision"] for n, r in recs.items()},
-             **{f"{n}_graspnetapi": r["graspnetapi_acc"] for n, r in recs.items()})
-    (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
+        r["graspnetapi"], r["graspnetapi_s"], r["graspnetapi_acc"] = _summary(acc), time.perf_counter() - t0, acc
+        print(f"\n{name}: graspnetAPI AP {r['graspnetapi']['AP']:.2f}, simgrasp AP {r['simgrasp']['AP']:.2f}",
+              flush=True)
+        recs[name] = r
+        _write(a, recs)  # after every scene: a long run killed midway keeps what it finished
+    doc = _write(a, recs)
+    if set(range(100, 130)) <= {r["graspnet_id"] for r in recs.values()}:
+        _res, ap_seen = ge.eval_seen(str(a.out / "dump"), proc=a.proc)
+        doc["graspnetapi_eval_seen_AP"] = 100 * float(ap_seen)
+        (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
     print(json.dumps({k: doc[k] for k in ("simgrasp", "graspnetapi")}, indent=2))
     return 0
 
