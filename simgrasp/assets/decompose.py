@@ -29,6 +29,7 @@ import numpy as np
 import trimesh
 
 from simgrasp.io.atomic import atomic_write_bytes, atomic_write_text
+from simgrasp.runtime.process import single_threaded_worker
 
 # Fields added after caches were first written enter the key only when set away from their default
 # (the default is what CoACD used before), so existing caches stay valid.
@@ -94,7 +95,7 @@ def _coacd_parts(vertices: np.ndarray, faces: np.ndarray, config: DecompositionC
 
 def _child(conn: Any, vertices: np.ndarray, faces: np.ndarray, config: DecompositionConfig) -> None:
     """Child-process entry point: CoACD's parts down the pipe (or the error's text)."""
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    single_threaded_worker()
     try:
         parts = _coacd_parts(vertices, faces, config)
         conn.send(("ok", (parts, time.process_time())))

@@ -58,8 +58,9 @@ class ExperimentReport:
 
 def _init_worker() -> None:
     """Worker start: OpenMP threads sleep when idle (set before torch loads), torch on one thread."""
-    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from simgrasp.runtime.process import single_threaded_worker
+
+    single_threaded_worker()
     import torch
 
     torch.set_num_threads(1)

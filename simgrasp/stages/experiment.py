@@ -4,7 +4,6 @@ resumes) the grid of an experiment file (experiments/*.toml): corruption x metho
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -45,7 +44,6 @@ class ExperimentStageReport(StageReport):
 
 def run_experiment(config: ExperimentStageConfig, inputs: ExperimentInputs, out: Path) -> ExperimentStageReport:
     """Run (or resume) the experiment file of `inputs` into `out`."""
-    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads (here or in a worker)
     from simgrasp.core.errors import InputError
     from simgrasp.experiment import load_experiment
     from simgrasp.experiment import run_experiment as run_grid

@@ -11,7 +11,6 @@ of it) holds:
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -107,7 +106,6 @@ def _corruption(config: StatsConfig, inputs: StatsInputs, name: str, lines: list
     cq: dict[str, Any] = corruption_stats(inputs.dataset, name)
     lines += [f"\ncorruption overlay {name!r}", format_corruption_stats(cq)]
     if cq["unit"] == "point-view" and not config.no_targets:
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
         from simgrasp.data.invariants import format_target_invariants, target_invariants
         from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
 

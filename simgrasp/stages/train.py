@@ -7,7 +7,6 @@ The fields carry tyro's markers (positional, repeated, aliases): metadata only, 
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,7 +103,6 @@ class TrainStageConfig:
 
     def train_config(self, corruption: str | None = None) -> TrainConfig:
         """The `TrainConfig` of this run (its checks: loss name and parameters, ranges); imports torch."""
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
         from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
         from simgrasp.train.config import TrainConfig
 

@@ -4,7 +4,7 @@ Owns `DEFAULT_THREADS`, `DEFAULT_LOADER_WORKERS`, `choose_threads` and `torch_th
 entry point that trains or infers with torch calls (`simgrasp train`, `simgrasp demo`, the network planner of `simgrasp
 evaluate`, `simgrasp.train.train`, the experiment runner). It lives on the learning side (the
 generation side never imports torch, not even inside a function). The wait policy itself is set by the
-package root (`simgrasp/__init__.py`), because OpenMP reads OMP_WAIT_POLICY once, when torch starts:
+package root (`simgrasp.runtime.process.apply_defaults`), because OpenMP reads OMP_WAIT_POLICY once, when torch starts:
 importing any simgrasp module before torch is enough.
 
 Why (figures: docs/benchmarks.md, "Threads on shared cores"): with OpenMP's default active waiting,
@@ -69,9 +69,9 @@ def torch_threads(threads: int | None = None) -> Iterator[int]:
 def _check_wait_policy() -> None:
     """Warn once when torch started before simgrasp could set OMP_WAIT_POLICY (then it spins)."""
     global _warned
-    import simgrasp
+    from simgrasp.runtime import process
 
-    if not _warned and getattr(simgrasp, "_TORCH_BEFORE_SIMGRASP", False) and simgrasp._OMP_POLICY_SET_HERE:
+    if not _warned and process.TORCH_BEFORE_SIMGRASP and process.WAIT_POLICY_SET_HERE:
         _warned = True
         log.warning("torch was imported before simgrasp, so OMP_WAIT_POLICY=PASSIVE came too late for it; on "
                     "shared cores export OMP_WAIT_POLICY=PASSIVE or import simgrasp first")
