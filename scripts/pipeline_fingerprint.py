@@ -1,0 +1,124 @@
+"""A fingerprint of every stage's output bytes on all three scene families, to show that a refactor changes
+nothing that a user reads.
+
+For each family (pile, packed, bin) it runs, through the CLI, `scenes` -> `label` -> `corrupt` -> `train`
+(one epoch of `cpu-small`) -> `evaluate` (analytic AP) -> `export` (GraspGroup and GraspNet-1Billion) on one
+small scene, then hashes every file written: arrays inside `.npz` / `.npy` one by one, JSON documents with
+the keys that record time, place or software versions removed (they differ between two runs of the same
+code), and every other file as bytes. It prints one line per file (`family/path sha256`) and a total; two
+commits give the same total exactly when every stage wrote the same content.
+
+    python scripts/pipeline_fingerprint.py --out /tmp/fp_new > new.txt
+    git stash; python scripts/pipeline_fingerprint.py --out /tmp/fp_old > old.txt; git stash pop
+    diff old.txt new.txt
+
+Each family takes about a minute on 2 cores (most of it the candidate caches, kept in OUT/cache).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+FAMILIES = ("pile", "packed", "bin")
+ROOT = Path(__file__).resolve().parents[1]
+# Keys whose values record when, where, how long or with which software a file was written.
+VOLATILE = re.compile(r"(time|date|elapsed|wall|duration|seconds|_s$|host|created|started|finished|"
+                      r"version|versions|python|platform|machine|pid|cwd|path|root|out|eta|rate|per_s)",
+                      re.IGNORECASE)
+# Files that only record a run's progress or measurements of speed.
+SKIP_FILES = re.compile(r"(\.lock$|progress|timings|events\.out\.tfevents|\.log$)")
+
+
+def _clean(doc: object) -> object:
+    if isinstance(doc, dict):
+        return {k: _clean(v) for k, v in sorted(doc.items()) if not VOLATILE.search(str(k))}
+    if isinstance(doc, list):
+        return [_clean(v) for v in doc]
+    return doc
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            for key in sorted(z.files):
+                a = z[key]
+                h.update(key.encode() + str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    elif path.suffix == ".npy":
+        a = np.load(path, allow_pickle=False)
+        h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    elif path.suffix == ".json":
+        h.update(json.dumps(_clean(json.loads(path.read_text())), sort_keys=True).encode())
+    elif path.suffix == ".pt":
+        # A torch checkpoint is a zip whose member names embed the archive name; hash member contents.
+        with zipfile.ZipFile(path) as zf:
+            for name in sorted(zf.namelist()):
+                if not name.endswith(("version", ".format_version", "byteorder", ".storage_alignment")):
+                    h.update(name.split("/", 1)[-1].encode() + zf.read(name))
+    else:
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _run(argv: list[str], cwd: Path, env: dict[str, str]) -> None:
+    res = subprocess.run([sys.executable, "-m", "simgrasp", *argv], cwd=cwd, env=env, capture_output=True,
+                         text=True, check=False)
+    if res.returncode != 0:
+        sys.exit(f"simgrasp {' '.join(argv)} failed:\n{res.stderr[-2000:]}")
+
+
+def fingerprint_family(family: str, out: Path, env: dict[str, str], graspnet1b: bool) -> dict[str, str]:
+    """Run the pipeline for one family into out/family and return {relative path: digest}."""
+    work = out / family
+    if work.exists():
+        sys.exit(f"{work} exists; choose a new --out")
+    work.mkdir(parents=True)
+    data = work / "data"
+    _run(["scenes", "--config", str(ROOT / "scenes" / f"{family}.toml"), "--count", "1", "--seed", "7",
+          "--views", "2", "--n-objects", "4", "4", "--out", str(data), "--no-progress"], work, env)
+    _run(["label", str(data), "--physics-budget", "6", "--workers", "1", "--no-progress"], work, env)
+    _run(["corrupt", str(data), "--name", "miss50", "--missing", "0.5", "--seed", "0"], work, env)
+    _run(["train", str(data), "--corruption", "miss50", "--config", "cpu-small", "--epochs", "1", "--out",
+          str(work / "run"), "--no-progress"], work, env)
+    _run(["evaluate", str(data), "--planner", "analytic", "--planner", str(work / "run"), "--split", "all",
+          "--mode", "analytic", "--no-plots", "--out", str(work / "eval")], work, env)
+    _run(["export", str(data), "--scene", "0", "--grasps", str(work / "g.npy"), "--ply", str(work / "c.ply")],
+         work, env)
+    if graspnet1b:
+        _run(["export", str(data), "--format", "graspnet1b", "--out", str(work / "graspnet")], work, env)
+    digests = {}
+    for path in sorted(p for p in work.rglob("*") if p.is_file() and not SKIP_FILES.search(p.name)):
+        digests[f"{family}/{path.relative_to(work)}"] = _digest(path)
+    return digests
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, required=True, help="a new scratch folder")
+    ap.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
+    ap.add_argument("--no-graspnet1b", action="store_true",
+                    help="leave out the GraspNet-1Billion export (for commits whose export cannot run)")
+    args = ap.parse_args()
+    env = {**os.environ, "SIMGRASP_THREADS": "1", "OMP_NUM_THREADS": "1",
+           "SIMGRASP_CACHE": str(args.out / "cache")}
+    total = hashlib.sha256()
+    for family in args.families:
+        for name, digest in fingerprint_family(family, args.out, env, not args.no_graspnet1b).items():
+            print(f"{name} {digest}")
+            total.update(f"{name} {digest}\n".encode())
+    print(f"total {total.hexdigest()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
