@@ -18,13 +18,13 @@ Each family takes about a minute on 2 cores (most of it the candidate caches, ke
 from __future__ import annotations
 
 import argparse
+import csv
 import hashlib
 import json
 import os
 import re
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -33,21 +33,49 @@ FAMILIES = ("pile", "packed", "bin")
 ROOT = Path(__file__).resolve().parents[1]
 # Keys whose values record when, where, how long or with which software a file was written.
 VOLATILE = re.compile(r"(time|date|elapsed|wall|duration|seconds|_s$|host|created|started|finished|"
-                      r"version|versions|python|platform|machine|pid|cwd|path|root|out|eta|rate|per_s)",
-                      re.IGNORECASE)
+                      r"version|versions|python|platform|machine|pid|cwd|eta|per_s)", re.IGNORECASE)
 # Files that only record a run's progress or measurements of speed.
 SKIP_FILES = re.compile(r"(\.lock$|progress|timings|events\.out\.tfevents|\.log$)")
 
 
-def _clean(doc: object) -> object:
+def _clean(doc: object, work: str) -> object:
+    """`doc` without volatile keys, with the scratch folder's path written as <OUT>."""
     if isinstance(doc, dict):
-        return {k: _clean(v) for k, v in sorted(doc.items()) if not VOLATILE.search(str(k))}
-    if isinstance(doc, list):
-        return [_clean(v) for v in doc]
+        return {str(k): _clean(v, work) for k, v in sorted(doc.items(), key=lambda kv: str(kv[0]))
+                if not VOLATILE.search(str(k))}
+    if isinstance(doc, (list, tuple)):
+        return [_clean(v, work) for v in doc]
+    if isinstance(doc, str):
+        return doc.replace(work, "<OUT>")
+    if isinstance(doc, Path):
+        return str(doc).replace(work, "<OUT>")
     return doc
 
 
-def _digest(path: Path) -> str:
+def _checkpoint_digest(path: Path, h: hashlib._Hash, work: str) -> None:
+    import torch
+
+    ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    # The saved torch RNG state differs between two runs of the same commit (weights do not): left out.
+    ckpt.pop("rng", None)
+
+    def visit(obj: object, key: str) -> None:
+        if isinstance(obj, torch.Tensor):
+            h.update(key.encode() + str(obj.dtype).encode() + obj.contiguous().numpy().tobytes())
+        elif isinstance(obj, dict):
+            for k in sorted(obj, key=str):
+                if not VOLATILE.search(str(k)):
+                    visit(obj[k], f"{key}/{k}")
+        elif isinstance(obj, (list, tuple)):
+            for i, v in enumerate(obj):
+                visit(v, f"{key}[{i}]")
+        else:
+            h.update(key.encode() + json.dumps(_clean(obj, work), default=str).encode())
+
+    visit(ckpt, "")
+
+
+def _digest(path: Path, work: str) -> str:
     h = hashlib.sha256()
     if path.suffix == ".npz":
         with np.load(path, allow_pickle=False) as z:
@@ -58,13 +86,14 @@ def _digest(path: Path) -> str:
         a = np.load(path, allow_pickle=False)
         h.update(str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
     elif path.suffix == ".json":
-        h.update(json.dumps(_clean(json.loads(path.read_text())), sort_keys=True).encode())
+        h.update(json.dumps(_clean(json.loads(path.read_text()), work), sort_keys=True).encode())
     elif path.suffix == ".pt":
-        # A torch checkpoint is a zip whose member names embed the archive name; hash member contents.
-        with zipfile.ZipFile(path) as zf:
-            for name in sorted(zf.namelist()):
-                if not name.endswith(("version", ".format_version", "byteorder", ".storage_alignment")):
-                    h.update(name.split("/", 1)[-1].encode() + zf.read(name))
+        _checkpoint_digest(path, h, work)
+    elif path.suffix == ".csv":
+        rows = list(csv.reader(path.read_text().splitlines()))
+        keep = [i for i, name in enumerate(rows[0] if rows else []) if not VOLATILE.search(name)]
+        for row in rows:
+            h.update(",".join(row[i] for i in keep if i < len(row)).encode() + b"\n")
     else:
         h.update(path.read_bytes())
     return h.hexdigest()
@@ -98,7 +127,7 @@ def fingerprint_family(family: str, out: Path, env: dict[str, str], graspnet1b: 
         _run(["export", str(data), "--format", "graspnet1b", "--out", str(work / "graspnet")], work, env)
     digests = {}
     for path in sorted(p for p in work.rglob("*") if p.is_file() and not SKIP_FILES.search(p.name)):
-        digests[f"{family}/{path.relative_to(work)}"] = _digest(path)
+        digests[f"{family}/{path.relative_to(work)}"] = _digest(path, str(work))
     return digests
 
 
