@@ -9,14 +9,16 @@ sweep from the pre-grasp pose `approach_distance` back along -x to the grasp pos
 * palm sweep: the palm's cross-section over x in [d - L - palm_depth - a, d - L];
 * closing region (`GripperGeometry.closing_region`): x in [d - L, d], |y| <= w/2, |z| <= finger_height/2.
 
-A box "collides" when a surface sample lies in it (closed boxes). Grasps are tested in flat batches
+A box "collides" when a surface sample lies in it shrunk by the graze tolerance
+(`simgrasp.gripper.collision.GRAZE`) on every side: a sample is a point of the surface, so a hit is a
+certain collision under the one collision rule (`simgrasp.gripper.collision`), which decides the rest. Grasps are tested in flat batches
 with no Python loop over grasps: grasps that share a rotation (one view and angle) share one rotated,
 z-sorted copy of the samples, a binary search gives each grasp the slab of samples within the boxes'
 height, and the depth and width tests run on those (grasp, sample) pairs, all depths at once (one bit
 each). The table is exact (boxes against the plane z = 0). Misses are bounded by the
-sample spacing: a surface that enters a box by less than about one spacing can be missed (the FCL
-test in tests/unit/candidates checks the agreement); a box wholly inside a solid holds no surface
-sample, which is why scene tests also check finger centres for containment.
+sample spacing: a surface that enters a box by less than about one spacing can be missed, which is why
+the scene stage finishes every cell these tests leave free with the exact rule; a box wholly inside a
+solid holds no surface sample, which is why scene tests also check finger centres for containment.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simgrasp.core.grasp import GraspSet
+from simgrasp.gripper.collision import GRAZE, plane_hits
 from simgrasp.gripper.geometry import GripperGeometry
 
 MAX_PAIRS = 2_000_000  # pairs (and rotated samples) per batch: bounds the temporaries to ~100 MB
@@ -52,8 +55,8 @@ class BoxHits:
 
 
 def _slab_pairs(points: np.ndarray, R: np.ndarray, origins: np.ndarray, group: np.ndarray, half_height: float):
-    """Yield (grasp index, x, |y|) of every (grasp, sample) pair whose sample lies within `half_height`
-    of the grasp origin along the grasp's z axis; x, y are the sample's grasp-frame coordinates.
+    """Yield (grasp index, x, |y|, |z|) of every (grasp, sample) pair whose sample lies within `half_height`
+    of the grasp origin along the grasp's z axis; x, y, z are the sample's grasp-frame coordinates.
 
     Grasps of one `group` share their rotation (one view and angle). Per batch of groups the samples
     are rotated once per group and sorted by z, the groups' columns are laid end to end with offsets,
@@ -95,7 +98,8 @@ def _slab_pairs(points: np.ndarray, R: np.ndarray, origins: np.ndarray, group: n
                 e = np.repeat(es[s:t], c)
                 f = np.repeat(lo[s:t] - (np.cumsum(c) - c), c) + np.arange(tot)
                 # np.take: several times faster than fancy indexing for these large gathers.
-                yield e, np.take(flat_x, f) - np.take(og_x, e), np.abs(np.take(flat_y, f) - np.take(og_y, e))
+                yield (e, np.take(flat_x, f) - np.take(og_x, e), np.abs(np.take(flat_y, f) - np.take(og_y, e)),
+                       np.abs(np.take(flat_z, f) - np.repeat(zq[s:t], c)))
             s = t
 
 
@@ -112,20 +116,21 @@ def _scatter(code: np.ndarray, e: np.ndarray, starts: np.ndarray, mask: np.ndarr
 
 def _palm_bits(coarse: np.ndarray, R: np.ndarray, origins: np.ndarray, group: np.ndarray, depths: np.ndarray,
                x_lo: np.ndarray, x_hi: np.ndarray, g: GripperGeometry, a: float, palm: np.ndarray,
-               palm_sweep: np.ndarray) -> None:
-    """The palm's depth bits (and its approach sweep's) from the `coarse` samples, into `palm` / `palm_sweep`."""
+               palm_sweep: np.ndarray, graze: float) -> None:
+    """The palm's depth bits (and its approach sweep's) from the `coarse` samples, into `palm` / `palm_sweep`;
+    the boxes shrunk by `graze`."""
     shared = depths.ndim == 1
     L, pd = g.finger_length, g.palm_depth
-    for e, x, ay in _slab_pairs(coarse, R, origins, group, 0.5 * g.palm_height):
-        keep = (ay <= 0.5 * g.palm_width) & (x >= np.take(x_lo, e) - pd) & (x <= np.take(x_hi, e) - L)
+    for e, x, ay, _ in _slab_pairs(coarse, R, origins, group, 0.5 * g.palm_height - graze):
+        keep = (ay <= 0.5 * g.palm_width - graze) & (x >= np.take(x_lo, e) - pd) & (x <= np.take(x_hi, e) - L)
         e, x = e[keep], x[keep, None]
         if not len(e):
             continue
         dd = depths[None, :] if shared else np.take(depths, e, axis=0)
-        below_root = x <= dd - L
+        below_root = x <= dd - L - graze
         st = _runs(e)
-        _scatter(palm, e, st, below_root & (x >= dd - L - pd))
-        _scatter(palm_sweep, e, st, below_root & (x >= dd - L - pd - a))
+        _scatter(palm, e, st, below_root & (x >= dd - L - pd + graze))
+        _scatter(palm_sweep, e, st, below_root & (x >= dd - L - pd - a + graze))
 
 
 def box_hits(
@@ -139,6 +144,7 @@ def box_hits(
     coarse: np.ndarray | None = None,
     count_closing: bool = False,
     group: np.ndarray | None = None,
+    graze: float = GRAZE,
 ) -> BoxHits:
     """Box tests for K grasps: rotations R (K, 3, 3), origins (K, 3), widths (K, D), depths (D,) shared
     by all grasps or (K, D) per grasp.
@@ -146,7 +152,8 @@ def box_hits(
     `fine` (N, 3) samples feed the fingers and the closing-region counts, `coarse` the palm (None: use
     `fine`). All share one frame (the object's or the world's); R's columns are the grasp axes in it.
     `group` (K,) labels grasps that share a rotation (e.g. view * A + angle): fewer, larger sorts;
-    None treats every grasp as its own rotation.
+    None treats every grasp as its own rotation. The collision boxes are shrunk by `graze` (the rule's
+    tolerance); the closing region is not.
     """
     R = np.asarray(R, dtype=np.float64)
     origins = np.asarray(origins, dtype=np.float64)
@@ -172,39 +179,37 @@ def box_hits(
     x_lo = (np.full(K, dmin) if shared else depths.min(axis=1)) - L - a
     x_hi = np.full(K, dmax) if shared else depths.max(axis=1)
 
-    for e, x, ay in _slab_pairs(fine, R, origins, group, 0.5 * g.finger_height):
+    gz = float(graze)
+    fh = 0.5 * g.finger_height
+    for e, x, ay, az in _slab_pairs(fine, R, origins, group, fh):
         keep = (ay <= np.take(reach_y, e)) & (x >= np.take(x_lo, e)) & (x <= np.take(x_hi, e))
         if counts is None:
-            keep &= ay >= np.take(inner_y, e)
-        e, x, ay = e[keep], x[keep, None], ay[keep, None]
+            keep &= (ay >= np.take(inner_y, e)) & (az <= fh - gz)
+        e, x, ay, az = e[keep], x[keep, None], ay[keep, None], az[keep, None]
         if not len(e):
             continue
         dd = depths[None, :] if shared else np.take(depths, e, axis=0)
         H = np.take(half_w, e, axis=0)
-        band = (ay >= H) & (ay <= H + ft)
-        tip = x <= dd
-        finger = tip & (x >= dd - L)
+        band = (ay >= H + gz) & (ay <= H + ft - gz) & (az <= fh - gz)
+        tip = x <= dd - gz
+        finger = (x <= dd) & (x >= dd - L)
         st = _runs(e)
-        _scatter(code["fingers"], e, st, band & finger)
-        _scatter(code["finger_sweep"], e, st, band & tip & (x >= dd - L - a))
+        _scatter(code["fingers"], e, st, band & tip & (x >= dd - L + gz))
+        _scatter(code["finger_sweep"], e, st, band & tip & (x >= dd - L - a + gz))
         if counts is not None:
             counts[e[st]] += np.add.reduceat((ay < H) & finger, st, axis=0, dtype=np.int32)
 
-    _palm_bits(coarse, R, origins, group, depths, x_lo, x_hi, g, a, code["palm"], code["palm_sweep"])
+    _palm_bits(coarse, R, origins, group, depths, x_lo, x_hi, g, a, code["palm"], code["palm_sweep"], gz)
     bit = np.uint8(1) << np.arange(D, dtype=np.uint8)
     out = {k: (v[:, None] & bit) != 0 for k, v in code.items()}
     return BoxHits(closing_count=counts, **out)
 
 
-def box_min_z(R_world: np.ndarray, t_world: np.ndarray, center: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Lowest world z of boxes (centre, half extents in the grasp frame, broadcast) at T_world_grasp."""
-    r = R_world[..., 2, :]  # world z of the grasp axes
-    return t_world[..., 2] + np.sum(r * center, axis=-1) - np.sum(np.abs(r) * half, axis=-1)
-
-
 def table_hits(R_world: np.ndarray, t_world: np.ndarray, widths: np.ndarray, depths: np.ndarray,
-               geometry: GripperGeometry, approach_distance: float, table_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(collides, collides_path) of grasps against the table half-space z < table_z.
+               geometry: GripperGeometry, approach_distance: float, table_z: float = 0.0,
+               graze: float = GRAZE) -> tuple[np.ndarray, np.ndarray]:
+    """(collides, collides_path) of grasps against the table half-space z < table_z, by the one rule
+    (boxes shrunk by `graze`).
 
     R_world (..., 3, 3) and t_world (..., 3) broadcast against widths and depths (..., D) after a new
     trailing depth axis is added to them (depths may also be (D,)). Exact for boxes against a plane.
@@ -216,21 +221,20 @@ def table_hits(R_world: np.ndarray, t_world: np.ndarray, widths: np.ndarray, dep
     d = np.asarray(depths, dtype=np.float64)
     zeros = np.zeros_like(widths)
 
-    def low(cx, cy, hx, hy, hz):
+    def hit(cx, cy, hx, hy, hz):
         c = np.stack(np.broadcast_arrays(cx, cy, zeros), axis=-1)
         h = np.stack(np.broadcast_arrays(hx + zeros, hy + zeros, hz + zeros), axis=-1)
-        return box_min_z(Rw, tw, c, h)
+        return plane_hits(Rw, tw, c, np.maximum(h - graze, 1e-5), table_z)
 
     wy = 0.5 * widths + 0.5 * ft
     fh = g.finger_height / 2
-    finger = np.minimum(low(d - L / 2, wy, L / 2, ft / 2, fh), low(d - L / 2, -wy, L / 2, ft / 2, fh))
-    fsweep = np.minimum(low(d - (L + a) / 2, wy, (L + a) / 2, ft / 2, fh),
-                        low(d - (L + a) / 2, -wy, (L + a) / 2, ft / 2, fh))
+    finger = hit(d - L / 2, wy, L / 2, ft / 2, fh) | hit(d - L / 2, -wy, L / 2, ft / 2, fh)
+    fsweep = hit(d - (L + a) / 2, wy, (L + a) / 2, ft / 2, fh) | hit(d - (L + a) / 2, -wy, (L + a) / 2, ft / 2, fh)
     pd = g.palm_depth
-    palm = low(d - L - pd / 2, 0.0, pd / 2, g.palm_width / 2, g.palm_height / 2)
-    psweep = low(d - L - (pd + a) / 2, 0.0, (pd + a) / 2, g.palm_width / 2, g.palm_height / 2)
-    collides = np.minimum(finger, palm) < table_z
-    path = np.minimum(fsweep, psweep) < table_z
+    palm = hit(d - L - pd / 2, 0.0, pd / 2, g.palm_width / 2, g.palm_height / 2)
+    psweep = hit(d - L - (pd + a) / 2, 0.0, (pd + a) / 2, g.palm_width / 2, g.palm_height / 2)
+    collides = finger | palm
+    path = fsweep | psweep | collides
     return collides, path
 
 

@@ -22,8 +22,10 @@ GRASPNET_DEPTHS = (0.01, 0.02, 0.03, 0.04)
 # a change of meaning relabels scenes and never serves a stale cache entry. History:
 # 1: contacts on the tessellated collision mesh;
 # 2: contacts and normals on the exact MuJoCo primitive for primitive objects (the shape MuJoCo
-#    simulates), and the contact rule a named setting (default "crossing", as in version 1).
-ANALYTIC_VERSION = LABEL_SEMANTICS["analytic"]
+#    simulates), and the contact rule a named setting (default "crossing", as in version 1);
+# 3: the collision flags are the one collision rule's verdict (simgrasp.gripper.collision: boxes shrunk by
+#    a 1 mm graze, exact for every cell the sampled tests leave free), the family's walls included.
+ANALYTIC_VERSION: int = int(LABEL_SEMANTICS["analytic"])
 CONTACT_RULES = ("crossing", "graspnetapi")  # simgrasp.candidates.contacts
 
 

@@ -2,11 +2,13 @@
 
 `label_scene_analytic` takes each object's cached grid (`object_candidates`), poses it with the
 object's `T_world_object`, and adds what depends on the scene: collision of the gripper (fingers and
-palm at the grasp pose; the approach sweep from the pre-grasp pose) with the table (the half-space
-z < 0, exact for boxes) and with the other objects (their surface samples inside the boxes, plus
-finger centres inside their meshes). Only candidates still collision-free after the object-frame and
-table tests are tested against the neighbours: the flags are exact ORs, the pruning only skips work
-whose answer is already known.
+palm at the grasp pose; the approach sweep from the pre-grasp pose) by the one collision rule
+(`simgrasp.gripper.collision`: boxes shrunk by the graze tolerance against the objects' collision
+meshes, the table and the family's static walls). Fast tests first, each finding only certain
+collisions: the object-frame samples (cached), the table (exact for boxes), the neighbours' surface
+samples and finger centres inside their meshes; every cell they leave free (at the pose or on the
+path) is then decided by the exact rule (`SceneSolids`, python-fcl), so the flags are the rule's
+verdict, the same the AP evaluator and the trial's pre-grasp check reach.
 
 Output: `AnalyticLabels`, one row per candidate (struct of arrays), exportable as a GraspSet.
 """
@@ -29,6 +31,7 @@ from simgrasp.candidates.surfaces import object_surface
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.core.vocabulary import graspnet_label_score
+from simgrasp.gripper.collision import SceneSolids
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.scenes.spec import SceneSpec
 
@@ -131,6 +134,14 @@ class _Scene:
         self.spec, self.library, self.ocs, self.records = spec, library, ocs, records
         self.poses = [o.T_world_object for o in spec.objects]
         self._meshes: dict[int, Any] = {}
+        self._solids: SceneSolids | None = None
+
+    def solids(self, geometry: GripperGeometry) -> SceneSolids:
+        """The scene as the exact collision rule sees it (built on first use)."""
+        if self._solids is None:
+            shapes = [r.primitive if r.primitive else self.mesh(j) for j, r in enumerate(self.records)]
+            self._solids = SceneSolids(self.spec, shapes, geometry)
+        return self._solids
 
     def mesh(self, j: int):
         if j not in self._meshes:
@@ -173,7 +184,8 @@ def _scene_collision(
     reach: float,
     group: np.ndarray | None = None,
 ) -> int:
-    """OR the table's and the other objects' collisions into `collides`/`path` (K, D), in place.
+    """OR the scene's collisions (table, other objects, walls; the exact rule for what stays free) into
+    `collides`/`path` (K, D), in place.
 
     Grasps are given in object i's frame (R_obj (K, 3, 3), t_obj (K, 3)); widths (K, D); depths (D,)
     or (K, D). Returns how many (grasp, depth) cells needed the neighbour test.
@@ -191,18 +203,17 @@ def _scene_collision(
     if not tested:
         return 0
     fine, coarse, near = scene.neighbour_samples(i, t_obj.min(axis=0) - reach, t_obj.max(axis=0) + reach)
-    if not near:
-        return tested
-    k = np.nonzero(open_.any(axis=1))[0]
-    dk = depths if depths.ndim == 1 else depths[k]
-    hits = box_hits(R_obj[k], t_obj[k], widths[k], dk, geometry, config.approach_distance, fine, coarse,
-                    group=None if group is None else group[k])
-    collides[k] |= hits.collides
-    path[k] |= hits.collides_path
+    if near:
+        k = np.nonzero(open_.any(axis=1))[0]
+        dk = depths if depths.ndim == 1 else depths[k]
+        hits = box_hits(R_obj[k], t_obj[k], widths[k], dk, geometry, config.approach_distance, fine, coarse,
+                        group=None if group is None else group[k])
+        collides[k] |= hits.collides
+        path[k] |= hits.collides_path
 
     # A finger box wholly inside a neighbour holds none of its surface samples: test finger centres.
     ki, di = np.nonzero(~collides)
-    if len(ki):
+    if len(ki) and near:
         w = widths[ki, di]
         d = depths[di] if depths.ndim == 1 else depths[ki, di]
         at_grasp = finger_centres(R_obj[ki], t_obj[ki], w, d, geometry, 0.0)
@@ -221,7 +232,22 @@ def _scene_collision(
                     hit |= inside.reshape(2, -1).any(axis=0)
         collides[ki, di] |= hit_g
         path[ki, di] |= hit_g | hit_p
+    _exact_pass(scene.solids(geometry), R_world, t_world, widths, depths, collides, path, config.approach_distance)
     return tested
+
+
+def _exact_pass(solids: SceneSolids, R_world: np.ndarray, t_world: np.ndarray, widths: np.ndarray,
+                depths: np.ndarray, collides: np.ndarray, path: np.ndarray, approach_distance: float) -> None:
+    """Decide by the exact rule every (grasp, depth) cell the sampled tests left free, in place."""
+    ki, di = np.nonzero(~path)  # free on the whole approach: test the sweep, then the pose if it hits
+    kj, dj = np.nonzero(path & ~collides)  # the sweep hits: only the pose is open
+    for k, d, with_path in ((ki, di, True), (kj, dj, False)):
+        if not len(k):
+            continue
+        dd = depths[d] if depths.ndim == 1 else depths[k, d]
+        c, p = solids.collide(R_world[k], t_world[k], widths[k, d], dd, approach_distance, path=with_path)
+        collides[k, d] |= c
+        path[k, d] |= p
 
 
 def _load(spec: SceneSpec, library: Library, config: CandidateConfig, rng, geometry) -> _Scene:

@@ -10,9 +10,10 @@ Per scene view, given a planner's grasps (GraspGroup rows, world frame):
 4. the best `top_per_object` (10) of each object are kept, then only those scoring at least the
    50th best score of that pool (ties can keep a few more, as graspnetAPI does);
 5. quality: -1 if the gripper (fingers and palm at the grasp pose, with the grasp's own width and
-   depth) collides with the scene (objects and table, exact python-fcl boxes vs meshes), reaches into
-   the table (exact boxes against the plane z = 0, checked in every configuration: a grasp inside the
-   table is never a success) or fewer than 10 scene points (object surfaces voxel-sampled at 8 mm)
+   depth) collides with the scene by the one collision rule the labels and the trial checks use
+   (`simgrasp.gripper.collision`: boxes shrunk by a 1 mm graze against the objects' meshes, the walls
+   and the table, exact), reaches into the table (the same rule's table part, checked in every
+   configuration: a grasp inside the table is never a success) or fewer than 10 scene points (object surfaces voxel-sampled at 8 mm)
    lie in its closing region; else the smallest mu of {0.2, ..., 1.2} with force closure (fingers
    closing from the grasp's width on the grasp line, by the labels' contact rule, on the exact
    primitive or mesh: `simgrasp.candidates.contacts`), -1 where none;
@@ -145,6 +146,7 @@ class SceneGeometry:
         from simgrasp.core.rng import make_rng
 
         self.spec, self.library, self.config = spec, library, config
+        self._solids = None
         self.meshes, self.surfaces, self.T_world_object = [], [], []
         assign_pts, assign_ids, empty_pts = [], [], []
         for i, o in enumerate(spec.objects):
@@ -173,25 +175,31 @@ class SceneGeometry:
         _, idx = self._tree.query(np.asarray(translations, dtype=np.float64))
         return self._tree_ids[idx]
 
-    def in_table(self, grasps: GraspSet) -> np.ndarray:
-        """(N,) a gripper box at the grasp pose reaches below the table top z = 0 (exact, boxes vs plane)."""
-        from simgrasp.candidates.boxes import table_hits
+    @property
+    def solids(self):
+        """The scene as the one collision rule sees it (`simgrasp.gripper.collision.SceneSolids`)."""
+        if self._solids is None:
+            from simgrasp.gripper.collision import SceneSolids, object_shape
 
+            shapes = [object_shape(self.library, o.name, m) for o, m in zip(self.spec.objects, self.meshes)]
+            self._solids = SceneSolids(self.spec, shapes, self.config.geometry)
+        return self._solids
+
+    def in_table(self, grasps: GraspSet) -> np.ndarray:
+        """(N,) a gripper box at the grasp pose reaches into the table (the rule's table part)."""
         if len(grasps) == 0:
             return np.zeros(0, dtype=bool)
-        w = self.config.geometry.clip_width(grasps.width)[:, None]
-        c, _ = table_hits(grasps.rotation, grasps.translation, w, grasps.depth[:, None], self.config.geometry, 0.0)
-        return c[:, 0]
+        w = self.config.geometry.clip_width(grasps.width)
+        return self.solids.table_collides(grasps.rotation, grasps.translation, w, grasps.depth)
 
     def collides(self, grasps: GraspSet) -> np.ndarray:
-        """(N,) the gripper at the grasp pose meets an object or the table (exact FCL; with
+        """(N,) the gripper at the grasp pose collides with the scene by the one rule (with
         `collision="none"` only the table, which no configuration skips)."""
         table = self.in_table(grasps)
         if self.config.collision == "none" or len(grasps) == 0:
             return table
-        from simgrasp.candidates.fcl_check import fcl_gripper_collision
-
-        c, _ = fcl_gripper_collision(grasps, self.spec, self.library, self.config.geometry, table=True)
+        w = self.config.geometry.clip_width(grasps.width)
+        c, _ = self.solids.collide(grasps.rotation, grasps.translation, w, grasps.depth, 0.0, path=False)
         return c | table
 
     def force_closure(self, grasps: GraspSet, object_ids: np.ndarray) -> np.ndarray:
@@ -258,11 +266,20 @@ def evaluate_view_ap(grasps: GraspSet, scene: SceneGeometry, config: APConfig | 
     sel = select_top(g.score, assigned, config.top_per_object, config.top_k)
     g = g[sel]
     g = GraspSet(g.score, g.width, g.height, g.depth, g.rotation, g.translation, assigned[sel])
-    collides = scene.collides(g)
-    empty = _closing_counts(scene, g) < config.empty_min_points
-    fc = scene.force_closure(g, g.object_id) if len(g) else np.zeros(0)
-    quality = np.where(collides | empty | ~np.isfinite(fc), -1.0, fc)
+    quality, collides, empty = judge_grasps(g, scene, config)
     return ViewAP(g, quality, collides, empty, precision_at_k(quality, config.friction, config.top_k), n_input, n_nms)
+
+
+def judge_grasps(grasps: GraspSet, scene: SceneGeometry, config: APConfig | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 5 for grasps whose object ids are their assigned objects: (quality, collides, empty), quality
+    the smallest mu with force closure or -1 (the evaluator's verdict; the oracle ranks by it too)."""
+    config = scene.config if config is None else config
+    collides = scene.collides(grasps)
+    empty = _closing_counts(scene, grasps) < config.empty_min_points
+    fc = scene.force_closure(grasps, grasps.object_id) if len(grasps) else np.zeros(0)
+    quality = np.where(collides | empty | ~np.isfinite(fc), -1.0, fc)
+    return quality, collides, empty
 
 
 def _closing_counts(scene: SceneGeometry, grasps: GraspSet) -> np.ndarray:

@@ -30,6 +30,7 @@ class SceneTruth:
     spec: SceneSpec  # the settled scene (objects, poses, frictions)
     library: Library  # the library of its objects
     labels_dataset: Path | None = None  # the dataset holding this scene's labels, if it has them
+    judge: Any = None  # the evaluation's `SceneGeometry` of this scene (None: built with the default APConfig)
 
 
 @runtime_checkable
@@ -48,12 +49,16 @@ class GroundTruthPlanner(Protocol):
 
 @dataclass
 class OraclePlanner:
-    """Ground truth as a planner: every valid, force-closed label of the scene, best first.
+    """Ground truth as a planner: the scene's valid, force-closed labels as the AP evaluator judges them.
 
-    With the dataset's labels (`simgrasp generate`), physically verified successes rank first (smaller
-    physical mu first), then analytic force closure (smaller mu first). Without labels, the scene's
-    analytic labels are computed from its exact geometry (`label_scene_analytic`, cached per object).
-    The oracle ignores the observation's cloud: it is a ceiling for the metrics, not a perception method.
+    Candidates: the dataset's labels (`simgrasp generate`), else the scene's analytic labels from its
+    exact geometry (`label_scene_analytic`, cached per object). Each is judged by the evaluator's own
+    step 5 (`simgrasp.evaluate.ap.judge_grasps`: the one collision rule, emptiness, force closure on the
+    object the AP assigns it to); failures are dropped and the rest rank by that quality (smaller mu
+    first), then physically verified successes (smaller physical mu first), then the label's own
+    score. NMS and the per-object cut are applied as the AP applies them, so the AP sees the best
+    grasps of every object: a ceiling by construction (tested against the other planners on generated
+    pile, packed and bin data). The oracle ignores the observation's cloud: it is not a perception method.
     """
 
     max_grasps: int = 2000
@@ -77,10 +82,11 @@ class OraclePlanner:
             raise InputError(f"the oracle holds scene {self._truth.spec.scene_id} but was asked to plan scene "
                              f"{observation.scene_id}; call set_truth with that scene first")
         if self._grasps is None:
-            self._grasps = self._best(self._scene_grasps(self._truth))
+            self._grasps = self._best(self._truth, *self._scene_grasps(self._truth))
         return self._grasps
 
-    def _scene_grasps(self, truth: SceneTruth) -> GraspSet:
+    def _scene_grasps(self, truth: SceneTruth) -> tuple[GraspSet, np.ndarray]:
+        """Candidate grasps (score: the label's) and their physical scores (NaN: not verified)."""
         sid = int(truth.spec.scene_id)
         if self.use_labels and truth.labels_dataset is not None:
             from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
@@ -90,13 +96,28 @@ class OraclePlanner:
                 cells = np.flatnonzero(lab.valid.reshape(-1) & np.isfinite(lab.fc_score.reshape(-1)))
                 fc = lab.fc_score.reshape(-1)[cells].astype(np.float64)
                 phys = lab.physical_score_dense().reshape(-1)[cells].astype(np.float64)
-                score = np.where(np.isfinite(phys), 2.0 + graspnet_label_score(phys), graspnet_label_score(fc))
-                return lab.to_graspset(cells, score)
+                return lab.to_graspset(cells, graspnet_label_score(fc)), phys
         from simgrasp.candidates.scene import label_scene_analytic
 
         al = label_scene_analytic(truth.spec, truth.library)
-        return al.to_graspset("graspnet", mask=al.valid & al.force_closed)
+        g = al.to_graspset("graspnet", mask=al.valid & al.force_closed)
+        return g, np.full(len(g), np.nan)
 
-    def _best(self, g: GraspSet) -> GraspSet:
-        order = np.argsort(-g.score, kind="stable")[: self.max_grasps]
-        return g[order]
+    def _best(self, truth: SceneTruth, g: GraspSet, phys: np.ndarray) -> GraspSet:
+        from simgrasp.evaluate.ap import SceneGeometry, clip_widths, grasp_nms, judge_grasps, select_top
+
+        scene = truth.judge if truth.judge is not None else SceneGeometry(truth.spec, truth.library)
+        cfg = scene.config
+        g = clip_widths(g, cfg.geometry.max_width)
+        g = GraspSet(g.score, g.width, g.height, g.depth, g.rotation, g.translation, scene.assign(g.translation))
+        quality, _, _ = judge_grasps(g, scene, cfg)
+        ok = quality > 0
+        g, quality, phys = g[ok], quality[ok], phys[ok]
+        # Lower evaluator mu first (it counts at every larger mu); within one mu, physical successes
+        # (smaller physical mu first), then the label's own score (in [0, 1]).
+        score = -100.0 * quality + np.where(np.isfinite(phys), 2.0 + graspnet_label_score(phys), 0.0) \
+            + np.clip(g.score, 0.0, 1.0)
+        g = GraspSet(score, g.width, g.height, g.depth, g.rotation, g.translation, g.object_id)
+        g = g[grasp_nms(g, cfg.nms_translation, cfg.nms_rotation)]
+        g = g[select_top(g.score, g.object_id, cfg.top_per_object, self.max_grasps)]
+        return g[: self.max_grasps]

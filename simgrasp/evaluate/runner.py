@@ -87,7 +87,7 @@ def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Plann
                            "object_families": [lib.get(o.name).family for o in spec.objects],
                            "objects": [o.name for o in spec.objects]}
     t_plan = t_ap = t_phys = 0.0
-    truth = SceneTruth(spec, lib, root)  # only an oracle is told it (plan_view)
+    truth = SceneTruth(spec, lib, root, geom)  # only an oracle is told it (plan_view)
     for v in vids:
         pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
         obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)

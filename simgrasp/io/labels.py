@@ -64,9 +64,16 @@ LABELS_SCHEMA_VERSION = 2
 # What stored labels mean, per producer: bump an entry when its semantics change (a new physics engine,
 # another analytic rule). Every labels.json records these; a reader refuses a label set made with other
 # values (`check_label_versions`), and the label stage's resolved config holds them, so `simgrasp label`
-# relabels. physics_engine 2: the actuated hand, the table rule and the decide-once outcomes (issue 12);
-# analytic 2: exact contacts on primitives (simgrasp.candidates.config.ANALYTIC_VERSION, its history).
-LABEL_SEMANTICS = {"physics_engine": 2, "analytic": 2}
+# relabels. physics_engine 3: the trial's table and pre-grasp checks are the one collision rule
+# (simgrasp.gripper.collision); analytic 3: the labels' collision flags are that rule's verdict, walls
+# included (simgrasp.candidates.config.ANALYTIC_VERSION, its history). `collision_graze_m` is the rule's
+# tolerance (simgrasp.gripper.collision.GRAZE); `mujoco` the MuJoCo release trials ran with (pinned in
+# pyproject.toml, checked when a trial model is built: another release refuses to run) and
+# `mujoco_options` the engine options that change outcomes (both CCD paths on: MuJoCo 4.2's default).
+LABEL_SEMANTICS: dict[str, Any] = {
+    "physics_engine": 3, "analytic": 3, "collision_graze_m": 0.001,
+    "mujoco": "4.2.0", "mujoco_options": {"multiccd": True, "nativeccd": True},
+}
 LABELS_META = "labels_meta.json"
 LABELS_NPZ = "labels.npz"
 LABELS_JSON = "labels.json"

@@ -1,19 +1,20 @@
 """The checks a trial makes before simulating anything: gripper inside the table, pre-grasp collision.
 
-* Table: the gripper's geometry (`simgrasp.gripper.geometry`, the one geometry of MuJoCo, FCL and the
-  analytic model) at the grasp pose, open to the opening the trial commands, is compared with the table
-  top (the plane z = 0 of the scene frame, `simgrasp.scenes.spec`). `table_depth` is how far its lowest
-  box corner over the table's footprint lies below the top. Deeper than `TrialConfig.table_allowance`
-  (1 mm: about the contact penetration of a gripper resting on the table) is `gripper_in_table`: the
-  commanded grasp cannot be executed, whatever the simulation would make of it (a soft contact lets the
-  hand push a few millimetres into the table and still lift the object). Closing moves the fingers
-  inward along their closing axis, which only raises the lower finger, so the open pose is the lowest.
+Both are the one collision rule (`simgrasp.gripper.collision`) the labels and the AP evaluator use,
+with the grasp's own width (the opening the labels judge; the trial then opens `open_margin` wider,
+and MuJoCo settles whatever contact that extra opening makes):
+
+* Table: a gripper box at the grasp pose, shrunk by the rule's graze (1 mm: about the contact
+  penetration of a gripper resting on the table), reaches below the table top (the plane z = 0 of the
+  scene frame, `simgrasp.scenes.spec`) -> `gripper_in_table`: the commanded grasp cannot be executed,
+  whatever the simulation would make of it (a soft contact lets the hand push a few millimetres into
+  the table and still lift the object). `table_depth` (a diagnostic) is how far the unshrunk boxes'
+  lowest corner over the table's footprint lies below the top.
+* Pre-grasp: the rule at the pre-grasp pose (the grasp pose `pregrasp_offset` back along the
+  approach): the boxes meet an object, a wall or the table -> `collision_at_pregrasp`.
 * Between the fingers (after a blocked approach): does any of the target's collision geoms overlap the
   box between the pads (the gripper's closing region, `GripperGeometry.closing_region`, at the actual
   finger opening) where the hand stopped? If not, closing cannot take hold of the target.
-* Pre-grasp: MuJoCo's collision at the pre-grasp configuration (hand `pregrasp_offset` back along the
-  approach, fingers open): any gripper geom deeper than `pregrasp_penetration` into anything (objects,
-  table, walls) is `collision_at_pregrasp`.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import copy
 import mujoco
 import numpy as np
 
+from simgrasp.core.grasp import GraspSet
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.physics.model import TrialModel
 from simgrasp.physics.protocol import TrialPoses
@@ -41,12 +43,12 @@ def gripper_corners(geometry: GripperGeometry, poses: TrialPoses, width: np.ndar
     return out
 
 
-def table_depth(geometry: GripperGeometry, poses: TrialPoses, table_half_xy: tuple[float, float]) -> np.ndarray:
-    """(N,) m the gripper at the grasp pose reaches below the table top (<= 0: above it).
-
-    Only boxes whose footprint overlaps the table's count (a box beyond the table's edge is not in it).
+def table_depth(geometry: GripperGeometry, poses: TrialPoses, table_half_xy: tuple[float, float],
+                width: np.ndarray) -> np.ndarray:
+    """(N,) m the gripper at the grasp pose, open to `width`, reaches below the table top (<= 0: above
+    it). Only boxes whose footprint overlaps the table's count (a box beyond the table's edge is not in it).
     """
-    corners = gripper_corners(geometry, poses, 2.0 * poses.open_half)
+    corners = gripper_corners(geometry, poses, width)
     lo = corners[..., :2].min(axis=2)
     hi = corners[..., :2].max(axis=2)
     hx, hy = table_half_xy
@@ -65,23 +67,17 @@ def pregrasp_qpos(tm: TrialModel, poses: TrialPoses) -> np.ndarray:
     return q
 
 
-def pregrasp_collisions(tm: TrialModel, poses: TrialPoses, qpos: np.ndarray, penetration: float) -> np.ndarray:
-    """(N,) bool: a gripper geom penetrates anything deeper than `penetration` at these configurations."""
-    m = tm.model
-    d = mujoco.MjData(m)
-    grip = np.zeros(m.ngeom, dtype=bool)
-    grip[tm.gripper_geoms] = True
-    out = np.zeros(qpos.shape[0], dtype=bool)
-    for k in range(qpos.shape[0]):
-        d.qpos[:] = qpos[k]
-        tm.set_base(d, poses.p_grasp[k], poses.quat[k])
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_collision(m, d)
-        c = d.contact
-        if d.ncon:
-            involved = grip[c.geom1[: d.ncon]] | grip[c.geom2[: d.ncon]]
-            out[k] = bool(np.any(involved & (c.dist[: d.ncon] < -penetration)))
-    return out
+def rule_checks(tm: TrialModel, grasps: GraspSet) -> tuple[np.ndarray, np.ndarray]:
+    """(in_table, collides_at_pregrasp) per grasp by the one collision rule, with each grasp's width
+    (clipped to the maximum opening) and depth; the pre-grasp test is skipped where in_table holds."""
+    cfg = tm.config
+    solids = tm.solids
+    w = cfg.geometry.clip_width(grasps.width)
+    in_table = solids.table_collides(grasps.rotation, grasps.translation, w, grasps.depth)
+    rest = np.nonzero(~in_table)[0]
+    pre, _ = solids.collide(grasps.rotation, grasps.translation, w, grasps.depth, 0.0,
+                            back=cfg.pregrasp_offset, rows=rest, path=False)
+    return in_table, pre
 
 
 def target_between_fingers(tm: TrialModel, poses: TrialPoses, states: np.ndarray, targets: np.ndarray) -> np.ndarray:

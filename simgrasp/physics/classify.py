@@ -4,8 +4,9 @@ A trial is decided once, at the first boundary whose rule decides it, with and w
 (early exit only stops simulating decided trials). Every function takes arrays over trials and returns
 reason codes (`simgrasp.core.vocabulary.REASONS`), -1 where the boundary does not decide.
 
-* before simulation: the gripper at the grasp pose deeper than `table_allowance` into the table ->
-  `gripper_in_table`; a pre-grasp collision -> `collision_at_pregrasp` (`simgrasp.physics.checks`);
+* before simulation: the gripper at the grasp pose in the table by the one collision rule ->
+  `gripper_in_table`; a pre-grasp collision by that rule -> `collision_at_pregrasp`
+  (`simgrasp.physics.checks`, `simgrasp.gripper.collision`);
 * after the approach: the hand farther than `approach_tolerance` from the grasp pose is *blocked*
   (never a success). Blocked with no part of the target between the fingers where the hand stopped ->
   `collision_on_approach` (closing there cannot take hold of it); blocked with the target between them

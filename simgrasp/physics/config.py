@@ -1,8 +1,9 @@
 """TrialConfig: every number of the grasp-trial protocol and every speed lever, in one frozen dataclass.
 
-The protocol (DESIGN section 6): a grasp whose gripper geometry lies deeper than `table_allowance` in the
-table is not run (`gripper_in_table`); the open gripper starts at a pre-grasp pose `pregrasp_offset`
-back along the approach axis (collision-free, else `collision_at_pregrasp`), approaches, closes with a
+The protocol (DESIGN section 6): a grasp whose gripper reaches into the table by the one collision rule
+(`simgrasp.gripper.collision`: deeper than its 1 mm graze) is not run (`gripper_in_table`); the open
+gripper starts at a pre-grasp pose `pregrasp_offset` back along the approach axis (collision-free by the
+same rule, else `collision_at_pregrasp`), approaches, closes with a
 saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation and
 rotation about the closing axis at `shake_frequency`), and holds. Success: the hand reached the grasp
 pose (within `approach_tolerance`), the target rose with the gripper and moved less than
@@ -31,7 +32,7 @@ from simgrasp.io.labels import LABEL_SEMANTICS
 
 # The trial engine's version (what an outcome means); bumped in simgrasp.io.labels.LABEL_SEMANTICS, where
 # stored labels record it. 2: the actuated hand, the table rule and outcomes decided once (issue 12).
-ENGINE_VERSION = LABEL_SEMANTICS["physics_engine"]
+ENGINE_VERSION: int = int(LABEL_SEMANTICS["physics_engine"])
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
@@ -59,11 +60,9 @@ class TrialConfig:
     dynamics: GripperDynamics = field(default_factory=GripperDynamics)
     # --- protocol ---
     pregrasp_offset: float = 0.05  # m back along the approach axis
-    pregrasp_penetration: float = 0.0005  # m; deeper gripper contact at the pre-grasp = collision
     open_margin: float = 0.01  # m; the fingers open to label width + margin (clipped to max_width)
-    # Penetration allowance of the table rule: gripper geometry at the grasp pose deeper than this below
-    # the table top is `gripper_in_table` (simgrasp.physics.checks).
-    table_allowance: float = 0.001  # m
+    # The table and pre-grasp checks are the one collision rule (simgrasp.gripper.collision, its graze
+    # tolerance part of the label semantics), not trial settings.
     # The approach rule (simgrasp.physics.classify; decided from data, docs/benchmarks.md "Blocked
     # approaches"): the hand farther than this from the grasp pose after the approach is blocked (never
     # a success: half a GraspNet depth step shallower is another grasp).
@@ -125,8 +124,6 @@ class TrialConfig:
             raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use True or False")
         if not self.approach_tolerance > 0:
             raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}: use > 0 (m)")
-        if not self.table_allowance >= 0:
-            raise ConfigError(f"TrialConfig.table_allowance = {self.table_allowance}: use >= 0 (m)")
         if not (0 < self.timestep <= 0.01):
             raise ConfigError(f"TrialConfig.timestep = {self.timestep}: use a value in (0, 0.01] s")
         fr = np.asarray(self.frictions, dtype=np.float64)

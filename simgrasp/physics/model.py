@@ -4,7 +4,8 @@ One `TrialModel` per scene and trial config: it holds the scene, the library and
 was compiled with, and is the only thing the trial entry points (`simgrasp.physics.trials.run_trials`,
 `simgrasp.physics.score`) take, so a trial can never run a model with another config than its own
 (timestep, sleep flag and hull budget are compiled in). `with_execution` changes threads / batch size,
-which change speed, never results.
+which change speed, never results. Models are built only with the MuJoCo release and the engine options
+the label semantics record (`simgrasp.io.labels.LABEL_SEMANTICS`: another release refuses to run).
 
 Trials of that scene run on copies of one compiled MjModel that differ only in parameters (pad
 friction; for the crop levers which objects are disabled; for `sleep_carry` which objects start
@@ -22,7 +23,9 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import SimulationError
+from simgrasp.gripper.collision import SceneSolids
 from simgrasp.gripper.mjcf import GripperNames, add_gripper
+from simgrasp.io.labels import LABEL_SEMANTICS
 from simgrasp.physics.config import TrialConfig
 from simgrasp.scenes.spec import SceneSpec
 
@@ -52,11 +55,27 @@ def state_layout(model: mujoco.MjModel) -> StateLayout:
     return StateLayout(size=size, time=t, qpos=qpos, qvel=qvel)
 
 
+def check_mujoco_version() -> None:
+    """Refuse to run trials with a MuJoCo other than the one the label semantics record."""
+    want = LABEL_SEMANTICS["mujoco"]
+    if mujoco.__version__ != want:
+        raise SimulationError(f"MuJoCo {mujoco.__version__} is installed, but simgrasp's labels are defined with "
+                              f"MuJoCo {want}: install it with `pip install mujoco=={want}`")
+
+
 def build_scene_spec(scene: SceneSpec, library: Library, config: TrialConfig) -> tuple[mujoco.MjSpec, GripperNames]:
     """The scene's MjSpec with the gripper added and the trial's options (timestep, sleep, hull budget)."""
     from simgrasp.scenes.build import scene_mjspec
 
+    check_mujoco_version()
     ms = scene_mjspec(scene, library)
+    # The engine options that change outcomes, as the label semantics record them.
+    opts = LABEL_SEMANTICS["mujoco_options"]
+    for name, bit in (("multiccd", mujoco.mjtDisableBit.mjDSBL_MULTICCD), ("nativeccd", mujoco.mjtDisableBit.mjDSBL_NATIVECCD)):
+        if opts[name]:
+            ms.option.disableflags &= ~bit.value
+        else:
+            ms.option.disableflags |= bit.value
     if config.hull_budget is not None:
         _apply_hull_budget(ms, scene, library, config.hull_budget)
     names = add_gripper(ms, config.geometry, config.dynamics, n_objects=len(scene.objects), has_table=True)
@@ -121,6 +140,14 @@ class TrialModel:
         self._variants: dict[tuple, mujoco.MjModel] = {}
         self._rest_islands: np.ndarray | None = None
         self._resting: tuple[int, np.ndarray] | None = None
+        self._solids: SceneSolids | None = None
+
+    @property
+    def solids(self) -> SceneSolids:
+        """The scene as the one collision rule sees it (the trial's table and pre-grasp checks)."""
+        if self._solids is None:
+            self._solids = SceneSolids.from_library(self.scene, self.library, self.config.geometry)
+        return self._solids
 
     def with_execution(self, threads: int | None = None, batch_size: int | None = None) -> TrialModel:
         """The same compiled model and caches with other execution settings (speed only, same results)."""

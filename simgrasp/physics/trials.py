@@ -4,7 +4,7 @@
 library and the `TrialConfig` it was compiled with, so nothing can disagree with it) and returns one
 `TrialResults` (struct of arrays, including every object's final pose). Every trial follows
 `simgrasp.physics.protocol`: the checks before simulation (`simgrasp.physics.checks`: gripper inside
-the table, pre-grasp collision), then four segments (approach, close, lift, shake + hold), each one
+the table, pre-grasp collision, both the one collision rule of `simgrasp.gripper.collision`), then four segments (approach, close, lift, shake + hold), each one
 rollout call (`simgrasp.physics.backend`) over the live trials of a batch. The rules that decide an
 outcome at each boundary are `simgrasp.physics.classify`; every reason is documented in
 docs/dataset-format.md.
@@ -35,7 +35,7 @@ from simgrasp.core.transforms import rotation_angle
 from simgrasp.core.vocabulary import FAIL, R_INVALID, R_PREGRASP, R_TABLE, outcome_of
 from simgrasp.physics import classify
 from simgrasp.physics.backend import Runner
-from simgrasp.physics.checks import pregrasp_collisions, pregrasp_qpos, table_depth, target_between_fingers
+from simgrasp.physics.checks import pregrasp_qpos, rule_checks, table_depth, target_between_fingers
 from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.crop import crop_sets, post_close_disabled
 from simgrasp.physics.model import TrialModel
@@ -114,12 +114,10 @@ def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: s
     if N == 0:
         return res
     poses = trial_poses(grasps, config)
-    res.table_depth[:] = table_depth(config.geometry, poses, tuple(0.5 * np.asarray(tm.scene.table.size_xy)))
-    in_table = res.table_depth > config.table_allowance
+    width = config.geometry.clip_width(grasps.width)
+    res.table_depth[:] = table_depth(config.geometry, poses, tuple(0.5 * np.asarray(tm.scene.table.size_xy)), width)
+    in_table, pre = rule_checks(tm, grasps)
     qpos0 = pregrasp_qpos(tm, poses)
-    pre = np.zeros(N, dtype=bool)
-    rest = np.nonzero(~in_table)[0]
-    pre[rest] = pregrasp_collisions(tm, poses[rest], qpos0[rest], config.pregrasp_penetration)
     res.reason[in_table], res.reason[pre] = R_TABLE, R_PREGRASP
     res.outcome[in_table | pre] = FAIL
     live = np.nonzero(~in_table & ~pre)[0]

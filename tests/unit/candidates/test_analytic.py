@@ -13,6 +13,7 @@ from simgrasp.candidates import (
 )
 from simgrasp.candidates.scene import label_grasps_analytic
 from simgrasp.core.grasp import GraspSet
+from simgrasp.gripper.collision import GRAZE
 from simgrasp.gripper.geometry import GripperGeometry
 
 G = GripperGeometry()
@@ -67,13 +68,14 @@ def test_grid_on_a_lone_cube(box_library, small_config):
     np.testing.assert_allclose(lab.fc_score[sel], 0.2)
     assert np.all((lab.contact_width[sel] > 0.05 - 1e-5) & (lab.contact_width[sel] < 0.05 / np.cos(np.radians(10))))
     assert np.all(lab.width[lab.valid] >= lab.contact_width[lab.valid] + small_config.width_margin - 1e-6)
-    # Every candidate whose finger boxes reach below the table plane is labeled colliding.
+    # Every candidate whose finger boxes, shrunk by the rule's graze, reach below the table plane is
+    # labeled colliding.
     low = np.full(len(lab), np.inf)
     for side in (-1, 1):
         c = np.stack([lab.depth - G.finger_length / 2, side * (lab.width / 2 + G.finger_thickness / 2),
                       np.zeros(len(lab))], axis=1)
         zc = lab.translation[:, 2] + np.einsum("nj,nj->n", lab.rotation[:, 2, :], c)
-        half = 0.5 * np.array([G.finger_length, G.finger_thickness, G.finger_height])
+        half = 0.5 * np.array([G.finger_length, G.finger_thickness, G.finger_height]) - GRAZE
         low = np.minimum(low, zc - np.abs(lab.rotation[:, 2, :]) @ half)
     assert (low < -1e-9).sum() > 100
     assert lab.collides[low < -1e-9].all()

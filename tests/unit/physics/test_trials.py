@@ -9,6 +9,7 @@ from physics_scenes import box_record, library, scene, topdown
 
 from simgrasp.core.errors import InputError
 from simgrasp.core.vocabulary import FAIL, INVALID, SUCCESS
+from simgrasp.gripper.collision import GRAZE
 from simgrasp.gripper.dynamics import GripperDynamics
 from simgrasp.physics.config import TrialConfig
 from simgrasp.physics.model import TrialModel
@@ -60,11 +61,15 @@ def test_fingertips_in_the_table_fail_with_reason_table(name, z):
     assert r.reason_names[2] == "success"
 
 
-def test_table_allowance_is_a_config_number():
-    g = topdown([[0, 0, 0.025]], 0.05, depth=0.0265)  # tips 1.5 mm into the table
-    assert _run(_box_scene(), g).reason_names == ["gripper_in_table"]
-    r = _run(_box_scene(), g, dataclasses.replace(CFG, table_allowance=0.002))
-    assert r.reason_names != ["gripper_in_table"] and r.steps[0] > 0
+def test_table_graze_is_the_one_collision_rule():
+    """Top-down, the boxes are axis-aligned: tips 1.5 mm into the table reach deeper than the rule's 1 mm
+    graze (`gripper_in_table`, never simulated); tips 0.8 mm in are a graze and the trial runs."""
+    assert GRAZE == 0.001
+    g = topdown([[0, 0, 0.025]] * 2, 0.05, depth=0.0)
+    g.depth[:] = [0.0265, 0.0258]
+    r = _run(_box_scene(), g, frictions=0.8)
+    assert r.reason_names[0] == "gripper_in_table" and r.steps[0] == 0
+    assert r.reason_names[1] != "gripper_in_table" and r.steps[1] > 0
 
 
 def test_blocked_approach_that_still_lifts_has_its_own_reason():

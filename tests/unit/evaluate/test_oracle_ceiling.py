@@ -1,0 +1,47 @@
+"""The oracle is a ceiling by construction: on generated pile, packed and bin scenes (with their labels),
+its AP is at least every other planner's, in every view, and none of its grasps collides in the evaluator."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simgrasp.evaluate.config import EvalConfig
+from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
+from simgrasp.evaluate.runner import evaluate_dataset
+
+REPO = Path(__file__).resolve().parents[3]
+
+
+def _labelled(root: Path, family: str) -> Path:
+    from simgrasp.candidates import CandidateConfig
+    from simgrasp.labels.config import LabelConfig
+    from simgrasp.labels.stage import run_labels
+    from simgrasp.sensing.stage import load_stage_config, run_scenes
+
+    cfg = load_stage_config(REPO / "scenes" / f"{family}.toml", count=1, seed=41, views=2)
+    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(5, 5)), ply=False)
+    run_scenes(cfg, root, progress=False)
+    cand = CandidateConfig(n_points=24, n_views=24, n_angles=6, cache_dir=str(root.parent / "cand"))
+    run_labels(root, LabelConfig(candidates=cand, physics_budget=0), workers=1, threads=1, progress=False)
+    return root
+
+
+@pytest.mark.parametrize("family", ["pile", "packed", "bin"])
+def test_oracle_is_at_least_every_planner_in_every_view(tmp_path, family):
+    ds = _labelled(tmp_path / "ds", family)
+    cfg = EvalConfig(modes=("analytic",))
+    docs = {p.name: evaluate_dataset(ds, p, cfg) for p in (OraclePlanner(), AnalyticPlanner(), RandomPlanner())}
+    views = {k: [v for s in d["scenes"] for v in s["views"]] for k, d in docs.items()}
+    for v_oracle, *others in zip(views["oracle"], views["analytic"], views["random"]):
+        assert v_oracle["ap"]["n_collision"] == 0 and v_oracle["ap"]["n_empty"] == 0
+        assert all(q > 0 for q in v_oracle["ap"]["quality"])  # every grasp it puts forward succeeds
+        for v in others:
+            assert v_oracle["AP"] >= v["AP"], (family, v_oracle["AP"], v["AP"])
+    ap = {k: d["aggregate"]["all"]["AP"] for k, d in docs.items()}
+    print(family, ap)
+    assert ap["oracle"] >= ap["analytic"] >= ap["random"], ap
+    assert np.isfinite(ap["oracle"]) and ap["oracle"] > 0
