@@ -97,7 +97,9 @@ class GraspSet:
             if len(neg):
                 raise InputError(f"{source}: {len(neg)} grasps have a negative {name} (rows "
                                  f"{neg[:10].tolist()}); {name}s are in metres and >= 0")
-        hi = np.inf if max_width is None else float(max_width)
+        # The limit as float32 rounds it too: labels store widths in float32, and a width clipped to the
+        # maximum opening must read back as valid.
+        hi = np.inf if max_width is None else max(float(max_width), float(np.float32(max_width)))
         wide = np.flatnonzero((self.width < 0) | (self.width > hi))
         if len(wide):
             k = int(wide[0])

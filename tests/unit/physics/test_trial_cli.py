@@ -53,6 +53,23 @@ def test_trial_command_runs_grasps_and_writes_results(tmp_path, capsys):
         assert z["outcome"].tolist()[0] == 0 and json.loads(str(z["meta"]))["kind"] == "trial-results"
 
 
+def test_a_width_at_the_limit_stored_as_float32_is_accepted(tmp_path, capsys):
+    """Labels store widths in float32: the maximum opening 0.10 m reads back as 0.10000000149 m, which a
+    grasp file written by simgrasp carries; `simgrasp trial` accepts it (and refuses 0.1001 m)."""
+    from simgrasp.cli import main
+
+    root, _rec, hz, _w = _dataset(tmp_path)
+    g = topdown([[0, 0, hz]], float(np.float32(0.1)), depth=hz - 0.002, object_id=0)
+    assert g.width[0] > 0.1
+    gf = tmp_path / "g.npy"
+    save_graspgroup(gf, g)
+    assert main(["trial", str(root), "--scene", "0", "--grasps", str(gf), "--fast"]) == 0
+    g.width[:] = 0.1001
+    save_graspgroup(gf, g)
+    assert main(["trial", str(root), "--scene", "0", "--grasps", str(gf), "--fast"]) != 0
+    assert "width out of range" in capsys.readouterr().err
+
+
 def test_trial_pictures_show_the_lift(tmp_path):
     """The PNG strip and the MP4 of one trial are written and show a real, changing scene."""
     import imageio.v3 as iio
