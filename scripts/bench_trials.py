@@ -246,8 +246,11 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
     ref_cfg = dataclasses.replace(TrialConfig.reference(), threads=args.threads)
     configs = {"fast": dataclasses.replace(TrialConfig.fast(), threads=args.threads)}
     if args.sleep_variants:
-        for awake in ("target", "none"):
-            configs[f"fast, sleep_awake={awake}"] = dataclasses.replace(TrialConfig.fast(), threads=args.threads, sleep_awake=awake)
+        sleepy = dataclasses.replace(TrialConfig.fast(), threads=args.threads, sleep=True)
+        configs["fast + sleep (the former fast())"] = sleepy
+        if args.sleep_variants == "all":
+            for awake in ("target", "none"):
+                configs[f"fast + sleep, sleep_awake={awake}"] = dataclasses.replace(sleepy, sleep_awake=awake)
     if args.single_levers:
         configs.update({
             "sleep (reached objects never sleep)": dataclasses.replace(ref_cfg, sleep=True),
@@ -271,7 +274,15 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
     clocks["reference"] = clock
     out["reference"] = {"trials_per_s": n / ref_wall, "trials_per_cpu_s": n / ref_cpu, "wall_s": ref_wall,
                         "cpu_s": ref_cpu, "outcomes": ref.summary(), "decided": decided_counts(ref)}
-    print(f"[{family}] reference: {n / ref_wall:.2f} trials/s, {n / ref_cpu:.2f} trials/CPU-s; {ref.summary()}", flush=True)
+    # How far unblocked approaches end from their pose (the data behind approach_tolerance's docs).
+    unblocked = (ref.decided_at != -1) & (ref.approach_error <= ref_cfg.approach_tolerance)
+    err = ref.approach_error[unblocked]
+    out["reference"]["unblocked_approach_error_m"] = {
+        "n": int(unblocked.sum()), "max": float(err.max()) if len(err) else None,
+        "p99": float(np.quantile(err, 0.99)) if len(err) else None,
+        "over_1mm": int((err > 0.001).sum()), "over_2mm": int((err > 0.002).sum())}
+    print(f"[{family}] reference: {n / ref_wall:.2f} trials/s, {n / ref_cpu:.2f} trials/CPU-s; {ref.summary()}; "
+          f"unblocked approach error {out['reference']['unblocked_approach_error_m']}", flush=True)
     lever_models = {name: [TrialModel(sc, lib, cfg) for sc in scenes] for name, cfg in configs.items()}
     for name, models in lever_models.items():
         with segment_clock(configs[name]) as clock:
@@ -298,6 +309,8 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
     rrng = make_rng(args.seed, 2)
     fast_conf = out["levers"]["fast"]
     flipped = [("base", grasps, fast_conf)]
+    if args.chaos_replicas:  # the other configurations' flips on the base set too (is the reference stable there?)
+        flipped += [(f"base, {name}", grasps, c) for name, c in out["levers"].items() if name != "fast"]
     for k in range(args.replicas):
         rg = [replica(g, args.replica_sigma, rrng) for g in grasps]
         r_ref, _w, _c = run_config(ref_models, rg)
@@ -343,8 +356,9 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--single-levers", action="store_true", help="also run each lever alone")
-    ap.add_argument("--sleep-variants", action="store_true",
-                    help="also run fast() with only the target kept awake, and with nothing kept awake")
+    ap.add_argument("--sleep-variants", nargs="?", const="former", default=None, choices=("former", "all"),
+                    help="also run fast() + sleep (the former fast()); 'all': also with only the target kept "
+                         "awake, and with nothing kept awake")
     ap.add_argument("--replicas", type=int, default=0, help="perturbed replicas of every grasp (see above)")
     ap.add_argument("--replica-sigma", type=float, default=1e-6, help="m, the replicas' grasp perturbation")
     ap.add_argument("--chaos-replicas", type=int, default=6,

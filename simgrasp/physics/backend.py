@@ -53,6 +53,11 @@ class Runner:
         self.scratch = [copy.copy(tm.model) for _ in range(self.nthread)] if config.sleep_carry else None
         if config.sleep_carry:
             tm.rest_islands()  # computed once here, not lazily by two threads at a time
+        # Sensors at segment ends: per thread, a copy of the sensor-enabled model that takes each trial's
+        # variant fields, and its own data.
+        self.sensing = None
+        if config.sensors_at_segment_ends:
+            self.sensing = [(copy.copy(tm.sensor_model), mujoco.MjData(tm.sensor_model)) for _ in range(self.nthread)]
         self._pools = []
         self._executor = None
         if backend == "rollout":
@@ -88,7 +93,7 @@ class Runner:
         tm = self.tm
         m0 = tm.model
         states = np.empty((n, nstep, tm.layout.size))
-        sens = np.empty((n, nstep, m0.nsensordata))
+        sens = np.empty((n, 1 if self.sensing else nstep, m0.nsensordata))
         warned = np.zeros(n, dtype=bool)
         asleep = np.zeros((n, tm.n_objects), dtype=bool)
         touch = np.zeros((n, tm.n_objects + 1, tm.n_objects + 1), dtype=bool)
@@ -106,15 +111,20 @@ class Runner:
             for k in range(w, n, self.nthread):
                 m = model_of(w, k)
                 if self.backend == "loop":
-                    states[k], sens[k], warned[k] = python_rollout(m, d, state0[k], ctrl[k])
+                    states[k], sk, warned[k] = python_rollout(m, d, state0[k], ctrl[k])
+                    sens[k] = sk[-1:] if self.sensing else sk
                 else:
                     mujoco.mj_resetData(m, d)
                     self._pools[w].rollout(
                         m, d, state0[k : k + 1], ctrl[k : k + 1], control_spec=CONTROL_SPEC,
-                        initial_warmstart=warm, state=states[k : k + 1], sensordata=sens[k : k + 1],
+                        initial_warmstart=warm, state=states[k : k + 1],
+                        sensordata=None if self.sensing else sens[k : k + 1],
                     )
                     warned[k] = _warning_counts([d]) > 0
                 asleep[k], touch[k] = end_analysis(tm, m, d, near, -1 if targets is None else int(targets[k]))
+                if self.sensing:
+                    before = states[k, -2] if nstep > 1 else state0[k]
+                    sens[k, 0] = last_step_sensors(tm, *self.sensing[w], m, before, ctrl[k, -1])
 
         if self._executor is None:
             work(0)
@@ -146,6 +156,20 @@ def end_analysis(tm: TrialModel, m: mujoco.MjModel, d: mujoco.MjData, near: floa
     # pose) is woken by MuJoCo when the state is set, as is any island touched by an awake body.
     asl = np.asarray(d.tree_asleep) >= 0
     return asl[tm.obj_tree], touch
+
+
+def last_step_sensors(tm: TrialModel, sm: mujoco.MjModel, sd: mujoco.MjData, variant: mujoco.MjModel,
+                      state_before: np.ndarray, ctrl_last: np.ndarray) -> np.ndarray:
+    """The sensordata a rollout's last step would have recorded: mj_step evaluates the sensors in its
+    forward pass, on the state before the step with the step's controls; `sm` (a sensor-enabled model,
+    scratch) takes `variant`'s fields first. Contact sensors count contacts, which depend only on
+    positions and the variant's collision fields, so the values are bit-identical."""
+    tm.load_variant(sm, variant, None)
+    mujoco.mj_resetData(sm, sd)
+    mujoco.mj_setState(sm, sd, state_before, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
+    mujoco.mj_setState(sm, sd, ctrl_last, CONTROL_SPEC)
+    mujoco.mj_forward(sm, sd)
+    return np.array(sd.sensordata)
 
 
 def python_rollout(model: mujoco.MjModel, data: mujoco.MjData, state0: np.ndarray, ctrl: np.ndarray):

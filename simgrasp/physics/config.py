@@ -14,9 +14,11 @@ Speed levers (each a switch, each checked against the full-fidelity reference by
 `scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping), `sleep_carry` (resting objects out of
 the gripper's reach start asleep, and the sleep state survives segment restarts), `crop` (objects the
 gripper cannot reach are taken out of the trial) and `crop_after_close` (for lift / shake / hold, only
-what the closed gripper and the target touch stays in), `early_exit` (decided trials stop), and the
+what the closed gripper and the target touch stays in), `early_exit` (decided trials stop),
+`sensors_at_segment_ends` (contact sensors read once per segment; bit-identical), and the
 ones that change outcomes: `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per
-mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit (docs/benchmarks.md).
+mesh object) and `timestep`. `fast()` is crop after closing + early exit + sensors at segment ends
+(docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -110,6 +112,9 @@ class TrialConfig:
     crop_after_close: bool = False
     after_close_margin: float = 0.01  # m
     early_exit: bool = False  # stop simulating trials once decided (decisions are the same without it)
+    # MuJoCo's contact sensors off inside the rollouts and evaluated once per segment, at its last step
+    # (the only step the engine reads): bit-identical results, fewer sensor evaluations.
+    sensors_at_segment_ends: bool = False
     short_protocol: bool = False  # use SHORT_PHASES instead of `phases`
     hull_budget: int | None = None  # max convex pieces per mesh object (None: the library's hulls)
     # --- robustness trials ---
@@ -156,11 +161,12 @@ class TrialConfig:
 
     @staticmethod
     def fast() -> TrialConfig:
-        """The levers that kept outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): island
-        sleep with every object the gripper can reach kept awake, crop after closing, early exit. Not
-        `crop` (no gain once far objects sleep) nor `sleep_carry` (MuJoCo refuses most objects at a
-        segment's reset, so it is slower than sleep alone)."""
-        return TrialConfig(sleep=True, crop_after_close=True, early_exit=True)
+        """The levers that keep outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): crop
+        after closing and early exit. Not `sleep`: together with crop after closing it held a pile's 44 g
+        box that the reference drops on every 1 um replica (a stable failure turned into a success), and
+        it saves little once every object the gripper can reach is kept awake; not `crop` nor
+        `sleep_carry` (no gain, or slower than sleep alone). Sensors at segment ends: bit-identical."""
+        return TrialConfig(crop_after_close=True, early_exit=True, sensors_at_segment_ends=True)
 
     @staticmethod
     def fastest() -> TrialConfig:

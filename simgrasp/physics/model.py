@@ -137,6 +137,12 @@ class TrialModel:
         except Exception as exc:
             raise SimulationError(f"scene {scene.scene_id}: the trial model does not compile ({exc})") from exc
         self._init_indices()
+        # With sensors at segment ends the segments step a model without sensors and `sensor_model` (the
+        # same model, sensors on) evaluates them at each segment's end.
+        self.sensor_model = self.model
+        if self.config.sensors_at_segment_ends:
+            self.sensor_model = copy.copy(self.model)
+            self.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR.value
         self._variants: dict[tuple, mujoco.MjModel] = {}
         self._rest_islands: np.ndarray | None = None
         self._resting: tuple[int, np.ndarray] | None = None

@@ -99,3 +99,24 @@ def test_sleep_carry_needs_sleep():
         TrialConfig(sleep_carry=True)
     with pytest.raises(ConfigError, match="sleep_settle_steps"):
         TrialConfig(sleep=True, sleep_carry=True, sleep_settle_steps=-1)
+
+
+@pytest.mark.parametrize("base", [TrialConfig(), dataclasses.replace(TrialConfig.fast(), sensors_at_segment_ends=False),
+                                  TrialConfig(sleep=True, sleep_carry=True)])
+@pytest.mark.parametrize("backend", ["rollout", "loop"])
+def test_sensors_at_segment_ends_are_bit_identical(base, backend):
+    """Contact sensors off inside the rollouts and evaluated once at each segment's last step: every
+    result array (outcomes, contact counts, poses, steps) bit-identical to sensors on every step."""
+    on = dataclasses.replace(base, sensors_at_segment_ends=True)
+    a = run_trials(TrialModel(SCENE, LIB, base), GRASPS, None, MUS, backend=backend)
+    b = run_trials(TrialModel(SCENE, LIB, on), GRASPS, None, MUS, backend=backend)
+    assert a.equals(b)
+    assert (a.contacts_left > 0).any() and (a.contacts_end > 0).any()  # the sensors are read and matter
+
+
+def test_the_former_fast_sleep_lever_is_not_in_fast():
+    """fast() is crop after closing + early exit + sensors at segment ends: no island sleep, which with crop
+    after closing held a pile box that the reference drops on every 1 um replica (docs/benchmarks.md)."""
+    f = TrialConfig.fast()
+    assert (f.crop_after_close, f.early_exit, f.sensors_at_segment_ends) == (True, True, True)
+    assert not f.sleep and not f.sleep_carry and not f.crop
