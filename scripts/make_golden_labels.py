@@ -2,7 +2,7 @@
 
 One tiny generated pile (the small test library of tests/conftest.py, scene seed 0, 3-4 objects, 3 views
 of 160x120) labelled by the real stages (analytic labels on a 24 points x 32 views x 6 angles x 4 depths
-grid, 8 MuJoCo trials), summarised compactly: the label versions, the grid, the number of valid cells,
+grid, 16 MuJoCo-verified cells), summarised compactly: the label versions, the grid, the number of valid cells,
 the count of cells per invalid flag, the count of verified grasps per outcome and per reason, and a few
 exact label rows (the first valid cells and every verified one) rounded to 6 decimals.
 tests/unit/labels/test_golden.py regenerates the summary and compares it with the committed file.
@@ -26,7 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden" / "labels_pile_seed0.json"
-SCENE_SEED, N_POINTS, N_VIEWS, BUDGET, N_VALID_ROWS = 0, 24, 32, 8, 6
+SCENE_SEED, N_POINTS, N_VIEWS, BUDGET, N_VALID_ROWS = 0, 24, 32, 16, 6
 
 
 def _r(x: Any) -> float | None:
