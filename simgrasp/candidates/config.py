@@ -103,4 +103,6 @@ class CandidateConfig:
     def object_stage_key(self) -> dict[str, Any]:
         """The fields the per-object (scene-independent) stage depends on: the cache key's config part."""
         skip = {"cache", "cache_dir", "ray_engine"}
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
+        key = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in skip}
+        key["collision_graze_m"] = LABEL_SEMANTICS["collision_graze_m"]  # the cached flags' tolerance
+        return key

@@ -30,6 +30,14 @@ def test_semantics_name_the_rule_the_release_and_the_options():
     assert pin == [f'"mujoco=={s["mujoco"]}",']
 
 
+def test_candidate_cache_keys_carry_the_semantics():
+    from simgrasp.candidates import CandidateConfig
+
+    key = CandidateConfig().object_stage_key()
+    assert key["analytic_version"] == fmt.LABEL_SEMANTICS["analytic"] == 3
+    assert key["collision_graze_m"] == fmt.LABEL_SEMANTICS["collision_graze_m"]
+
+
 def test_trial_models_carry_the_recorded_options_and_refuse_another_release(monkeypatch, cube_library):
     from simgrasp.physics.model import TrialModel
 
