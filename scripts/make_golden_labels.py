@@ -7,7 +7,7 @@ Two tables, both written by the real stages:
   (the scenes stage's output: settled poses, MJCF, views). No simulator runs to compute it, so it is the
   same on every machine; tests/unit/labels/test_golden.py recomputes it in the default suite.
 - `labels_pile_seed0.json`: one tiny generated pile of the small test library (tests/conftest.py), settled
-  by MuJoCo and labelled analytically and with 8 MuJoCo trials (slow test: another machine's
+  by MuJoCo and labelled analytically and with 16 MuJoCo trials (slow test: another machine's
   floating-point bits can settle it into other poses).
 
 Each summarises the label versions, the grid, valid cells, cells per invalid flag, a few exact label rows
@@ -34,7 +34,7 @@ GOLDEN_DIR = ROOT / "tests" / "golden"
 GOLDEN = GOLDEN_DIR / "labels_pile_seed0.json"
 GOLDEN_SCENE = GOLDEN_DIR / "pile_builtin"  # a scenes dataset (no labels): settled poses, MJCF, views
 GOLDEN_ANALYTIC = GOLDEN_DIR / "analytic_pile_builtin.json"
-SCENE_SEED, N_POINTS, N_VIEWS, BUDGET, N_VALID_ROWS = 0, 24, 32, 8, 6
+SCENE_SEED, N_POINTS, N_VIEWS, BUDGET, N_VALID_ROWS = 0, 24, 32, 16, 6
 
 
 def _r(x: Any) -> float | None:

@@ -1,8 +1,9 @@
 """TrialConfig: every number of the grasp-trial protocol and every speed lever, in one frozen dataclass.
 
-The protocol (DESIGN section 6): a grasp whose gripper geometry lies deeper than `table_allowance` in the
-table is not run (`gripper_in_table`); the open gripper starts at a pre-grasp pose `pregrasp_offset`
-back along the approach axis (collision-free, else `collision_at_pregrasp`), approaches, closes with a
+The protocol (DESIGN section 6): a grasp whose gripper reaches into the table by the one collision rule
+(`simgrasp.gripper.collision`: deeper than its 1 mm graze) is not run (`gripper_in_table`); the open
+gripper starts at a pre-grasp pose `pregrasp_offset` back along the approach axis (collision-free by the
+same rule, else `collision_at_pregrasp`), approaches, closes with a
 saturated (constant) grip force, lifts `lift_height` straight up, shakes (vertical translation and
 rotation about the closing axis at `shake_frequency`), and holds. Success: the hand reached the grasp
 pose (within `approach_tolerance`), the target rose with the gripper and moved less than
@@ -13,9 +14,11 @@ Speed levers (each a switch, each checked against the full-fidelity reference by
 `scripts/bench_trials.py`): `sleep` (MuJoCo island sleeping), `sleep_carry` (resting objects out of
 the gripper's reach start asleep, and the sleep state survives segment restarts), `crop` (objects the
 gripper cannot reach are taken out of the trial) and `crop_after_close` (for lift / shake / hold, only
-what the closed gripper and the target touch stays in), `early_exit` (decided trials stop), and the
+what the closed gripper and the target touch stays in), `early_exit` (decided trials stop),
+`sensors_at_segment_ends` (contact sensors read once per segment; bit-identical), and the
 ones that change outcomes: `short_protocol` (shorter phases), `hull_budget` (fewer convex pieces per
-mesh object) and `timestep`. `fast()` is sleep + crop after closing + early exit (docs/benchmarks.md).
+mesh object) and `timestep`. `fast()` is crop after closing + early exit + sensors at segment ends
+(docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from simgrasp.io.labels import LABEL_SEMANTICS
 
 # The trial engine's version (what an outcome means); bumped in simgrasp.io.labels.LABEL_SEMANTICS, where
 # stored labels record it. 2: the actuated hand, the table rule and outcomes decided once (issue 12).
-ENGINE_VERSION = LABEL_SEMANTICS["physics_engine"]
+ENGINE_VERSION: int = int(LABEL_SEMANTICS["physics_engine"])
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 
 
@@ -59,11 +62,9 @@ class TrialConfig:
     dynamics: GripperDynamics = field(default_factory=GripperDynamics)
     # --- protocol ---
     pregrasp_offset: float = 0.05  # m back along the approach axis
-    pregrasp_penetration: float = 0.0005  # m; deeper gripper contact at the pre-grasp = collision
     open_margin: float = 0.01  # m; the fingers open to label width + margin (clipped to max_width)
-    # Penetration allowance of the table rule: gripper geometry at the grasp pose deeper than this below
-    # the table top is `gripper_in_table` (simgrasp.physics.checks).
-    table_allowance: float = 0.001  # m
+    # The table and pre-grasp checks are the one collision rule (simgrasp.gripper.collision, its graze
+    # tolerance part of the label semantics), not trial settings.
     # The approach rule (simgrasp.physics.classify; decided from data, docs/benchmarks.md "Blocked
     # approaches"): the hand farther than this from the grasp pose after the approach is blocked (never
     # a success: half a GraspNet depth step shallower is another grasp).
@@ -111,6 +112,9 @@ class TrialConfig:
     crop_after_close: bool = False
     after_close_margin: float = 0.01  # m
     early_exit: bool = False  # stop simulating trials once decided (decisions are the same without it)
+    # MuJoCo's contact sensors off inside the rollouts and evaluated once per segment, at its last step
+    # (the only step the engine reads): bit-identical results, fewer sensor evaluations.
+    sensors_at_segment_ends: bool = False
     short_protocol: bool = False  # use SHORT_PHASES instead of `phases`
     hull_budget: int | None = None  # max convex pieces per mesh object (None: the library's hulls)
     # --- robustness trials ---
@@ -125,8 +129,6 @@ class TrialConfig:
             raise ConfigError(f"TrialConfig.crop = {self.crop!r}: use True or False")
         if not self.approach_tolerance > 0:
             raise ConfigError(f"TrialConfig.approach_tolerance = {self.approach_tolerance}: use > 0 (m)")
-        if not self.table_allowance >= 0:
-            raise ConfigError(f"TrialConfig.table_allowance = {self.table_allowance}: use >= 0 (m)")
         if not (0 < self.timestep <= 0.01):
             raise ConfigError(f"TrialConfig.timestep = {self.timestep}: use a value in (0, 0.01] s")
         fr = np.asarray(self.frictions, dtype=np.float64)
@@ -159,11 +161,12 @@ class TrialConfig:
 
     @staticmethod
     def fast() -> TrialConfig:
-        """The levers that kept outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): island
-        sleep with every object the gripper can reach kept awake, crop after closing, early exit. Not
-        `crop` (no gain once far objects sleep) nor `sleep_carry` (MuJoCo refuses most objects at a
-        segment's reset, so it is slower than sleep alone)."""
-        return TrialConfig(sleep=True, crop_after_close=True, early_exit=True)
+        """The levers that keep outcomes in every scene family (docs/benchmarks.md, "Grasp trials"): crop
+        after closing and early exit. Not `sleep`: together with crop after closing it held a pile's 44 g
+        box that the reference drops on every 1 um replica (a stable failure turned into a success), and
+        it saves little once every object the gripper can reach is kept awake; not `crop` nor
+        `sleep_carry` (no gain, or slower than sleep alone). Sensors at segment ends: bit-identical."""
+        return TrialConfig(crop_after_close=True, early_exit=True, sensors_at_segment_ends=True)
 
     @staticmethod
     def fastest() -> TrialConfig:
