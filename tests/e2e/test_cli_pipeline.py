@@ -34,7 +34,7 @@ def _run(*argv: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.xdist_group("e2e")
 def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
-    (tmp_path / "tiny.toml").write_text(tiny_scene_toml(views=2))
+    (tmp_path / "tiny.toml").write_text(tiny_scene_toml(split="seen", views=2))
     data = tmp_path / "data"
 
     _run("generate", "--config", "tiny.toml", "--library", str(small_library_dir), "--count", "1", "--seed",
