@@ -3,6 +3,7 @@ stats."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -143,6 +144,13 @@ def test_bad_scene_is_counted_and_the_batch_goes_on(reference, tmp_path, label_c
     doc["objects"][0]["name"] = "no_such_object"
     bad.chmod(0o644)
     bad.write_text(json.dumps(doc))
+    # A scene whose record is consistent (its shard.json names the new hash) but that cannot be labelled; an
+    # edit the shard.json does not record is refused before any scene is labelled (tests/fault).
+    rec_path = bad.parent / "shard.json"
+    rec = json.loads(rec_path.read_text())
+    rec["files"]["scene.json"] = hashlib.sha256(bad.read_bytes()).hexdigest()
+    rec_path.chmod(0o644)
+    rec_path.write_text(json.dumps(rec))
     meta = run_labels(root, tiny_config(label_cache), progress=False)
     assert meta["status"] == "incomplete" and meta["scenes_failed"] == 1
     assert "no_such_object" in meta["failed"]["1"]
