@@ -228,6 +228,7 @@ def _final(rel: str) -> bool:
 def kill_ray_driver_mid_run(tmp_path: Path, wait_s: float = 8.0) -> dict:
     """SIGKILL `simgrasp scenes --backend ray --workers 2`'s process group once two shards are in place;
     what was created or changed in the dataset in the `wait_s` after the kill."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY_TOML)
     out = tmp_path / "ds"
