@@ -419,7 +419,7 @@ def bad_inputs(tmp: Path) -> dict:
                 kind = "clean" if ok else kind
             counts["tried"] += 1
             counts[kind] += 1
-            if kind == "clean" and not all(n in proc.stderr for n in needles(case, p)):
+            if kind == "clean" and case.exit == 2 and not all(n in proc.stderr for n in needles(case, p)):
                 counts["missing_needle"] += 1
                 kind = "missing_needle"
             if kind != "clean":

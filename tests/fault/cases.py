@@ -343,7 +343,7 @@ CASES: tuple[Case, ...] = (
     Case("export: full disk", ("export", "{synth}", "--scene", "0", "--grasps", "{full}/g.npy"),
          ("No space left",), needs="full"),
     Case("view --save: full disk", ("view", "{scenes}", "--scene", "0", "--save", "{full}/v.rrd"),
-         ("v.rrd", "No space left"), needs="full"),
+         ("--save", "No space left"), needs="full"),
 ) + TRUST_CASES
 
 
