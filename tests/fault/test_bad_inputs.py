@@ -108,3 +108,21 @@ def test_trust_boundary_case_as_its_own_process(inputs, name):
     """A share of them as real `simgrasp` processes: no traceback reaches the terminal."""
     case = {c.name: c for c in TRUST_CASES}[name]
     check_case(run_cli(*argv(case, inputs), timeout=600), case, inputs)
+
+
+def test_view_save_onto_a_disk_that_fills_up_leaves_no_partial_rrd(inputs, tmp_path):
+    """The destination check passes (a few KiB are free), the recording does not fit: one line naming the
+    file, and neither the .rrd nor a temporary is left (the recording is written in one atomic step)."""
+    where = tmp_path / "nearly-full"
+    where.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(where)], capture_output=True,
+                      check=False).returncode != 0:
+        pytest.skip("no tmpfs mount here (needs root and mount)")
+    try:
+        (where / "filler").write_bytes(b"\0" * 56 * 1024)
+        proc = run_cli("view", inputs["scenes"], "--scene", "0", "--labels", "none", "--save", where / "v.rrd",
+                       timeout=600)
+        check_one_line_error(proc, "v.rrd", "No space left")
+        assert sorted(p.name for p in where.iterdir()) == ["filler"]
+    finally:
+        unmount(where)
