@@ -61,8 +61,8 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
 
-    from simgrasp.core.parallel import ensure_ray
     from simgrasp.labels.config import LabelConfig
+    from simgrasp.runtime.parallel import ensure_ray
     from simgrasp.sensing.stage import load_stage_config
 
     cfg = load_stage_config(ROOT / "scenes" / "pile.toml", count=args.scenes, seed=0, views=8)

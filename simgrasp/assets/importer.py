@@ -9,7 +9,7 @@ The other modules: `sources` (finding and naming), `meshio` (reading files), `ur
 `prepare` (the unit rule), `decompose` (CoACD), `import_config` (`ImportConfig`).
 
 Every input ends as imported or rejected with a one-line reason; a bad file never stops the batch.
-Workers: `workers` processes or Ray tasks (`simgrasp.core.parallel.parallel_map`); the workers only
+Workers: `workers` processes or Ray tasks (`simgrasp.runtime.parallel.parallel_map`); the workers only
 read the inputs and return bytes, so the library needs no shared filesystem, and the bytes written do
 not depend on the backend or the worker count.
 
@@ -41,7 +41,6 @@ from simgrasp.assets.prepare import detect_scale, prepare_source
 from simgrasp.assets.sources import Source, discover, object_name
 from simgrasp.assets.urdf import resolve_urdf_filename, urdf_object_name
 from simgrasp.core.errors import DatasetError, InputError, MeshError
-from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.progress import stage_bar
 from simgrasp.io.atomic import (
     TMP_MARK,
@@ -55,6 +54,7 @@ from simgrasp.io.atomic import (
 from simgrasp.io.hashing import sha256_file, sha256_json
 from simgrasp.io.meta import config_to_dict, package_versions
 from simgrasp.io.paths import inside
+from simgrasp.runtime.parallel import check_backend, parallel_map
 
 log = logging.getLogger(__name__)
 
@@ -300,7 +300,7 @@ def import_meshes(paths: Sequence[Path], out: Path, config: ImportConfig = Impor
     batch. Re-importing a file replaces the object made from it earlier (or keeps it, "unchanged", when
     file and settings are the same). The manifest is rewritten at the end with every object (old and
     new) and the run's config, versions and rejections. `workers` / `backend` / `address`: see
-    `simgrasp.core.parallel.parallel_map`.
+    `simgrasp.runtime.parallel.parallel_map`.
     """
     out = Path(out)
     _check_config(config)

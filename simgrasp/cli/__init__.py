@@ -93,7 +93,7 @@ def find_command(argv: Sequence[str]) -> tuple[Any, list[str]] | str:
 def _check(parsed: Any) -> None:
     """No nan or inf in any setting, then a stage config's own checks (typed loss / corruption parameters,
     ranges ...), before any data is read."""
-    from simgrasp.core.ranges import refuse_non_finite
+    from simgrasp.runtime.ranges import refuse_non_finite
 
     refuse_non_finite(parsed)
     check = getattr(parsed, "check", None) or getattr(getattr(parsed, "config", None), "check", None)

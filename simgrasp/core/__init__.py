@@ -1,4 +1,5 @@
-"""Layer 0: value types, transforms, RNG helpers and typed errors shared by every stage."""
+"""The shared vocabulary (docs/design.md §2, row 0): value types, transforms, RNG helpers and typed errors
+used by every stage."""
 
 from simgrasp.core.errors import (
     ConfigError,

@@ -16,10 +16,10 @@ import numpy as np
 
 from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
-from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.physics.config import TrialConfig
+from simgrasp.runtime.ranges import LIMITS, check_range
 
 MODES = ("analytic", "physics", "clutter")
 

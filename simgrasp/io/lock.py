@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from simgrasp.core.errors import DestinationError, OutputLockedError, OutputLockLostError
-from simgrasp.core.parallel import register_task_context
+from simgrasp.runtime.parallel import register_task_context
 
 log = logging.getLogger(__name__)
 

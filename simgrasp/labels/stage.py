@@ -29,7 +29,6 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError
-from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.progress import stage_bar
 from simgrasp.core.rng import derive_seed
 from simgrasp.core.vocabulary import OUTCOMES, REASONS
@@ -40,6 +39,7 @@ from simgrasp.io.hashing import sha256_json
 from simgrasp.io.lock import output_lock
 from simgrasp.io.meta import artifact_meta
 from simgrasp.labels.config import LabelConfig
+from simgrasp.runtime.parallel import check_backend, parallel_map
 
 log = logging.getLogger(__name__)
 
@@ -186,7 +186,7 @@ def run_labels(
     `threads`: trial threads per worker (default: the CPU count split over the workers; 1 per task on
     Ray). `overwrite`:
     allow replacing labels made with another config (otherwise that is an error). `backend` /
-    `address`: see `simgrasp.core.parallel.parallel_map` (with Ray every worker must see `dataset`; each
+    `address`: see `simgrasp.runtime.parallel.parallel_map` (with Ray every worker must see `dataset`; each
     task reserves `threads` CPUs).
     """
     config = LabelConfig() if config is None else config

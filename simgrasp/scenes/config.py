@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.core.ranges import LIMITS, check_range
+from simgrasp.runtime.ranges import LIMITS, check_range
 
 if sys.version_info >= (3, 11):
     import tomllib

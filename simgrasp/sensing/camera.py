@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.core.transforms import look_at
+from simgrasp.runtime.ranges import LIMITS, check_range
 
 
 @dataclass(frozen=True)

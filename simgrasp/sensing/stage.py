@@ -25,13 +25,13 @@ import numpy as np
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import ConfigError, DatasetError
-from simgrasp.core.parallel import check_backend, parallel_map
 from simgrasp.core.progress import stage_bar
-from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.core.rng import derive_seed, make_rng
 from simgrasp.io import dataset as ds
 from simgrasp.io.lock import output_lock
 from simgrasp.io.meta import artifact_meta, config_to_dict
+from simgrasp.runtime.parallel import check_backend, parallel_map
+from simgrasp.runtime.ranges import LIMITS, check_range
 from simgrasp.scenes.config import SceneConfig, read_toml, scene_config_from_dict
 from simgrasp.sensing.camera import (
     CameraConfig,
@@ -281,7 +281,7 @@ def run_scenes(
 ) -> dict[str, Any]:
     """Write (or resume) the scenes dataset of `config` into `out`; returns meta.json's content.
 
-    `backend` / `address` / `workers`: see `simgrasp.core.parallel.parallel_map` (the output does not
+    `backend` / `address` / `workers`: see `simgrasp.runtime.parallel.parallel_map` (the output does not
     depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster). Holds the exclusive lock of `out` (`simgrasp.io.lock`) while it runs. A resume recovers what a
     kill left (temporaries, half-replaced shards), removes damaged shards (files that differ from
     their shard.json) and redoes them.

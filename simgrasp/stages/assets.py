@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 from tyro.conf import OmitArgPrefixes, Positional
 
 from simgrasp.core.errors import InputError
-from simgrasp.core.ranges import check_range
+from simgrasp.runtime.ranges import check_range
 from simgrasp.stages.base import ParallelOptions, StageReport
 
 

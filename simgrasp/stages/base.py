@@ -37,7 +37,7 @@ class StageReport:
 
 @dataclass(frozen=True)
 class ParallelOptions:
-    """Where the items of a batch stage run (`simgrasp.core.parallel.parallel_map`)."""
+    """Where the items of a batch stage run (`simgrasp.runtime.parallel.parallel_map`)."""
 
     workers: int | None = None
     ("processes (process backend, default 1) or concurrent Ray tasks (default: every CPU of the Ray "

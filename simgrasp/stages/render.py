@@ -9,7 +9,7 @@ from pathlib import Path
 from tyro.conf import Positional
 
 from simgrasp.core.errors import InputError
-from simgrasp.core.ranges import LIMITS, check_range
+from simgrasp.runtime.ranges import LIMITS, check_range
 from simgrasp.stages.base import StageReport
 
 

@@ -53,11 +53,11 @@ from pathlib import Path
 from typing import Any
 
 from simgrasp.core.errors import ConfigError, InputError
-from simgrasp.core.ranges import LIMITS, check_range
 from simgrasp.data.config import FAR_SEEDS
 from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
 from simgrasp.losses import ResolvedLoss, resolve_loss
 from simgrasp.model.config import CONFIGS, NetConfig, get_config
+from simgrasp.runtime.ranges import LIMITS, check_range
 
 GRASPNET_EPOCHS = 18
 GRASPNET_LR_DECAY = (8, 12, 16)

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 
 from simgrasp.core.errors import ConfigError, InputError, OutputLockedError, OutputLockLostError
-from simgrasp.core.ranges import check_range, refuse_non_finite
 from simgrasp.io.paths import inside, safe_name
+from simgrasp.runtime.ranges import check_range, refuse_non_finite
 
 
 def test_inside_keeps_relative_names_and_refuses_every_way_out(tmp_path):

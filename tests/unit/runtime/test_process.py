@@ -34,5 +34,4 @@ def test_only_the_runtime_package_sets_environment_variables():
     writes = re.compile(r"os\.environ\[[^\]]+\]\s*=|os\.environ\.setdefault|os\.putenv")
     offenders = [str(p.relative_to(PKG)) for p in PKG.rglob("*.py")
                  if p.parent.name != "runtime" and writes.search(p.read_text())]
-    # Ray reads its own switches from the environment before it starts; that module hands them over.
-    assert [o for o in offenders if not o.endswith("parallel.py")] == [], offenders
+    assert offenders == [], offenders

@@ -8,7 +8,7 @@ import os
 import pytest
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.core.parallel import parallel_map
+from simgrasp.runtime.parallel import parallel_map
 
 _STATE: dict[str, int] = {}
 

@@ -26,7 +26,7 @@ TINY = tiny_scene_toml(views=2, camera=(120, 90, 115.0), ply=None)
 
 @pytest.fixture(scope="module")
 def local_ray():
-    from simgrasp.core.parallel import ensure_ray
+    from simgrasp.runtime.parallel import ensure_ray
 
     if ray.is_initialized():  # started by another test: not ours to configure or stop
         yield ray
@@ -123,9 +123,9 @@ def _write_shard_dying_once(args: tuple[str, int]) -> tuple[int, int]:
 def test_a_worker_killed_mid_write_is_retried_and_leaves_no_partial_output(local_ray, tmp_path):
     from ray import cloudpickle
 
-    from simgrasp.core.parallel import parallel_map
     from simgrasp.io import dataset as ds
     from simgrasp.io.atomic import TMP_MARK
+    from simgrasp.runtime.parallel import parallel_map
 
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the test module is not importable there
     root = tmp_path / "ds"

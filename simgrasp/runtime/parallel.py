@@ -32,7 +32,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, w
 from typing import Any, TypeVar
 
 from simgrasp.core.errors import ConfigError
-from simgrasp.core.ranges import LIMITS
+from simgrasp.runtime.ranges import LIMITS
 
 T = TypeVar("T")
 R = TypeVar("R")
