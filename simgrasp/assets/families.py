@@ -1,4 +1,4 @@
-"""The built-in procedural object families (DESIGN section 4).
+"""The built-in procedural object families (docs/design.md §4).
 
 This module owns the geometry of every built-in object: each family is a pure function
 `(params, rng) -> Shape` that turns a parameter dict (lengths in metres) and an explicit

@@ -1,6 +1,6 @@
 """`CandidateConfig`: the grasp candidate grid and the analytic stage's settings (frozen).
 
-The grid is GraspNet-1Billion's (DESIGN section 6): grasp points on each object's collision-mesh
+The grid is GraspNet-1Billion's (docs/design.md §6): grasp points on each object's collision-mesh
 surface x `n_views` approach views (Fibonacci sphere) x `n_angles` in-plane angles over [0, pi) x
 `depths`. The default is a small grid for fast runs; `CandidateConfig.graspnet()` is the full one.
 """

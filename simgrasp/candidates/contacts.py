@@ -1,7 +1,7 @@
 """Contacts on the grasp line: width, too-wide and force closure from exact geometry.
 
 For a grasp (origin t, axes x, y) at depth d, the grasp line is the line through t + d*x parallel to y
-(graspnetAPI's force-closure line, DESIGN section 3). Each finger starts at the opening W/2 on its side
+(graspnetAPI's force-closure line, docs/design.md §3). Each finger starts at the opening W/2 on its side
 and closes inward, so its contact is the *outermost* surface crossing on that side: one first-hit ray
 per finger, from +-W/2 towards the other finger. The surface is the object's exact primitive when it
 has one, else its collision mesh (`simgrasp.candidates.surfaces`).

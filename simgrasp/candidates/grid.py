@@ -1,6 +1,6 @@
 """The candidate grid's geometry: Fibonacci approach views, grasp rotations, surface point sampling.
 
-Rotation convention (graspnetAPI's labels, DESIGN section 3): for a view direction `v` (a point on the
+Rotation convention (graspnetAPI's labels, docs/design.md §3): for a view direction `v` (a point on the
 unit sphere around the grasp point), the approach is `x = -v`, i.e. the gripper comes from the view
 towards the point and into the object. The closing axis at angle 0 is horizontal in the object frame,
 `y0 = normalise(-x_y, x_x, 0)` (`(0, 1, 0)` when x is vertical), `z0 = x cross y0`, and the in-plane

@@ -1,6 +1,6 @@
 """Grasp value types: a struct-of-arrays grasp set and its graspnetAPI GraspGroup layout.
 
-Grasp frame (GraspNet convention, DESIGN section 3): x = approach direction, y = finger closing
+Grasp frame (GraspNet convention, docs/design.md §3): x = approach direction, y = finger closing
 direction, z = finger height direction; origin at the grasp centre between the fingertips at depth
 `depth`. `rotation[i]` is the rotation part of `T_world_grasp` (columns are the grasp axes in the
 world frame) and `translation[i]` its origin.

@@ -7,7 +7,7 @@ segmentation or dataset path. A planner that needs the truth (the oracle, a ceil
 holds it itself (`simgrasp.evaluate.oracle`).
 
 A `Planner` is anything with a `name` and `plan(observation) -> GraspSet` returning world-frame grasps
-in the GraspGroup layout (DESIGN section 3), higher score = better.
+in the GraspGroup layout (docs/design.md §3), higher score = better.
 """
 
 from __future__ import annotations

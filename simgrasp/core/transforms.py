@@ -1,6 +1,6 @@
 """Rigid transforms with named frames.
 
-Conventions (DESIGN section 3): `T_a_b` is a 4x4 homogeneous matrix mapping b-frame coordinates to
+Conventions (docs/design.md §3): `T_a_b` is a 4x4 homogeneous matrix mapping b-frame coordinates to
 a-frame coordinates, so `T_world_grasp @ p_grasp = p_world` and `T_a_c = T_a_b @ T_b_c`.
 Quaternions are `wxyz` (MuJoCo's order) everywhere. Functions accept batches (leading dims).
 """

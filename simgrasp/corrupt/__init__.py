@@ -1,4 +1,4 @@
-"""Layer 5: corruption overlays of a labelled dataset (missing and noisy ground truth, DESIGN section 7).
+"""Layer 5: corruption overlays of a labelled dataset (missing and noisy ground truth, docs/design.md §7).
 
 `models` holds the registry `MODELS` of pure corruption functions: unit models over (grasp point, view)
 ground-truth units (`unit_models`: the paper's missing and noisy, MAR by object / visibility) and row

@@ -6,7 +6,7 @@ and the entry points: `resolve_params` validates user parameters against a spec 
 scene's `CleanLabels` and fills `Observed.changed` (`finalize`). It reads and writes nothing: the dataset
 driver (`simgrasp.corrupt.dataset`) feeds it one scene at a time and writes what it returns as an
 overlay (`simgrasp.io.overlays`). The model maths live in `unit_models` (the paper's protocols and the
-MAR models) and `row_models` (label-value noise and the old MNAR `missing-valid`); DESIGN section 7
+MAR models) and `row_models` (label-value noise and the old MNAR `missing-valid`); docs/design.md §7
 lists them.
 
 Selection. Models that corrupt "a fraction kappa" select an exact count by default: `round(kappa * N)`

@@ -4,7 +4,7 @@ This module owns what every corruption model reads and returns (numpy only), so 
 functions (`simgrasp.corrupt.unit_models`, `simgrasp.corrupt.row_models`) and the registry
 (`simgrasp.corrupt.models`) share one definition.
 
-Two kinds of model (DESIGN section 7):
+Two kinds of model (docs/design.md §7):
 
 * *unit* models (the paper's `missing` and `noisy`, and the MAR models by object and by visibility)
   act on **ground-truth units**: one unit is one (grasp point, view) pair of the candidate grid with

@@ -5,7 +5,7 @@ This module owns the selection maths of the unit models (`simgrasp.corrupt.spec`
 model is ``fn(grid: CleanGrid, rng, params) -> UnitObserved``; it is pure and never reads a label
 value, so its selection is independent of scores, widths and outcomes by construction.
 
-Why the unit is (point, view) with all its A x D cells (DESIGN section 7): the network's targets are
+Why the unit is (point, view) with all its A x D cells (docs/design.md §7): the network's targets are
 derived from groups of cells, and a hidden grasp must be missing for every target it feeds, with no
 target recomputed from an observed remainder. A view target is a function of the A x D cells of its
 (point, view); the angle target of (point, view, depth) is the best of its A angles; score, width and

@@ -14,7 +14,7 @@ for every score source at once (so one overlay serves training on any of them):
 * under `noisy`, per source, how many graspable targets of the scaled units change their rotation
   (the best angle index a -> round(factor * a)) and their width (width * factor).
 
-`unit_invariants` turns the sums into the invariant verdicts of DESIGN section 7 (hidden fraction =
+`unit_invariants` turns the sums into the invariant verdicts of docs/design.md §7 (hidden fraction =
 kappa within 4 binomial standard deviations plus the per-scene rounding of exact selection; positive
 rate of hidden = of observed grasps within 4 standard errors of the difference).
 """

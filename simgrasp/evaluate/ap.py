@@ -1,4 +1,4 @@
-"""Analytic AP exactly as graspnetAPI computes it (DESIGN section 10), on simgrasp's exact geometry.
+"""Analytic AP exactly as graspnetAPI computes it (docs/design.md §10), on simgrasp's exact geometry.
 
 Per scene view, given a planner's grasps (GraspGroup rows, world frame):
 
@@ -21,7 +21,7 @@ Per scene view, given a planner's grasps (GraspGroup rows, world frame):
    by k even when fewer grasps exist (missing grasps count as failures);
 7. AP = mean over views, k and mu; AP_mu = mean over views and k at one mu.
 
-Differences from graspnetAPI, on purpose (DESIGN section 3): exact normals and contacts (the object's
+Differences from graspnetAPI, on purpose (docs/design.md §3): exact normals and contacts (the object's
 primitive, else its mesh) instead of its distance-field stencil, and simgrasp's gripper boxes (fixed
 6 cm fingers, a real palm) instead of its hard-coded 2 cm finger base, and the contact rule physics
 follows ("crossing": a finger's contact may lie past the grasp centre, where the coupled fingers push a

@@ -1,6 +1,6 @@
 """Frozen configs of the evaluation: analytic AP, physics evaluation, clutter removal, and the whole run.
 
-Defaults are graspnetAPI's protocol (DESIGN section 10): NMS at 3 cm / 30 degrees, 10 grasps per object,
+Defaults are graspnetAPI's protocol (docs/design.md §10): NMS at 3 cm / 30 degrees, 10 grasps per object,
 50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region, force closure
 by the labels' contact rule (`APConfig.contact_rule`; graspnetAPI's own rule by name, "graspnetapi");
 before it, graspnet-baseline's test-time collision

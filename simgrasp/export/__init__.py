@@ -1,4 +1,4 @@
-"""Layer 5: datasets in other tools' formats (DESIGN section 13). Generation side: numpy, scipy, Pillow and
+"""Layer 5: datasets in other tools' formats (docs/design.md §13). Generation side: numpy, scipy, Pillow and
 MuJoCo (for RGB renders); never torch.
 
 `graspnet1b.export_graspnet1b` writes GraspNet-1Billion's directory layout, which graspnet-baseline and

@@ -1,4 +1,4 @@
-"""`export_graspnet1b`: a labelled simgrasp dataset in GraspNet-1Billion's layout (DESIGN section 13).
+"""`export_graspnet1b`: a labelled simgrasp dataset in GraspNet-1Billion's layout (docs/design.md §13).
 
 What graspnet-baseline's `GraspNetDataset` / `load_grasp_labels` and graspnetAPI's `GraspNet` read::
 

@@ -1,6 +1,6 @@
 """The parallel-jaw gripper's geometry: one definition for MuJoCo, python-fcl and the analytic model.
 
-Frames (DESIGN section 3, GraspNet convention):
+Frames (docs/design.md §3, GraspNet convention):
 
 * grasp frame: x = approach, y = closing direction, z = finger height; origin at the grasp point `t`.
   The fingertips lie at x = +depth, so the fingers reach `depth` past the grasp point.
@@ -15,7 +15,7 @@ In the grasp frame, with opening `w` (distance between the inner faces of the fi
   z in +-palm_height/2 (the hand body the fingers slide on).
 
 graspnetAPI's collision model hard-codes fingers spanning x in (-0.02, depth) and a palm plate behind
-x = -0.02 (DESIGN section 3). simgrasp's fingers have a fixed length like a real hand's; 0.06 m is at
+x = -0.02 (docs/design.md §3). simgrasp's fingers have a fixed length like a real hand's; 0.06 m is at
 least GraspNet's longest reach (depth 0.04 + 0.02 base), so any grasp graspnetAPI finds palm-free is
 palm-free here too. The other sizes follow a Franka Emika hand: fingers about 0.02 m wide (our height
 z) and 0.01 m thick at the pad, a hand body about 0.20 m across the closing direction, about 0.06 m

@@ -19,7 +19,7 @@ Structure (every name starts with `gripper_`); the numbers come from `simgrasp.g
 * actuators `gripper_finger_left_act` / `..._right_act`: position servos with a force limit. The trial
   opens with a position target and closes by commanding a target past the closed limit
   (`close_target`), so the servo saturates and each finger pushes with exactly `grip_force` whatever the
-  object's width (DESIGN section 6, step 3). Joint damping sets the free closing speed
+  object's width (docs/design.md §6, step 3). Joint damping sets the free closing speed
   (grip_force / finger_damping);
 * geoms `gripper_finger_left_pad`, `gripper_finger_right_pad` (the whole finger is the pad: a box with
   condim 4, a stiff solref and priority 1, so pad-object contacts take the pad's friction and

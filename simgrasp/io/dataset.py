@@ -1,6 +1,6 @@
 """The scenes dataset on disk: layout, shard writer and a reader that needs neither mujoco nor open3d.
 
-Layout (see docs and DESIGN section 5)::
+Layout (see docs and docs/design.md §5)::
 
     DATASET/meta.json                   # artifact metadata: schema, config, versions, seed, library hash, counts
     DATASET/meshes/<sha256>.obj         # every mesh the scene MJCFs use, once, named by content

@@ -1,5 +1,5 @@
 """Artifact metadata: every artifact on disk carries schema version, resolved config, package
-versions, seed and the hash of its parent artifact (DESIGN section 3)."""
+versions, seed and the hash of its parent artifact (docs/design.md §3)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """TrialConfig: every number of the grasp-trial protocol and every speed lever, in one frozen dataclass.
 
-The protocol (DESIGN section 6): a grasp whose gripper reaches into the table by the one collision rule
+The protocol (docs/design.md §6): a grasp whose gripper reaches into the table by the one collision rule
 (`simgrasp.gripper.collision`: deeper than its 1 mm graze) is not run (`gripper_in_table`); the open
 gripper starts at a pre-grasp pose `pregrasp_offset` back along the approach axis (collision-free by the
 same rule, else `collision_at_pregrasp`), approaches, closes with a
@@ -77,7 +77,7 @@ class TrialConfig:
     slip_distance: float = 0.02  # m, max object motion in the gripper frame (end of close -> end)
     slip_angle: float = float(np.deg2rad(20.0))  # rad, max object rotation in the gripper frame
     lifted_fraction: float = 0.5  # the target counts as lifted if it rose >= this x lift_height
-    timestep: float = 0.002  # s (DESIGN section 6); 0.004 is a speed lever
+    timestep: float = 0.002  # s (docs/design.md §6); 0.004 is a speed lever
     frictions: tuple[float, ...] = DEFAULT_FRICTIONS  # mu list of the physical score
     # --- validity ---
     max_speed: float = 100.0  # m/s or rad/s: any dof faster is a blow-up (a dropped object spins at 20+ rad/s)

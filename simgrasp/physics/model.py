@@ -9,7 +9,7 @@ the label semantics record (`simgrasp.io.labels.LABEL_SEMANTICS`: another releas
 
 Trials of that scene run on copies of one compiled MjModel that differ only in parameters (pad
 friction; for the crop levers which objects are disabled; for `sleep_carry` which objects start
-asleep), so they share one state size and batch together in `mujoco.rollout` (DESIGN section 6: a crop
+asleep), so they share one state size and batch together in `mujoco.rollout` (docs/design.md §6: a crop
 compiled as its own model could not share a batch).
 """
 

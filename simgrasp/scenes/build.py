@@ -2,7 +2,7 @@
 
 Owns the MuJoCo model of a scene and its naming contract (see `simgrasp.scenes.spec`):
 
-* options from DESIGN section 6: elliptic cones, impratio 10, timestep 2 ms, implicitfast;
+* options from docs/design.md §6: elliptic cones, impratio 10, timestep 2 ms, implicitfast;
 * the table: box geom `table` whose top is the plane z = 0;
 * object `i`: body `obj_{i}` with free joint `obj_{i}_free`, explicit inertial (mass of the instance,
   library inertia scaled by the mass ratio), collision geoms `obj_{i}_g{k}` (the exact primitive when the
@@ -34,7 +34,7 @@ from simgrasp.io.atomic import atomic_write_bytes, atomic_write_text
 from simgrasp.io.hashing import sha256_file
 from simgrasp.scenes.spec import SceneSpec
 
-# DESIGN section 6: settings measured to hold grasps without creep.
+# docs/design.md §6: settings measured to hold grasps without creep.
 TIMESTEP = 0.002
 IMPRATIO = 10.0
 OBJECT_SOLREF = (0.004, 1.0)  # stiff contacts; 0.004 = 2 x timestep, the smallest MuJoCo keeps unchanged

@@ -29,7 +29,7 @@ STAGE_SECTIONS = ("views", "camera", "noise", "output")
 
 @dataclass(frozen=True)
 class SettleConfig:
-    """When a scene counts as settled (DESIGN section 5) and how long to try."""
+    """When a scene counts as settled (docs/design.md §5) and how long to try."""
 
     max_time_s: float = 4.0  # cap on simulated time per settling phase
     check_every_s: float = 0.05  # rest test interval

@@ -1,7 +1,7 @@
 """Pictures of scenes: RGB renders from a dataset camera or a free viewpoint, with grasps drawn as
 gripper outlines (what a user looks at to trust a dataset).
 
-A grasp (GraspGroup layout, DESIGN section 3) is drawn in its grasp frame (x approach, y closing, z
+A grasp (GraspGroup layout, docs/design.md §3) is drawn in its grasp frame (x approach, y closing, z
 height) as a U: two finger bars reaching from x = depth - finger_length to x = depth at y = +-width/2,
 the palm bar joining their roots, and a short stem behind it along -x. Sizes come from
 `simgrasp.gripper.geometry.GripperGeometry`; bars are drawn thin so that many grasps stay readable.

@@ -3,7 +3,7 @@
 (`simgrasp.corrupt.corrupt_dataset`); the clean labels are never modified.
 
 `--missing K1` and `--noisy K2 --factor EPS` are the paper's protocols over (point, view) ground-truth
-units (DESIGN section 7); any registered model is `--model MODEL --param k=v ...` (the old row protocols:
+units (docs/design.md §7); any registered model is `--model MODEL --param k=v ...` (the old row protocols:
 `--model missing-valid` (MNAR) and `--model noisy-cells`). The model and its parameters are checked
 against the model's spec (`simgrasp.corrupt.models.resolve_params`) before any label is read.
 """

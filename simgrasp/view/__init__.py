@@ -1,4 +1,4 @@
-"""Layer 6: looking at scenes, labels, planners and trials in Rerun (`simgrasp view`, DESIGN section 13).
+"""Layer 6: looking at scenes, labels, planners and trials in Rerun (`simgrasp view`, docs/design.md §13).
 
 `scene.view_scene` logs one dataset scene (meshes, per-camera clouds with segmentation, labelled grasps,
 a planner's top-k, a trial's trajectory on a timeline) to an `.rrd` file or a spawned viewer;

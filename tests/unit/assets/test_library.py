@@ -1,5 +1,5 @@
 """The shipped built-in library: intact (manifest hashes), built from the current catalogue, splits as
-DESIGN section 4 says, physically sound (watertight meshes, mass = volume x density, every object's
+docs/design.md §4 says, physically sound (watertight meshes, mass = volume x density, every object's
 hulls load in MuJoCo and the object comes to rest on a plane) and rebuilt byte for byte."""
 
 from __future__ import annotations

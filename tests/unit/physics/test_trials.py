@@ -1,4 +1,4 @@
-"""Grasp trials pinned to what a robot would see (DESIGN section 6), with hand-computable answers."""
+"""Grasp trials pinned to what a robot would see (docs/design.md §6), with hand-computable answers."""
 
 import dataclasses
 import inspect
