@@ -1,10 +1,10 @@
-"""How the network planner's decoding settings change its analytic AP (issue 13): width scale and passes.
+"""How the network planner's decoding settings change its analytic AP: width scale and passes.
 
 Evaluates each RUN_DIR (a `simgrasp train` run) on a dataset of test scenes, views 0 and 1, in analytic
 mode (the graspnetAPI protocol after the cloud collision filter, `simgrasp.evaluate.evaluate_dataset`),
 once per `--variant` `WIDTH_SCALE:PASSES:FLAGS`, FLAGS a subset of `t` (score x predicted tolerance),
 `c` (the observed-cloud gripper check), `v` (score x the chosen view's predicted view score): `1.0:1:t`
-is the decoding before issue 13 (graspnet-baseline's, widths as decoded, one point subset), `1.2:8:tcv`
+is the decoding before the recipe (graspnet-baseline's, widths as decoded, one point subset), `1.2:8:tcv`
 the default since. Prints one row per (run, variant): AP, AP0.8, AP0.4, and per view the grasps
 planned, left after the evaluation's collision filter and NMS, in collision and with force closure.
 

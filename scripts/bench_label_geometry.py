@@ -1,4 +1,4 @@
-"""Which analytic geometry predicts MuJoCo: the contact rule and exact primitives (issue 11 items 8, 9).
+"""Which analytic geometry predicts MuJoCo: the contact rule and exact primitives.
 
 On settled piles (`scenes/<family>.toml`, seen objects), every object's candidates are labelled three
 ways (`simgrasp.candidates.label_scene_analytic`):

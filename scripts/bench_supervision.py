@@ -4,7 +4,7 @@ A small fixed training of the cpu network (`simgrasp.train.train`, one thread, t
 on a generated dataset, then an evaluation on held-out generated scenes against their CLEAN hybrid
 labels (physical where verified, analytic elsewhere). Studies (--study, repeatable):
 
-* supervision: every-cell supervision (before issue 11) vs graspnet-baseline's graspable best-angle
+* supervision: every-cell supervision (simgrasp's first supervision) vs graspnet-baseline's graspable best-angle
   cells ("graspnet") vs the same plus 0 scores at the predicted angle of non-graspable rows
   ("best-angle"), on clean labels;
 * score: the score source the network trains on (analytic, physical, hybrid), clean labels;

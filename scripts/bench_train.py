@@ -12,7 +12,7 @@ Sections:
   FPS, ball queries, crop candidates) timed apart; the hand-written torch FPS against `fpsample`.
 * ``levers``: real training (`simgrasp.train.train`) on DATASET's samples, each lever added to the
   previous: ``before`` (torch FPS in the forward pass, no caches, no loader worker: the code before
-  issue 13), ``+fpsample``, ``+cloud cache``, ``+plan cache`` (point_subsets=1, so epochs after the
+  the recipe), ``+fpsample``, ``+cloud cache``, ``+plan cache`` (point_subsets=1, so epochs after the
   first reuse every plan), ``+loader worker`` (one process builds the next batch), then ``cpu-small``
   with all levers. Per lever: steps/s and samples/s of the first epoch and the median of the later
   ones (caches warm), and CPU seconds per sample of the training process plus its loader workers.
@@ -29,7 +29,7 @@ Sections:
   per view executed in MuJoCo (top-5 success). Per count: steps/s, CPU s per step, angle accuracy.
 * ``supervision``: each `--supervisions` entry trains `--ft-epochs` more epochs from the weights of
   `--init` (a RUN_DIR) at a constant `--ft-lr`; the analytic AP on `--val` (views 0-1) with the decoding
-  before issue 13 tells how much each teaches per step.
+  before the recipe tells how much each teaches per step.
 
 Timings on a shared machine are noisy: compare ratios inside one run; the machine's load average is
 recorded with each section.
@@ -102,7 +102,7 @@ def cpu_now() -> float:
 
 @contextlib.contextmanager
 def torch_fps():
-    """The hand-written torch FPS (the code before issue 13) in place of fpsample."""
+    """The hand-written torch FPS (the code before fpsample) in place of fpsample."""
     old = pn2.farthest_point_sample, plan_mod.farthest_point_sample
     pn2.farthest_point_sample = plan_mod.farthest_point_sample = pn2._farthest_point_sample_torch
     try:
@@ -304,7 +304,7 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
 def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]:
     """Each supervision trains `--ft-epochs` more epochs from the same weights (`--init`, a RUN_DIR), at a
     constant `--ft-lr`, one loader-less process; then the analytic AP on `--val` (views 0-1) with the
-    planner's decoding before issue 13 (widths x 1.0, one point subset, no cloud check, no view weight)."""
+    planner's decoding before the recipe (widths x 1.0, one point subset, no cloud check, no view weight)."""
     from simgrasp.evaluate.config import EvalConfig
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.train import TrainConfig, train

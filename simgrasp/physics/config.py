@@ -33,7 +33,7 @@ from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.io.labels import LABEL_SEMANTICS
 
 # The trial engine's version (what an outcome means); bumped in simgrasp.io.labels.LABEL_SEMANTICS, where
-# stored labels record it. 2: the actuated hand, the table rule and outcomes decided once (issue 12).
+# stored labels record it (the versions and what each changed: docs/dataset-format.md, "Versions").
 ENGINE_VERSION: int = int(LABEL_SEMANTICS["physics_engine"])
 DEFAULT_FRICTIONS = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 

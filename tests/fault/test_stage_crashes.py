@@ -1,7 +1,7 @@
 """The two-step writes of the real stages, killed at their exact crash points, then rerun: the result is
 byte-identical to an uninterrupted run and nothing stale is accepted in between.
 
-* labels: `label --overwrite` killed between labels.json and labels.npz (issue 17's stale-labels bug);
+* labels: `label --overwrite` killed between labels.json and labels.npz (once left stale labels);
 * import: re-importing an object, killed after the new folder is in place but before the manifest,
   and in the middle of the replacement (with and without the one-step exchange);
 * corrupt: `corrupt --force` killed in the middle of replacing the overlay;

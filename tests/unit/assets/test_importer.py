@@ -1,4 +1,4 @@
-"""Import of users' meshes (issue 2 item 4): formats, folder layouts, units, repair, rejections, cache."""
+"""Import of users' meshes: formats, folder layouts, units, repair, rejections, cache."""
 
 from __future__ import annotations
 

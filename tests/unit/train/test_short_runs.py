@@ -96,5 +96,5 @@ def test_briefly_trained_net_plans_grasps_near_objects(synth_dataset, tmp_path):
         near += int((d < 0.005).sum())
     # Grasp centres sit on the boxes, not on the table: an untrained network puts 47-49 % of them within
     # 5 mm of a box, this run 63-75 % depending on the seed and on round-off (measured over seeds 0-3;
-    # a 0.7 threshold failed seed 1 before issue 13 and seed 0 after fpsample's exact FPS).
+    # a 0.7 threshold failed one seed or another across changes of the recipe and of the FPS).
     assert near >= 0.6 * total, (near, total)
