@@ -101,10 +101,13 @@ def main() -> None:
             grid = f"{cfg.n_points} pts x {cfg.n_views} views x {cfg.n_angles} angles x {len(cfg.depths)} depths"
             results["grids"][name] = {"grid": grid, **r}
             for phase, s in r.items():
-                print(f"[bench] {name:8s} {phase}: {s['candidates']:>9d} candidates; wall: object {s['time_object_s']:6.1f} s "
-                      f"+ scene {s['time_scene_s']:6.1f} s = {s['time_total_s']:6.1f} s; CPU: object {s['cpu_object_s']:6.1f} s "
+                print(f"[bench] {name:8s} {phase}: {s['candidates']:>9d} candidates; "
+                      f"wall: object {s['time_object_s']:6.1f} s "
+                      f"+ scene {s['time_scene_s']:6.1f} s = {s['time_total_s']:6.1f} s; "
+                      f"CPU: object {s['cpu_object_s']:6.1f} s "
                       f"+ scene {s['cpu_scene_s']:6.1f} s = {s['cpu_total_s']:6.1f} s, "
-                      f"{s['candidates'] / s['cpu_total_s']:>8.0f} cand per CPU-s; collision-free {s['collision_free']}, "
+                      f"{s['candidates'] / s['cpu_total_s']:>8.0f} cand per CPU-s; "
+                      f"collision-free {s['collision_free']}, "
                       f"valid {s['valid']}, force-closed valid {s['force_closed_valid']}")
     print(json.dumps(results, indent=1, default=float))
 

@@ -28,7 +28,8 @@ import numpy as np
 import trimesh
 
 SETTINGS = {  # name -> ImportConfig overrides
-    "coacd-default": {"coacd_threshold": 0.05, "coacd_resolution": 2000, "coacd_mcts_iterations": 150, "coacd_mcts_depth": 3},
+    "coacd-default": {"coacd_threshold": 0.05, "coacd_resolution": 2000, "coacd_mcts_iterations": 150,
+                      "coacd_mcts_depth": 3},
     "chosen": {"coacd_threshold": 0.08, "coacd_resolution": 1000, "coacd_mcts_iterations": 60, "coacd_mcts_depth": 2},
     "coarse": {"coacd_threshold": 0.16, "coacd_resolution": 500, "coacd_mcts_iterations": 20, "coacd_mcts_depth": 2},
 }
@@ -137,7 +138,8 @@ def main() -> None:
         summary[sname] = {"finished": f"{len(ok)}/{len(meshes)}",
                           "median_s": round(statistics.median(r["s"] for r in ok), 2) if ok else None,
                           "total_s": round(sum(r["s"] for r in rows if r["setting"] == sname), 1),
-                          "median_volume_ratio": round(statistics.median(r["volume_ratio"] for r in ok), 3) if ok else None}
+                          "median_volume_ratio": (round(statistics.median(r["volume_ratio"] for r in ok), 3)
+                                                  if ok else None)}
     print(json.dumps(summary, indent=1))
     if args.json:
         args.json.write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))

@@ -131,7 +131,8 @@ def main() -> None:
                 cpus.append(time.process_time() - c0)
             size = sum(p.stat().st_size for p in (root / "corruptions" / "bench").iterdir())
             results[model] = {"params": params, "wall_s_median": round(statistics.median(walls), 3),
-                              "wall_s_all": [round(w, 3) for w in walls], "cpu_s_median": round(statistics.median(cpus), 3),
+                              "wall_s_all": [round(w, 3) for w in walls],
+                              "cpu_s_median": round(statistics.median(cpus), 3),
                               "rows_per_s": round(info["rows_total"] / statistics.median(walls)),
                               "overlay_mb": round(size / 1e6, 3), "unit": meta["unit"]}
             r = meta["ratios"]

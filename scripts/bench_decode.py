@@ -59,14 +59,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     rows = []
-    print("| run | width scale | passes | flags | AP | AP0.8 | AP0.4 | planned | after filter | after NMS | in collision | force closure |")
+    print("| run | width scale | passes | flags | AP | AP0.8 | AP0.4 | planned | after filter | after NMS | "
+          "in collision | force closure |")
     print("|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for run in a.run:
         for var in a.variant:
             ws, ps, flags = (var.split(":") + [""])[:3]
             r = measure(run, a.data, float(ws), int(ps), flags, a.split)
             rows.append(r)
-            print(f"| {Path(run).name} | {r['width_scale']} | {r['passes']} | {flags} | {r['AP']:.1f} | {r['AP_0.8']:.1f} | "
+            print(f"| {Path(run).name} | {r['width_scale']} | {r['passes']} | {flags} | {r['AP']:.1f} | "
+                  f"{r['AP_0.8']:.1f} | "
                   f"{r['AP_0.4']:.1f} | {r['planned_per_view']:.0f} | {r['n_input_per_view']:.0f} | "
                   f"{r['n_after_nms_per_view']:.0f} | {r['n_collision_per_view']:.0f} | "
                   f"{r['n_force_closure_per_view']:.0f} |", flush=True)

@@ -43,7 +43,8 @@ def variants(spec: str):
         from simgrasp.train.planner import NetworkPlanner
 
         for tol in (True, False):
-            yield f"{tag}, {'score x tolerance' if tol else 'score only'}", NetworkPlanner(spec, use_tolerance=tol), filt
+            yield (f"{tag}, {'score x tolerance' if tol else 'score only'}", NetworkPlanner(spec, use_tolerance=tol),
+                   filt)
 
 
 def summary(doc: dict) -> dict:

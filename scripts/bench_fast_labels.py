@@ -73,10 +73,12 @@ def main() -> int:
             reps = g[np.full(9, k)]
             reps = dataclasses.replace(reps, translation=reps.translation + np.random.default_rng(k).normal(
                 scale=1e-6, size=reps.translation.shape))
-            row["flips"].append({"row": int(k), "cell": int(pick[k]), "target_mass_kg": spec.objects[int(g.object_id[k])].mass_kg,
-                                 "reference_replicas": run_trials(TrialModel(spec, lib, configs["reference"]), reps).reason_names,
-                                 "former_fast_replicas": run_trials(TrialModel(spec, lib, configs["former fast() (+ sleep)"]),
-                                                                    reps).reason_names})
+            row["flips"].append({"row": int(k), "cell": int(pick[k]),
+                                 "target_mass_kg": spec.objects[int(g.object_id[k])].mass_kg,
+                                 "reference_replicas": run_trials(TrialModel(spec, lib, configs["reference"]),
+                                                                  reps).reason_names,
+                                 "former_fast_replicas": run_trials(
+                                     TrialModel(spec, lib, configs["former fast() (+ sleep)"]), reps).reason_names})
         print(json.dumps(row), flush=True)
         report["scenes"].append(row)
         if args.out:

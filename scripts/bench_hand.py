@@ -134,7 +134,8 @@ def main() -> int:
         base = dataclasses.replace(base, slip_distance=args.slip_distance)
     a_cmd = commanded_box_accel(base, grasp)
     amax = float(np.linalg.norm(a_cmd - G, axis=1).max())
-    print(f"protocol: max|a - g| of the box centre {amax:.2f} m/s^2, max|a| {np.linalg.norm(a_cmd, axis=1).max():.2f}", flush=True)
+    print(f"protocol: max|a - g| of the box centre {amax:.2f} m/s^2, "
+          f"max|a| {np.linalg.norm(a_cmd, axis=1).max():.2f}", flush=True)
     rows = []
     t0 = time.perf_counter()
     for F in args.forces:
@@ -149,13 +150,16 @@ def main() -> int:
             ok = succeeds(tm, grasp, grid)
             first = int(np.argmax(ok)) if ok.any() else len(grid)
             monotone = bool(ok[first:].all())
-            sim = boundary(tm, grasp, 0.0, top, args.precision) if succeeds(tm, grasp, np.array([top]))[0] else float("nan")
+            sim = (boundary(tm, grasp, 0.0, top, args.precision) if succeeds(tm, grasp, np.array([top]))[0]
+                   else float("nan"))
             row = {"mass_kg": m, "grip_force_N": F, "mu_rigid": mu_star, "mu_sim": sim, "sim_over_rigid": sim / mu_star,
                    "grid_n": len(grid), "grid_successes": int(ok.sum()), "grid_monotone": monotone,
                    "grid_first_success": float(grid[first]) if first < len(grid) else None, **track}
             rows.append(row)
-            print(f"m {m:4.2f} kg F {F:4.1f} N: mu* {mu_star:.4f} sim {sim:.4f} ({sim / mu_star:.3f}x); grid {len(grid)} "
-                  f"monotone {monotone}; lag {1000 * track['hand_lag_m']:.2f} mm; peak |a| {track['peak_accel_box']:.2f} "
+            print(f"m {m:4.2f} kg F {F:4.1f} N: mu* {mu_star:.4f} sim {sim:.4f} ({sim / mu_star:.3f}x); "
+                  f"grid {len(grid)} "
+                  f"monotone {monotone}; lag {1000 * track['hand_lag_m']:.2f} mm; "
+                  f"peak |a| {track['peak_accel_box']:.2f} "
                   f"vs {track['peak_accel_commanded']:.2f}; |a-g| {track['peak_a_minus_g_box']:.2f} vs "
                   f"{track['peak_a_minus_g_commanded']:.2f} ({track['reason']})", flush=True)
     ratios = np.array([r["sim_over_rigid"] for r in rows])

@@ -162,12 +162,14 @@ def main() -> int:
     rows = bench(args.reps)
     print(f"machine: {platform.machine()}, {platform.python_version()}, reps={args.reps} (medians)")
     print(
-        "| mesh | faces in | hulls | import, cold (s) | load | repair+simplify | write (incl. CoACD) | CoACD | CoACD share | cached re-import (s) |"
+        "| mesh | faces in | hulls | import, cold (s) | load | repair+simplify | write (incl. CoACD) | CoACD | "
+        "CoACD share | cached re-import (s) |"
     )
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         print(
-            f"| {r['mesh']} | {r['faces']} | {r['hulls']} | {r['cold_s']:.2f} | {r['load_s']:.2f} | {r['repair_s']:.2f} | "
+            f"| {r['mesh']} | {r['faces']} | {r['hulls']} | {r['cold_s']:.2f} | {r['load_s']:.2f} | "
+            f"{r['repair_s']:.2f} | "
             f"{r['write_s']:.2f} | {r['coacd_s']:.2f} | {100 * r['coacd_share']:.0f}% | {r['cached_s']:.2f} |"
         )
     if args.json:

@@ -100,7 +100,8 @@ def main() -> int:
     lib = Library.load(None)
     trial_cfg = dataclasses.replace(getattr(TrialConfig, args.trial)(), threads=args.threads)
     base = CandidateConfig()
-    configs = {"crossing": base.replace(contact_rule="crossing"), "graspnetapi": base.replace(contact_rule="graspnetapi"),
+    configs = {"crossing": base.replace(contact_rule="crossing"),
+               "graspnetapi": base.replace(contact_rule="graspnetapi"),
                "mesh": base.replace(contact_rule="crossing", exact_primitives=False)}
     specs = make_piles(lib, args.family, args.scenes, args.objects, args.seed)
     rng = np.random.default_rng(args.seed)
@@ -136,7 +137,8 @@ def main() -> int:
                 continue
             ok = run(spec, lib, cr, rows, trial_cfg)
             groups[name].append({"ok": ok, "mu": mu[rows], "crossing": cr.fc_score[rows].astype(float),
-                                 "graspnetapi": fi.fc_score[rows].astype(float), "mesh": me.fc_score[rows].astype(float)})
+                                 "graspnetapi": fi.fc_score[rows].astype(float),
+                                 "mesh": me.fc_score[rows].astype(float)})
         print(f"[bench] scene {spec.scene_id}: one-sided {int(one.sum())} of {int(cr.valid.sum())} valid; "
               f"primitive fc differs on {int(diff.sum())} of {int(both.sum())}", file=sys.stderr, flush=True)
 

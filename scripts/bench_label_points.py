@@ -80,7 +80,8 @@ def main() -> int:
             d = np.concatenate(dists)
             rows.append({"points": n, "scene_s": float(np.mean(wall)), "scene_cpu_s": float(np.mean(cpu)),
                          "cells_per_scene": cells / len(sids), "label_MB_per_scene": cells * 21 / len(sids) / 1e6,
-                         "seed_dist_median_mm": 1e3 * float(np.median(d)), "seed_dist_p90_mm": 1e3 * float(np.percentile(d, 90)),
+                         "seed_dist_median_mm": 1e3 * float(np.median(d)),
+                         "seed_dist_p90_mm": 1e3 * float(np.percentile(d, 90)),
                          "within_5mm": float((d <= 0.005).mean()), "positives_per_object": float(np.mean(pos))})
             print(json.dumps(rows[-1]), flush=True)
     doc = {"dataset": str(a.dataset), "scenes": sids, "grid": a.grid, "machine": platform.platform(),

@@ -57,10 +57,12 @@ def main() -> int:
     dset = SceneDataset(work / "ds")
     library = Library.load(cfg.library)
     specs = [SceneSpec.from_json(dset.scene_json(i)) for i in dset.scene_ids]
-    out: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+    out: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
+                             "python": platform.python_version(),
                              "load_avg_start": os.getloadavg()},
                  "scenes": len(specs), "objects": args.objects, "budget": args.budget, "threads": args.threads,
-                 "scenes_stage_s_per_scene": scenes_s, "scenes_stage_cpu_s_per_scene": scenes_cpu, "scenes_stage_timings": smeta.get("run", {}).get("timings_mean_s"),
+                 "scenes_stage_s_per_scene": scenes_s, "scenes_stage_cpu_s_per_scene": scenes_cpu,
+                 "scenes_stage_timings": smeta.get("run", {}).get("timings_mean_s"),
                  "grids": {}}
     for grid in args.grids.split(","):
         cache = work / f"cache_{grid}"
@@ -83,8 +85,8 @@ def main() -> int:
             rows.append({"scene": k, "objects": len(spec.objects), "candidates": len(al), "valid": int(al.valid.sum()),
                          "analytic_cold_wall_s": cold_wall, "analytic_cold_cpu_s": cold_cpu,
                          "analytic_warm_wall_s": warm_wall, "analytic_warm_cpu_s": warm_cpu,
-                         "verified": pst["verified"], "physical_success": succ, "trials": pst["trials"], "physics_s": phys_s,
-                         "physics_cpu_s": phys_cpu})
+                         "verified": pst["verified"], "physical_success": succ, "trials": pst["trials"],
+                         "physics_s": phys_s, "physics_cpu_s": phys_cpu})
             print(json.dumps({"grid": grid, **rows[-1]}), flush=True)
         m = {key: float(np.mean([r[key] for r in rows])) for key in rows[0] if key != "scene"}
         per_scene = scenes_s + m["analytic_warm_wall_s"] + m["physics_s"]
@@ -104,7 +106,8 @@ def main() -> int:
                                                                     + m["physics_cpu_s"]) / 2 / 60.0,
         }
     out["machine"]["load_avg_end"] = os.getloadavg()
-    print(json.dumps({g: {k: v for k, v in d.items() if k not in ("rows",)} for g, d in out["grids"].items()}, indent=2))
+    print(json.dumps({g: {k: v for k, v in d.items() if k not in ("rows",)} for g, d in out["grids"].items()},
+                     indent=2))
     if args.out:
         args.out.write_text(json.dumps(out, indent=2))
     return 0

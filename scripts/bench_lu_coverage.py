@@ -60,7 +60,8 @@ def coverage(run: Path, dataset: Path, overlay: str, samples: int) -> dict:
             for g in GAMMAS:
                 counts[head][str(g)] += int((p > g).sum())
     return {"run": str(run), "loss": rec["loss"], "steps": int(doc["step"]), "samples": min(samples, len(ds)),
-            "coverage": {h: {g: (c[g] / c["rows"] if c["rows"] else None) for g in map(str, GAMMAS)} | {"rows": c["rows"]}
+            "coverage": {h: {g: (c[g] / c["rows"] if c["rows"] else None)
+                             for g in map(str, GAMMAS)} | {"rows": c["rows"]}
                          for h, c in counts.items()}}
 
 

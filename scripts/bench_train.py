@@ -195,7 +195,8 @@ def lever_run(dataset: Path, lever: str, args: argparse.Namespace, tmp: Path) ->
            "first_epoch_steps_s": first["steps_per_s"], "first_epoch_samples_s": first["samples_per_s"],
            "later_steps_s": statistics.median(r["steps_per_s"] for r in later) if later else None,
            "later_samples_s": statistics.median(r["samples_per_s"] for r in later) if later else None,
-           "later_main_cpu_s_per_sample": statistics.median(r["cpu_s"] / r["samples"] for r in later) if later else None,
+           "later_main_cpu_s_per_sample": (statistics.median(r["cpu_s"] / r["samples"] for r in later)
+                                           if later else None),
            "run_wall_s": wall, "run_cpu_s": cpu, "cpu_s_per_sample": cpu / samples,
            "final_loss": rows[-1]["loss"], "load_avg": os.getloadavg()[0]}
     print(f"# lever {lever}: {json.dumps(res)}", file=sys.stderr, flush=True)
@@ -293,7 +294,8 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
         doc = evaluate_dataset(dataset, NetworkPlanner(out), EvalConfig(
             modes=("analytic",), views=tuple(args.eval_views), max_scenes=len(args.eval_scenes), plots=False))
         aps = [v["AP"] for s in doc["scenes"] for v in s["views"]]
-        res = {"variant": label, "config": net, "point_subsets": k, "steps": cfg.epochs * per_epoch, "epochs": cfg.epochs,
+        res = {"variant": label, "config": net, "point_subsets": k, "steps": cfg.epochs * per_epoch,
+               "epochs": cfg.epochs,
                "train_cpu_s": cpu, "heldout_loss": statistics.mean(losses), "AP": statistics.mean(aps),
                "AP_views": aps, "load_avg": os.getloadavg()[0]}
         rows.append(res)
@@ -407,7 +409,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--eval-views", type=int, nargs="+", default=[0, 4])
     ap.add_argument("--levers-json", type=Path, default=None,
                     help="learning section: take the CPU s/sample of each variant from this earlier --json output")
-    ap.add_argument("--init", type=Path, help="supervision section: the RUN_DIR whose weights every variant starts from")
+    ap.add_argument("--init", type=Path,
+                    help="supervision section: the RUN_DIR whose weights every variant starts from")
     ap.add_argument("--val", type=Path, help="supervision section: the scenes the AP is measured on")
     ap.add_argument("--supervisions", nargs="+", default=["graspnet", "best-angle", "all-cells"])
     ap.add_argument("--crop-nsamples", type=int, nargs="+", default=[16, 64], help="crop section: points per crop")
@@ -457,7 +460,8 @@ def _markdown(doc: dict[str, Any]) -> None:
     for r in doc.get("network", []):
         a, b = r["torch_fps"], r["fpsample"]
         print(f"| {r['config']} | {r['points']} | {r['seeds']} | {a['plan_cpu_s']:.3f} / {b['plan_cpu_s']:.3f} | "
-              f"{a['sa1_fps_cpu_s'] * 1000:.0f} / {b['sa1_fps_cpu_s'] * 1000:.1f} | {b['step_without_plan_cpu_s']:.3f} | "
+              f"{a['sa1_fps_cpu_s'] * 1000:.0f} / {b['sa1_fps_cpu_s'] * 1000:.1f} | "
+              f"{b['step_without_plan_cpu_s']:.3f} | "
               f"{b['step_cpu_s']:.3f} | {r['samples_per_cpu_s']:.2f} | {r['infer_cpu_ms']:.0f} |", file=out)
     for r in doc.get("levers", []):
         print(f"| {r['lever']} | {r['first_epoch_samples_s']:.2f} | {r['later_samples_s'] or float('nan'):.2f} | "

@@ -80,7 +80,8 @@ def make_scenes(config_path: Path, lib: Library, min_scenes: int, min_trials: in
     cfg = dataclasses.replace(cfg, split=split, **({"n_objects": (n_objects, n_objects)} if n_objects else {}))
     out: list[SceneSpec] = []
     sid = 0
-    while (len(out) < min_scenes or sum(len(s.objects) for s in out) * per_object < min_trials) and sid < 40 * min_scenes:
+    while ((len(out) < min_scenes or sum(len(s.objects) for s in out) * per_object < min_trials)
+           and sid < 40 * min_scenes):
         r = make_scene(cfg, lib, sid, seed * 1000 + sid)
         if r.spec is not None:
             out.append(r.spec)
@@ -115,7 +116,8 @@ def sample_grasps(scene: SceneSpec, lib: Library, per_object: int, rng: np.rando
 
 def replica(grasps: GraspSet, sigma: float, rng: np.random.Generator) -> GraspSet:
     """The grasps moved by N(0, sigma) per coordinate (m): same physics, other float bits."""
-    return dataclasses.replace(grasps, translation=grasps.translation + rng.normal(scale=sigma, size=grasps.translation.shape))
+    return dataclasses.replace(grasps,
+                               translation=grasps.translation + rng.normal(scale=sigma, size=grasps.translation.shape))
 
 
 def raw_step_rate(tm: TrialModel, seconds: float = 0.5) -> float:
@@ -292,8 +294,9 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
         out["levers"][name] = {"trials_per_s": n / wall, "trials_per_cpu_s": n / cpu, "wall_s": wall, "cpu_s": cpu,
                                "x_reference_wall": ref_wall / wall, "x_reference_cpu": ref_cpu / cpu,
                                "outcomes": res.summary(), "decided": decided_counts(res), **conf}
-        print(f"[{family}] {name}: {n / wall:.2f} trials/s ({ref_wall / wall:.2f}x reference wall, {ref_cpu / cpu:.2f}x "
-              f"per CPU-s); agreement {100 * conf['agreement']:.2f}% (simulated {100 * (conf['agreement_simulated'] or 0):.2f}%), "
+        print(f"[{family}] {name}: {n / wall:.2f} trials/s ({ref_wall / wall:.2f}x reference wall, "
+              f"{ref_cpu / cpu:.2f}x per CPU-s); agreement {100 * conf['agreement']:.2f}% "
+              f"(simulated {100 * (conf['agreement_simulated'] or 0):.2f}%), "
               f"fail->success {conf['fail_to_success']}, success->fail {conf['success_to_fail']}, "
               f"table {conf['table_rows_reference_cols_lever']}", flush=True)
         if name == "fast" and args.check_determinism:
@@ -304,7 +307,8 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
         out["segment_times"] = clocks
         for name, clock in clocks.items():
             parts = ", ".join(f"{seg} {v['trials']} trials {v['cpu_s']:.2f} CPU-s "
-                              f"({1e6 * v['cpu_s'] / max(v['trial_steps'], 1):.0f} us/step)" for seg, v in clock.items())
+                              f"({1e6 * v['cpu_s'] / max(v['trial_steps'], 1):.0f} us/step)"
+                              for seg, v in clock.items())
             print(f"[{family}] {name} segments: {parts}", flush=True)
     rrng = make_rng(args.seed, 2)
     fast_conf = out["levers"]["fast"]
@@ -332,8 +336,8 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
                 c["set"] = where
                 c["direction"] = "fail->success" if c["trial"] in conf["fail_to_success_trials"] else "success->fail"
                 out["chaos"].append(c)
-                print(f"[{family}] {where} trial {c['trial']} ({c['direction']}): reference on {args.chaos_replicas} more "
-                      f"replicas {c['reference_replicas']}", flush=True)
+                print(f"[{family}] {where} trial {c['trial']} ({c['direction']}): reference on "
+                      f"{args.chaos_replicas} more replicas {c['reference_replicas']}", flush=True)
     if args.approach_study:
         out["approach_study"] = approach_study(ref_models, grasps, ref)
         st = out["approach_study"]
@@ -364,7 +368,8 @@ def main() -> int:
     ap.add_argument("--chaos-replicas", type=int, default=6,
                     help="reference replicas of every trial fast() flips (is the reference stable there?)")
     ap.add_argument("--approach-study", action="store_true", help="also run the reference with blocking off")
-    ap.add_argument("--segment-times", action="store_true", help="report each configuration's time per protocol segment")
+    ap.add_argument("--segment-times", action="store_true",
+                    help="report each configuration's time per protocol segment")
     ap.add_argument("--check-determinism", action="store_true", help="rerun fast() and require identical results")
     ap.add_argument("--library", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None)
@@ -384,8 +389,10 @@ def main() -> int:
     for f, lv in rows:
         d = report["families"][f]
         print(f"{f:7s} {d['trials']:6d} {d['reference']['trials_per_s']:6.2f} {lv['trials_per_s']:7.2f} "
-              f"{lv['x_reference_wall']:12.2f} {lv['x_reference_cpu']:12.2f} {100 * lv['agreement']:9.2f}% {lv['fail_to_success']:6d}")
-    print(f"load average (1, 5, 15 min) at start {report['load_average_at_start']}, at end {report['load_average_at_end']}")
+              f"{lv['x_reference_wall']:12.2f} {lv['x_reference_cpu']:12.2f} {100 * lv['agreement']:9.2f}% "
+              f"{lv['fail_to_success']:6d}")
+    print(f"load average (1, 5, 15 min) at start {report['load_average_at_start']}, "
+          f"at end {report['load_average_at_end']}")
     if args.out:
         atomic_write_json(args.out, report)
     return 0

@@ -434,8 +434,8 @@ def bad_inputs(tmp: Path) -> dict:
 
 OUTSIDE_CASES = ("scenes: library names /etc/passwd", "scenes: library names ../outside",
                  "scenes: library mesh is a symlink out", "label: shipped library names /etc/passwd",
-                 "export graspnet1b: shipped library names /etc/passwd", "graspnet1b-dump: scene_id ../../../../outside",
-                 "assets import: --split ../evil")
+                 "export graspnet1b: shipped library names /etc/passwd",
+                 "graspnet1b-dump: scene_id ../../../../outside", "assets import: --split ../evil")
 
 
 def outside_accesses(p: dict, cases, argv) -> dict:

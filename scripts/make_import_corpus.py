@@ -35,7 +35,8 @@ RS = "robosuite/models/assets/objects/meshes/"
 FILES: list[tuple[str, str, str]] = []
 for k in range(20):
     for ext in ("urdf", "obj"):
-        FILES.append(("pybullet", f"{PB}random_urdfs/{k:03d}/{k:03d}.{ext}", f"pybullet/random_urdfs/{k:03d}/{k:03d}.{ext}"))
+        FILES.append(("pybullet", f"{PB}random_urdfs/{k:03d}/{k:03d}.{ext}",
+                      f"pybullet/random_urdfs/{k:03d}/{k:03d}.{ext}"))
 for rel in ("duck_vhacd.urdf", "duck.obj", "duck_vhacd.obj", "teddy_vhacd.urdf", "teddy2_VHACD_CHs.obj",
             "lego/lego.urdf", "lego/lego.obj", "lego/lego_vhacd.obj", "objects/mug.urdf", "objects/mug.obj",
             "objects/mug_col.obj", "domino/domino.urdf", "domino/domino.obj", "jenga/jenga.urdf", "jenga/jenga.obj",

@@ -47,7 +47,8 @@ def _import_graspnetapi(path: Path):
 def _summary(acc: np.ndarray) -> dict[str, float]:
     """graspnetAPI's numbers from an accuracy array (..., 50, 6) over mu 0.2 ... 1.2 (percent)."""
     a = np.asarray(acc, dtype=np.float64)
-    return {"AP": 100 * float(a.mean()), "AP_0.8": 100 * float(a[..., 3].mean()), "AP_0.4": 100 * float(a[..., 1].mean())}
+    return {"AP": 100 * float(a.mean()), "AP_0.8": 100 * float(a[..., 3].mean()),
+            "AP_0.4": 100 * float(a[..., 1].mean())}
 
 
 def _moved(g, T: np.ndarray):

@@ -257,7 +257,8 @@ def plan_objects(config: BuildConfig) -> list[ObjectJob]:
             density = round(float(rng.uniform(*config.density_range_kg_m3)), 1)
             friction = round(float(rng.uniform(*config.friction_range)), 3)
             jobs.append(
-                ObjectJob(f"{spec.split}_{spec.family}_{i:02d}", spec.split, spec.family, i, seed, params, density, friction)
+                ObjectJob(f"{spec.split}_{spec.family}_{i:02d}", spec.split, spec.family, i, seed, params, density,
+                          friction)
             )
     return jobs
 
@@ -342,7 +343,8 @@ def build_library(
         bar.close()
         if failed:
             lines = "; ".join(f"{k}: {v}" for k, v in sorted(failed.items()))
-            raise MeshError(f"{len(failed)} of {len(jobs)} objects failed to build ({lines}); fix the catalogue entries")
+            raise MeshError(f"{len(failed)} of {len(jobs)} objects failed to build ({lines}); "
+                            "fix the catalogue entries")
         ordered = [records[j.name] for j in jobs]
         write_manifest(
             tmp,

@@ -5,7 +5,8 @@ is the hash of the input mesh's vertices and faces plus the decomposition settin
 decomposition (or import) of the same mesh is instant. CoACD is deterministic for a fixed seed.
 
 `decompose_with_fallback` is the importer's path: CoACD with the chosen settings, run in a child
-process so that a time limit (CPU seconds of that process) can stop it (and a crash of CoACD's C++ on a bad mesh is one file's
+process so that a time limit (CPU seconds of that process) can stop it (and a crash of CoACD's C++ on a
+bad mesh is one file's
 fallback, not a dead worker); past the limit, coarser settings under the same limit; past that, the
 mesh's single convex hull. Which rung produced the hulls is returned for the manifest. A time-out is
 remembered in the cache (per mesh, settings and limit), so a rerun goes straight to the next rung.
@@ -74,7 +75,8 @@ def mesh_key(mesh: trimesh.Trimesh, config: DecompositionConfig) -> str:
     return h.hexdigest()
 
 
-def _coacd_parts(vertices: np.ndarray, faces: np.ndarray, config: DecompositionConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+def _coacd_parts(vertices: np.ndarray, faces: np.ndarray,
+                 config: DecompositionConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     import coacd
 
     coacd.set_log_level("error")
@@ -126,7 +128,9 @@ def _coacd_limited(mesh: trimesh.Trimesh, config: DecompositionConfig, limit_s: 
     go to `stats["coacd_child_cpu_s"]`."""
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)  # type: ignore[attr-defined]  # mp.get_context() returns a concrete context with Process
+    # mp.get_context() returns a concrete context with Process
+    proc = ctx.Process(  # type: ignore[attr-defined]
+        target=_child, args=(send, np.asarray(mesh.vertices), np.asarray(mesh.faces), config), daemon=True)
     t0 = time.monotonic()
     proc.start()
     send.close()

@@ -227,7 +227,8 @@ def bottle(params: dict[str, Any], rng: np.random.Generator) -> Shape:
     """Solid bottle: body `radius` x `body_height`, a rounded shoulder of `shoulder_height`, a neck of
     `neck_ratio` x radius and `neck_height`, a chamfered base."""
     f = "bottle"
-    r, hb, hs, nr, hn = (_get(params, f, k) for k in ("radius", "body_height", "shoulder_height", "neck_ratio", "neck_height"))
+    r, hb, hs, nr, hn = (_get(params, f, k)
+                         for k in ("radius", "body_height", "shoulder_height", "neck_ratio", "neck_height"))
     _require(nr < 0.9, f, f"neck_ratio={nr} must be < 0.9 so the neck is narrower than the body")
     rn = nr * r
     ch = min(0.1 * r, 0.003)  # base chamfer

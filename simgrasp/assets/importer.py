@@ -153,7 +153,8 @@ def _load_existing(out: Path) -> tuple[dict[str, ObjectRecord], dict[str, Any]]:
         try:
             lib = Library.load(out)
         except (DatasetError, ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"--out {out} holds a {MANIFEST} simgrasp cannot extend ({exc}); choose another --out") from exc
+            raise InputError(f"--out {out} holds a {MANIFEST} simgrasp cannot extend ({exc}); "
+                             "choose another --out") from exc
         missing = [rel for o in lib.objects for rel in (o.visual_mesh, o.collision_mesh, *o.hulls)
                    if not lib.path(rel, check=False).is_file()]
         if missing:
@@ -348,8 +349,8 @@ def _run(out: Path, todo: list[tuple[int, _Task]], config: ImportConfig, results
     bar = stage_bar(len(results) + len(todo), "import", "file", config.progress, initial=len(results))
     try:
         n = workers if len(todo) > 1 or backend == "ray" else 1
-        for name, item, files in parallel_map(_make_object_by_name, [t.name for _, t in todo], workers=n, backend=backend,
-                                        address=address, initializer=_init_worker_tasks,
+        for name, item, files in parallel_map(_make_object_by_name, [t.name for _, t in todo], workers=n,
+                                        backend=backend, address=address, initializer=_init_worker_tasks,
                                         initargs=(config, {t.name: t for _, t in todo})):
             k, task = index[name]
             if item.ok and item.record is not None:

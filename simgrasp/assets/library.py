@@ -2,7 +2,8 @@
 
 Layout of a library directory::
 
-    manifest.json            # {"kind": "object-library", "schema_version", "objects": [...], "files": {relpath: sha256}}
+    manifest.json            # {"kind": "object-library", "schema_version", "objects": [...],
+                             #  "files": {relpath: sha256}}
     <name>/visual.obj        # visual mesh (object frame, metres)
     <name>/collision.obj     # watertight mesh used for mass, analytic grasp labels and collision (FCL)
     <name>/hull_000.obj ...  # convex pieces MuJoCo collides (CoACD, or one hull when exact)

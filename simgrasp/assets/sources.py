@@ -108,7 +108,8 @@ def _suffix(path: Path) -> str:
 
 def _unsupported(path: Path, formats: tuple[str, ...]) -> Source:
     ext = _suffix(path) or "(no extension)"
-    return Source(path, "reject", "", reason=f"unsupported format {ext}: convert {path.name} to one of {', '.join(formats)}")
+    return Source(path, "reject", "",
+                  reason=f"unsupported format {ext}: convert {path.name} to one of {', '.join(formats)}")
 
 
 def _discover_file(given: Path) -> Source:

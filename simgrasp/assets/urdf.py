@@ -151,7 +151,8 @@ def parse_urdf(path: Path) -> UrdfObject:
                 if geom is None or len(geom) == 0:
                     continue
                 try:
-                    out[tag].append(_geometry(path, link_name, geom[0], poses[link_name] @ _origin(elem.find("origin"))))
+                    out[tag].append(_geometry(path, link_name, geom[0],
+                                              poses[link_name] @ _origin(elem.find("origin"))))
                 except ValueError as exc:
                     raise MeshError(f"unreadable: URDF {path.name} link {link_name}: {exc}") from exc
     return UrdfObject(root.get("name") or "", tuple(links), tuple(out["collision"]), tuple(out["visual"]))

@@ -11,7 +11,8 @@ sweep from the pre-grasp pose `approach_distance` back along -x to the grasp pos
 
 A box "collides" when a surface sample lies in it shrunk by the graze tolerance
 (`simgrasp.gripper.collision.GRAZE`) on every side: a sample is a point of the surface, so a hit is a
-certain collision under the one collision rule (`simgrasp.gripper.collision`), which decides the rest. Grasps are tested in flat batches
+certain collision under the one collision rule (`simgrasp.gripper.collision`), which decides the rest.
+Grasps are tested in flat batches
 with no Python loop over grasps: grasps that share a rotation (one view and angle) share one rotated,
 z-sorted copy of the samples, a binary search gives each grasp the slab of samples within the boxes'
 height, and the depth and width tests run on those (grasp, sample) pairs, all depths at once (one bit

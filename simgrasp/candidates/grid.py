@@ -115,7 +115,8 @@ def collision_samples(mesh: trimesh.Trimesh, spacing: float, coarse_spacing: flo
                       what: str) -> tuple[np.ndarray, np.ndarray]:
     """(fine, coarse) collision samples: even surface points plus sharp features at each spacing."""
     fine_surface = even_surface_samples(mesh, spacing, rng, what)
-    coarse_surface = fine_surface[farthest_point_order(fine_surface, len(fine_surface), rng, min_spacing=coarse_spacing)]
+    coarse_surface = fine_surface[farthest_point_order(fine_surface, len(fine_surface), rng,
+                                                       min_spacing=coarse_spacing)]
     fine = np.concatenate([fine_surface, sharp_feature_samples(mesh, spacing)])
     coarse = np.concatenate([coarse_surface, sharp_feature_samples(mesh, coarse_spacing)])
     return fine, coarse

@@ -94,11 +94,13 @@ class AnalyticLabels:
                     height: float = DEFAULT_GEOMETRY.finger_height) -> GraspSet:
         """The rows (or `mask`'s rows) as a GraspSet (GraspGroup layout).
 
-        score: "graspnet" - `graspnet_label_score` (1.1 - mu) of valid force-closed rows, 0 otherwise; "fc" - mu with -1 for none (graspnetAPI's evaluation quality); or an (N,) array.
+        score: "graspnet" - `graspnet_label_score` (1.1 - mu) of valid force-closed rows, 0 otherwise; "fc" - mu
+        with -1 for none (graspnetAPI's evaluation quality); or an (N,) array.
         """
         if isinstance(score, str):
             if score == "graspnet":
-                s = graspnet_label_score(np.where(self.valid & self.force_closed, self.fc_score.astype(np.float64), np.nan))
+                s = graspnet_label_score(np.where(self.valid & self.force_closed, self.fc_score.astype(np.float64),
+                                                  np.nan))
             elif score == "fc":
                 s = np.where(self.force_closed, self.fc_score.astype(np.float64), -1.0)
             else:

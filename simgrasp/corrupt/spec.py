@@ -171,7 +171,8 @@ class ParamSpec:
         try:
             x = float(value)
         except (TypeError, ValueError):
-            raise InputError(f"{where} = {value!r} is not a number; allowed range [{self.low:g}, {self.high:g}]") from None
+            raise InputError(f"{where} = {value!r} is not a number; "
+                             f"allowed range [{self.low:g}, {self.high:g}]") from None
         if not (math.isfinite(x) and self.low <= x <= self.high):
             raise InputError(f"{where} = {value!r} is outside the allowed range [{self.low:g}, {self.high:g}]")
         return x

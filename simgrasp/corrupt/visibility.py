@@ -62,4 +62,5 @@ def point_visibility(points_world: np.ndarray, depth: np.ndarray, K: np.ndarray,
                      tolerance: float = 0.01, segmentation: np.ndarray | None = None,
                      object_id: np.ndarray | None = None) -> np.ndarray:
     """(P,) bool: the points some view sees."""
-    return np.asarray(seen_by_views(points_world, depth, K, T_world_camera, tolerance, segmentation, object_id).any(axis=0))
+    return np.asarray(seen_by_views(points_world, depth, K, T_world_camera, tolerance, segmentation,
+                                    object_id).any(axis=0))

@@ -13,7 +13,8 @@ Per scene view, given a planner's grasps (GraspGroup rows, world frame):
    depth) collides with the scene by the one collision rule the labels and the trial checks use
    (`simgrasp.gripper.collision`: boxes shrunk by a 1 mm graze against the objects' meshes, the walls
    and the table, exact), reaches into the table (the same rule's table part, checked in every
-   configuration: a grasp inside the table is never a success) or fewer than 10 scene points (object surfaces voxel-sampled at 8 mm)
+   configuration: a grasp inside the table is never a success) or fewer than 10 scene points
+   (object surfaces voxel-sampled at 8 mm)
    lie in its closing region; else the smallest mu of {0.2, ..., 1.2} with force closure (fingers
    closing from the grasp's width on the grasp line, by the labels' contact rule, on the exact
    primitive or mesh: `simgrasp.candidates.contacts`), -1 where none;

@@ -3,7 +3,8 @@
 A round samples a fresh scene of `n_objects` objects of the split (pile or packed, `simgrasp.scenes`),
 settles it, then repeats: render one depth view (`simgrasp.sensing`) -> planner (an oracle is told the
 current scene through `GroundTruthPlanner.set_truth`; every other planner's grasps pass the cloud
-collision filter, `simgrasp.evaluate.cloud_filter`) -> the highest-scoring remaining grasp is executed as a MuJoCo trial (`simgrasp.physics`) aimed at the object nearest its centre -> the
+collision filter, `simgrasp.evaluate.cloud_filter`) -> the highest-scoring remaining grasp is executed as
+a MuJoCo trial (`simgrasp.physics`) aimed at the object nearest its centre -> the
 next scene is the trial's physical end state: every object at its pose in the trial's last simulated
 state (`TrialResults.final_pose` of `run_trials`), the object held up by the gripper removed on a
 success, the gripper removed, the rest re-settled (`simgrasp.scenes.settle.settle_scene`) -> observe
@@ -22,7 +23,8 @@ that of the lever-run trial (a trial decided early ends with the gripper in plac
 where they were); an invalid trial (the simulation failed) leaves the scene as it was.
 
 GSR = successes / attempts, DR = objects removed by successful grasps / objects, per seed over its
-rounds; mean and sample standard deviation over seeds (undefined, NaN, with one seed). Round r of seed s uses scene seed `derive_seed(s, r)`, recorded with
+rounds; mean and sample standard deviation over seeds (undefined, NaN, with one seed). Round r of seed s uses
+scene seed `derive_seed(s, r)`, recorded with
 the round; each attempt records the poses of the scene it observed (with the round's first scene, enough
 to replay it alone), what was removed, what fell off or left the workspace, and how far the remaining
 objects moved.

@@ -76,7 +76,8 @@ class PhysicsEvalConfig:
 
     def trial_config(self) -> TrialConfig:
         """The TrialConfig of these trials (friction list = the AP's, for physics AP)."""
-        base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference, "fastest": TrialConfig.fastest}[self.trial]()
+        base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference,
+                "fastest": TrialConfig.fastest}[self.trial]()
         return dataclasses.replace(base, frictions=tuple(self.friction), threads=self.threads)
 
 

@@ -105,7 +105,8 @@ class RandomPlanner:
         n = self.n_grasps
         t = pts[rng.integers(0, len(pts), n)]
         R = Rotation.random(n, random_state=rng).as_matrix()
-        return GraspSet(rng.uniform(0, 1, n), rng.uniform(0.02, self.geometry.max_width, n), np.full(n, self.geometry.finger_height),
+        return GraspSet(rng.uniform(0, 1, n), rng.uniform(0.02, self.geometry.max_width, n),
+                        np.full(n, self.geometry.finger_height),
                         rng.choice([0.01, 0.02, 0.03, 0.04], n), R, t, np.full(n, -1))
 
 

@@ -93,7 +93,8 @@ def results_table(docs: list[dict[str, Any]]) -> dict[str, Any]:
             p = d["aggregate"].get("all", {}).get("physics") or {}
             pct = (lambda v: None if v is None or not _finite(v) else 100.0 * v)
             ag = p.get("agreement", {}).get("at_scene_friction", {}).get("agreement")
-            row.update({"success@1": pct(p.get("success_at_1")), f"success top-{K or 'k'}": pct(p.get("topk_success_rate")),
+            row.update({"success@1": pct(p.get("success_at_1")),
+                        f"success top-{K or 'k'}": pct(p.get("topk_success_rate")),
                         f"phys AP {kk}": p.get("phys_AP"), f"phys AP0.8 {kk}": p.get("phys_AP_0.8"),
                         f"AP {kk}": p.get("analytic_topk_AP"), "agree": pct(ag)})
         if clutter:
@@ -180,7 +181,8 @@ def write_outputs(out: Path, docs: list[dict[str, Any]], plots: bool = True) -> 
     docs = [json_safe(d) for d in docs]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    files = {"results": str(out / "results.json"), "table": str(out / "table.md"), "table_json": str(out / "table.json")}
+    files = {"results": str(out / "results.json"), "table": str(out / "table.md"),
+             "table_json": str(out / "table.json")}
     atomic_write_json(out / "results.json", docs[0] if len(docs) == 1 else {"runs": docs})
     atomic_write_text(out / "table.md", markdown_table(docs))
     atomic_write_json(out / "table.json", table_json(docs))

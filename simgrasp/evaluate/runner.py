@@ -3,7 +3,8 @@
 Scenes of the chosen split (or every split, reported per split), views `EvalConfig.views` of each: the
 observation is that view's stored cloud (world frame) and camera pose, nothing else (an oracle is told
 the scene through `GroundTruthPlanner.set_truth`); the planner's grasps, less those the cloud collision
-filter removes (`simgrasp.evaluate.cloud_filter`, every planner but the oracle), go through the analytic AP (`simgrasp.evaluate.ap`) and, in physics mode, the same ranked grasps through MuJoCo
+filter removes (`simgrasp.evaluate.cloud_filter`, every planner but the oracle), go through the analytic AP
+(`simgrasp.evaluate.ap`) and, in physics mode, the same ranked grasps through MuJoCo
 trials (`simgrasp.evaluate.physics_eval`). Clutter mode samples its own rounds from the library
 (`simgrasp.evaluate.clutter`). Everything the numbers depend on (config, planner, dataset hash, seeds,
 versions) is in the document; timings are reported apart, per scene and mode.
@@ -155,7 +156,8 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
             scenes_out.append(rec)
             ap_txt = ", ".join(f"{vr['AP']:.1f}" for vr in rec["views"])
             say(f"[{planner.name}] scene {sid} ({spec.split}) {n + 1}/{len(chosen)}: AP {ap_txt}"
-                + (f", success@1 {[vr['physics']['success'][:1] for vr in rec['views']]}" if "physics" in config.modes else "")
+                + (f", success@1 {[vr['physics']['success'][:1] for vr in rec['views']]}"
+                   if "physics" in config.modes else "")
                 + f" ({sum(rec['timing'].values()):.1f} s)")
     doc = artifact_meta(RESULTS_KIND, config, None, dataset_hash(root) if scene_modes else None,
                         planner=describe(planner), dataset=str(root.resolve()), library_hash=lib.hash)

@@ -76,7 +76,8 @@ AUTO_SPLIT = {"seen": "train", "similar": "test_similar", "novel": "test_novel"}
 CAMERAS = ("realsense", "kinect")  # graspnetAPI accepts only these camera names
 # What graspnet-baseline hard-codes (dataset/graspnet_dataset.py, train.py, models/graspnet.py): 256 images
 # of 1280 x 720 a scene, labels on 300 views x 12 angles x 4 depths, label files 000..087 without 018.
-GRASPNET_SIZE: dict[str, Any] = {"views": 256, "width": 1280, "height": 720, "grid": (300, 12, 4), "objects": 88, "skipped_id": 18}
+GRASPNET_SIZE: dict[str, Any] = {"views": 256, "width": 1280, "height": 720, "grid": (300, 12, 4), "objects": 88,
+                                 "skipped_id": 18}
 
 
 @dataclass(frozen=True)
@@ -334,8 +335,10 @@ def _write_scene(out: Path, gid: int, dset: SceneDataset, sid: int, spec: Any, l
             (cdir / sub).mkdir(parents=True)
         for v in range(len(depth)):
             stem = f"{v:04d}"
-            (cdir / "depth" / f"{stem}.png").write_bytes(files.png_bytes(files.depth_png(depth[v], config.factor_depth)))
-            (cdir / "label" / f"{stem}.png").write_bytes(files.png_bytes(files.label_png(views["segmentation"][v], gids)))
+            (cdir / "depth" / f"{stem}.png").write_bytes(
+                files.png_bytes(files.depth_png(depth[v], config.factor_depth)))
+            (cdir / "label" / f"{stem}.png").write_bytes(
+                files.png_bytes(files.label_png(views["segmentation"][v], gids)))
             if rgb is not None:
                 (cdir / "rgb" / f"{stem}.png").write_bytes(files.png_bytes(rgb[v]))
             (cdir / "meta" / f"{stem}.mat").write_bytes(

@@ -121,7 +121,8 @@ class SceneSolids:
         objs = []
         for o, shape in zip(spec.objects, shapes):
             T = o.T_world_object
-            objs.append(fcl.CollisionObject(_fcl_shape(shape, o.name), fcl.Transform(T[:3, :3].copy(), T[:3, 3].copy())))
+            objs.append(fcl.CollisionObject(_fcl_shape(shape, o.name),
+                                            fcl.Transform(T[:3, :3].copy(), T[:3, 3].copy())))
         for w in wall_boxes(spec):
             R = quat_to_mat(np.asarray(w.get("quat", (1.0, 0.0, 0.0, 0.0)), dtype=np.float64))
             objs.append(fcl.CollisionObject(fcl.Box(*(2.0 * np.asarray(w["size"], dtype=np.float64))),

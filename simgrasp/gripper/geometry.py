@@ -111,7 +111,8 @@ class GripperGeometry:
             np.array([0.5 * self.finger_length, 0.5 * w, 0.5 * self.finger_height]),
         )
 
-    def finger_boxes_world(self, T_world_grasp: np.ndarray, width: float, depth: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def finger_boxes_world(self, T_world_grasp: np.ndarray, width: float,
+                           depth: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """[(centre_world, R_world_box, half_extents)] of the three boxes for one grasp pose."""
         T = np.asarray(T_world_grasp, dtype=np.float64)
         R, t = T[:3, :3], T[:3, 3]
@@ -140,4 +141,5 @@ def fcl_gripper(
 
     T = np.eye(4) if T_world_grasp is None else np.asarray(T_world_grasp, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
-    return [fcl.CollisionObject(box, fcl.Transform(R.copy(), R @ c + t)) for box, c in fcl_shapes(geometry, width, depth)]
+    return [fcl.CollisionObject(box, fcl.Transform(R.copy(), R @ c + t))
+            for box, c in fcl_shapes(geometry, width, depth)]

@@ -238,7 +238,8 @@ class SceneLabels:
         cells = np.asarray(cells, dtype=np.int64)
         R, t, depth = self.cell_poses(cells)
         n = len(cells)
-        return GraspSet(score=np.asarray(score, dtype=np.float64), width=self.width.reshape(-1)[cells].astype(np.float64),
+        return GraspSet(score=np.asarray(score, dtype=np.float64),
+                        width=self.width.reshape(-1)[cells].astype(np.float64),
                         height=np.full(n, float(self.grasp_height)), depth=depth, rotation=R, translation=t,
                         object_id=self.point_object_id[self.cell_indices(cells)[0]].astype(np.int64))
 
@@ -288,7 +289,8 @@ def make_label_table(labels: SceneLabels, score: str = "physical") -> LabelTable
         point_index=p.astype(np.int32), view_index=v.astype(np.int16), angle_index=a.astype(np.int16),
         depth_index=d.astype(np.int16), width=labels.width.reshape(-1)[cells].astype(np.float32),
         score_analytic=ana.astype(np.float32), score_physical=phys.astype(np.float32),
-        verified=labels.verified_dense().reshape(-1)[cells], score=(phys if score == "physical" else ana).astype(np.float32),
+        verified=labels.verified_dense().reshape(-1)[cells],
+        score=(phys if score == "physical" else ana).astype(np.float32),
         score_source=score,
     )
 
@@ -311,8 +313,8 @@ def write_scene_labels(shard: Path, labels: SceneLabels, record: dict[str, Any])
     shard = Path(shard)
     data = labels_npz_bytes(labels)
     digest = sha256_bytes(data)
-    doc = {"kind": "scene-labels", "label_schema_version": LABELS_SCHEMA_VERSION, "label_semantics": dict(LABEL_SEMANTICS),
-           **record, "labels_npz_sha256": digest}
+    doc = {"kind": "scene-labels", "label_schema_version": LABELS_SCHEMA_VERSION,
+           "label_semantics": dict(LABEL_SEMANTICS), **record, "labels_npz_sha256": digest}
     atomic_write_json(shard / LABELS_JSON, doc)
     crash_point("labels:json-written")
     atomic_write_bytes(shard / LABELS_NPZ, data)

@@ -251,7 +251,8 @@ def overlay_unit(meta: dict[str, Any]) -> str:
     """UNIT_POINT_VIEW or UNIT_ROW: what the overlay's scene files hold."""
     unit = meta.get("unit")
     if unit not in (UNIT_POINT_VIEW, UNIT_ROW):
-        raise DatasetError(f"overlay {meta.get('name')!r}: unit {unit!r} is neither {UNIT_POINT_VIEW!r} nor {UNIT_ROW!r}")
+        raise DatasetError(f"overlay {meta.get('name')!r}: unit {unit!r} is neither {UNIT_POINT_VIEW!r} "
+                           f"nor {UNIT_ROW!r}")
     return str(unit)
 
 

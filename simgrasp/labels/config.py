@@ -73,7 +73,8 @@ class LabelConfig:
 
     def trial_config(self, threads: int = 1) -> TrialConfig:
         """The TrialConfig of the physics stage."""
-        base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference, "fastest": TrialConfig.fastest}[self.trials]()
+        base = {"fast": TrialConfig.fast, "reference": TrialConfig.reference,
+                "fastest": TrialConfig.fastest}[self.trials]()
         return dataclasses.replace(base, frictions=self.physics_friction, threads=max(1, int(threads)))
 
     def to_dict(self) -> dict[str, Any]:

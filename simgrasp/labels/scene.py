@@ -44,13 +44,15 @@ def analytic_arrays(spec: SceneSpec, al: AnalyticLabels, config: LabelConfig) ->
     per_point = V * A * D
     n = len(al)
     if n % per_point:
-        raise SimulationError(f"scene {spec.scene_id}: {n} analytic rows are not a whole number of grids of {per_point}")
+        raise SimulationError(f"scene {spec.scene_id}: {n} analytic rows are not a whole number of grids "
+                              f"of {per_point}")
     P = n // per_point
     first = np.arange(P) * per_point
     point_object_id = al.object_id[first].astype(np.int32)
     if np.any(al.point_index[first] != np.concatenate(
             [np.arange(c) for c in np.bincount(point_object_id, minlength=len(spec.objects))])):
-        raise SimulationError(f"scene {spec.scene_id}: analytic rows are not in (object, point, view, angle, depth) order")
+        raise SimulationError(f"scene {spec.scene_id}: analytic rows are not in "
+                              "(object, point, view, angle, depth) order")
     poses = np.stack([o.T_world_object for o in spec.objects])
     pw = al.translation[first]
     inv = invert_T(poses)[point_object_id]
@@ -142,6 +144,7 @@ def label_scene(spec: SceneSpec, library: Library, config: LabelConfig, scene_se
         "trials": pstats["trials"],
         "reasons_at_max_mu": pstats.get("reasons", {}),
         "timings_s": {"analytic": t1 - t0, "select": t2 - t1, "physics": t3 - t2,
-                      "analytic_object": al.stats.get("time_object_s", 0.0), "analytic_scene": al.stats.get("time_scene_s", 0.0)},
+                      "analytic_object": al.stats.get("time_object_s", 0.0),
+                      "analytic_scene": al.stats.get("time_scene_s", 0.0)},
     }
     return labels, stats

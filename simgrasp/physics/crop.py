@@ -68,7 +68,8 @@ def crop_sets(tm: TrialModel, poses: TrialPoses, targets: np.ndarray, config: Tr
     shake = config.shake_amplitude
     dz = shake * np.array([0.0, 0.0, 1.0])
     # Shake poses: the lifted hand rotated by +-shake_angle about its closing axis, moved +-amplitude.
-    R_shake = [quat_to_mat(axis_angle_to_quat(np.array([0.0, 1.0, 0.0]), a)) for a in (-config.shake_angle, 0.0, config.shake_angle)]
+    R_shake = [quat_to_mat(axis_angle_to_quat(np.array([0.0, 1.0, 0.0]), a))
+               for a in (-config.shake_angle, 0.0, config.shake_angle)]
     everything = frozenset(range(tm.n_objects))
     out = []
     for k in range(len(poses)):

@@ -71,7 +71,8 @@ def build_scene_spec(scene: SceneSpec, library: Library, config: TrialConfig) ->
     ms = scene_mjspec(scene, library)
     # The engine options that change outcomes, as the label semantics record them.
     opts = LABEL_SEMANTICS["mujoco_options"]
-    for name, bit in (("multiccd", mujoco.mjtDisableBit.mjDSBL_MULTICCD), ("nativeccd", mujoco.mjtDisableBit.mjDSBL_NATIVECCD)):
+    for name, bit in (("multiccd", mujoco.mjtDisableBit.mjDSBL_MULTICCD),
+                      ("nativeccd", mujoco.mjtDisableBit.mjDSBL_NATIVECCD)):
         if opts[name]:
             ms.option.disableflags &= ~bit.value
         else:
@@ -110,7 +111,8 @@ def _apply_hull_budget(ms: mujoco.MjSpec, scene: SceneSpec, library: Library, bu
         template = None
         for g in list(body.geoms):
             if g.name.startswith(f"obj_{i}_g"):
-                template = template or (list(g.friction), g.condim, list(g.solref), list(g.solimp), list(g.rgba), g.group)
+                template = template or (list(g.friction), g.condim, list(g.solref), list(g.solimp), list(g.rgba),
+                                        g.group)
                 ms.delete(g)
         fr, condim, solref, solimp, rgba, group = template  # type: ignore[misc]  # template is set by the object's first geom (every object has one)
         for k, grp in enumerate(groups):
@@ -289,7 +291,8 @@ class TrialModel:
 
     # --- variants --------------------------------------------------------------------------------
 
-    def variant(self, mu: float, disabled: frozenset[int] = frozenset(), awake: frozenset[int] = frozenset()) -> mujoco.MjModel:
+    def variant(self, mu: float, disabled: frozenset[int] = frozenset(),
+                awake: frozenset[int] = frozenset()) -> mujoco.MjModel:
         """A model copy with pad friction `mu`, the objects in `disabled` taken out of the trial and those
         in `awake` never put to sleep (with the sleep lever: what the gripper can reach stays simulated
         exactly as in the reference).

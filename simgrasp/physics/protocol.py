@@ -76,7 +76,8 @@ class TrialPoses:
         q = np.asarray(q_arm, dtype=np.float64)
         extra = q.ndim - 2
         R = self.R.reshape(self.R.shape[:1] + (1,) * extra + (3, 3))
-        p = self.p_grasp.reshape(self.p_grasp.shape[:1] + (1,) * extra + (3,)) + np.einsum("...ij,...j->...i", R, q[..., :3])
+        p = (self.p_grasp.reshape(self.p_grasp.shape[:1] + (1,) * extra + (3,))
+             + np.einsum("...ij,...j->...i", R, q[..., :3]))
         c, s = np.cos(q[..., 3]), np.sin(q[..., 3])
         Ry = np.zeros(q.shape[:-1] + (3, 3))
         Ry[..., 0, 0], Ry[..., 0, 2], Ry[..., 1, 1], Ry[..., 2, 0], Ry[..., 2, 2] = c, s, 1.0, -s, c
@@ -166,7 +167,8 @@ def segment_controls(poses: TrialPoses, config: TrialConfig, segment: str) -> np
     q, v = arm_commands(poses, config, segment)
     N, steps = q.shape[:2]
     u = np.empty((N, steps, NCONTROL))
-    u[:, :, 0:2] = (poses.open_half if segment == "approach" else np.full(N, config.dynamics.close_target))[:, None, None]
+    u[:, :, 0:2] = (poses.open_half if segment == "approach"
+                    else np.full(N, config.dynamics.close_target))[:, None, None]
     u[:, :, _ARM_POS] = q
     u[:, :, _ARM_VEL] = v
     u[:, :, _BASE] = np.concatenate([poses.p_grasp, poses.quat], axis=1)[:, None, :]

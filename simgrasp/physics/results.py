@@ -43,7 +43,8 @@ class TrialResults:
     contacts_end: np.ndarray  # (N,) gripper - target contacts when decided
     contacts_other: np.ndarray  # (N,) gripper - other-object contacts at the end of closing
     contacts_table: np.ndarray  # (N,) gripper - table contacts at the end of closing
-    table_depth: np.ndarray  # (N,) m, how far the gripper (at the grasp's width) at the grasp pose reaches below the table top
+    table_depth: np.ndarray  # (N,) m, how far the gripper (at the grasp's width) at the grasp pose reaches
+    #                          below the table top
     approach_error: np.ndarray  # (N,) m, hand distance from the grasp pose after the approach
     opening: np.ndarray  # (N,) m finger opening at the end of closing
     steps: np.ndarray  # (N,) simulated steps

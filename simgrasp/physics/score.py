@@ -95,8 +95,8 @@ def perturb_grasps(grasps: GraspSet, frictions: np.ndarray, seed: int, k: int, p
         trans.append(grasps.translation[i] + rng.normal(size=3) * position_sigma)
         mu.append(max(0.05, frictions[i] * (1.0 + friction_sigma * rng.normal())))
     rep = np.repeat(np.arange(N), k)
-    g = GraspSet(grasps.score[rep], grasps.width[rep], grasps.height[rep], grasps.depth[rep], np.array(rot).reshape(-1, 3, 3),
-                 np.array(trans).reshape(-1, 3), grasps.object_id[rep])
+    g = GraspSet(grasps.score[rep], grasps.width[rep], grasps.height[rep], grasps.depth[rep],
+                 np.array(rot).reshape(-1, 3, 3), np.array(trans).reshape(-1, 3), grasps.object_id[rep])
     return g, np.array(mu), seeds
 
 

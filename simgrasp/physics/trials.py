@@ -4,7 +4,8 @@
 library and the `TrialConfig` it was compiled with, so nothing can disagree with it) and returns one
 `TrialResults` (struct of arrays, including every object's final pose). Every trial follows
 `simgrasp.physics.protocol`: the checks before simulation (`simgrasp.physics.checks`: gripper inside
-the table, pre-grasp collision, both the one collision rule of `simgrasp.gripper.collision`), then four segments (approach, close, lift, shake + hold), each one
+the table, pre-grasp collision, both the one collision rule of `simgrasp.gripper.collision`), then four
+segments (approach, close, lift, shake + hold), each one
 rollout call (`simgrasp.physics.backend`) over the live trials of a batch. The rules that decide an
 outcome at each boundary are `simgrasp.physics.classify`; every reason is documented in
 docs/dataset-format.md.
@@ -101,7 +102,8 @@ def _checked_inputs(tm: TrialModel, grasps: GraspSet, targets, frictions) -> tup
     return t, mus
 
 
-def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: str, record: Recorder | None) -> TrialResults:
+def _run(tm: TrialModel, grasps: GraspSet, targets, frictions, seeds, backend: str,
+         record: Recorder | None) -> TrialResults:
     if not isinstance(tm, TrialModel):
         raise InputError(f"run_trials takes a TrialModel (TrialModel(scene, library, config)), got {type(tm).__name__}")
     config = tm.config
@@ -321,7 +323,8 @@ class _Batch:
         res.lifted_height[idx] = rise[rows, self.targets]
         res.slip_distance[idx] = np.where(closed, slip_d, np.nan)
         res.slip_angle[idx] = np.where(closed, slip_a, np.nan)
-        res.lifted_object[idx] = np.where(t_lift, self.targets, np.where(np.isfinite(other.max(axis=1)), other.argmax(axis=1), -1))
+        res.lifted_object[idx] = np.where(t_lift, self.targets,
+                                          np.where(np.isfinite(other.max(axis=1)), other.argmax(axis=1), -1))
         res.n_lifted[idx] = lifted.sum(axis=1)
         res.contacts_left[idx] = np.where(closed, cs[rows, tm.sens_left[self.targets]], 0).astype(np.int64)
         res.contacts_right[idx] = np.where(closed, cs[rows, tm.sens_right[self.targets]], 0).astype(np.int64)

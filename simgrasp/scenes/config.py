@@ -104,7 +104,8 @@ def validate_scene_config(cfg: SceneConfig, source: str = "SceneConfig") -> None
         raise _err(source, "family", f"must be one of {FAMILIES}, got {cfg.family!r}")
     _range(cfg, "n_objects", source, lo=1, integer=True)
     if cfg.n_objects[1] > LIMITS["objects"]:
-        raise _err(source, "n_objects", f"must be at most {LIMITS['objects']} objects per scene, got {list(cfg.n_objects)}")
+        raise _err(source, "n_objects",
+                   f"must be at most {LIMITS['objects']} objects per scene, got {list(cfg.n_objects)}")
     for f in fields(cfg):  # every number finite (nan passes every comparison)
         v = getattr(cfg, f.name)
         for x in v if isinstance(v, tuple) else (v,):
@@ -128,7 +129,8 @@ def validate_scene_config(cfg: SceneConfig, source: str = "SceneConfig") -> None
         raise _err(source, "workspace_xy", f"must be [xmin, xmax, ymin, ymax] with min < max, got {list(ws)}")
     hx, hy = cfg.table_size_xy[0] / 2, cfg.table_size_xy[1] / 2
     if ws[0] < -hx or ws[1] > hx or ws[2] < -hy or ws[3] > hy:
-        raise _err(source, "workspace_xy", f"{list(ws)} must lie on the table (table_size_xy {list(cfg.table_size_xy)})")
+        raise _err(source, "workspace_xy",
+                   f"{list(ws)} must lie on the table (table_size_xy {list(cfg.table_size_xy)})")
     for name in ("table_thickness", "wall_height", "wall_thickness"):
         if getattr(cfg, name) <= 0:
             raise _err(source, name, f"must be > 0, got {getattr(cfg, name)}")

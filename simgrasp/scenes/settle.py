@@ -190,7 +190,8 @@ def _check_placement(spec: SceneSpec, poses: list[tuple[np.ndarray, np.ndarray]]
     x0, x1, y0, y1 = spec.workspace_xy
     out = (p[:, 0] < x0) | (p[:, 0] > x1) | (p[:, 1] < y0) | (p[:, 1] > y1)
     if np.any(out):
-        return REASON_OUTSIDE_WORKSPACE, f"objects {np.nonzero(out)[0].tolist()} outside workspace {list(spec.workspace_xy)}"
+        return (REASON_OUTSIDE_WORKSPACE,
+                f"objects {np.nonzero(out)[0].tolist()} outside workspace {list(spec.workspace_xy)}")
     inner = spec.extra.get("bin_inner_xy")
     if inner is not None:
         x0, x1, y0, y1 = inner

@@ -104,7 +104,8 @@ class RenderRequest:
     library: Path | None = None
 
 
-def load_dataset_scene(dataset: str | Path, scene_id: int, library: str | Path | None = None) -> tuple[SceneSpec, Library]:
+def load_dataset_scene(dataset: str | Path, scene_id: int,
+                       library: str | Path | None = None) -> tuple[SceneSpec, Library]:
     """A dataset scene and its object library (default: the dataset's), checked to belong together."""
     from simgrasp.io.dataset import SceneDataset
 

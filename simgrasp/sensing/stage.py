@@ -282,7 +282,8 @@ def run_scenes(
     """Write (or resume) the scenes dataset of `config` into `out`; returns meta.json's content.
 
     `backend` / `address` / `workers`: see `simgrasp.runtime.parallel.parallel_map` (the output does not
-    depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster). Holds the exclusive lock of `out` (`simgrasp.io.lock`) while it runs. A resume recovers what a
+    depend on them; with Ray every worker must see `out`, a shared filesystem on a cluster). Holds the
+    exclusive lock of `out` (`simgrasp.io.lock`) while it runs. A resume recovers what a
     kill left (temporaries, half-replaced shards), removes damaged shards (files that differ from
     their shard.json) and redoes them.
     """

@@ -49,7 +49,8 @@ class LabelsConfig:
         try:
             return None if b == "all" else int(b)
         except ValueError:
-            raise InputError(f"--physics-budget {self.physics_budget!r}: use a count (0: no physics) or 'all'") from None
+            raise InputError(f"--physics-budget {self.physics_budget!r}: "
+                             "use a count (0: no physics) or 'all'") from None
 
     def label_config(self, seed: int = 0) -> Any:
         """The `LabelConfig` (seed: the scenes' seed when --label-seed is not given)."""

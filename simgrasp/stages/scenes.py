@@ -50,7 +50,8 @@ class ScenesConfig:
 
         cfg = load_stage_config(inputs.family, count=self.count, seed=self.seed, views=self.views,
                                 library=str(inputs.library.resolve()) if inputs.library else None)
-        scene: dict[str, Any] = {k: v for k, v in (("split", self.split), ("n_objects", self.n_objects)) if v is not None}
+        scene: dict[str, Any] = {k: v for k, v in (("split", self.split), ("n_objects", self.n_objects))
+                                 if v is not None}
         if scene:
             cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, **scene))
         return cfg if self.ply is None else dataclasses.replace(cfg, ply=self.ply)

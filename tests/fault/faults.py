@@ -238,7 +238,8 @@ def kill_ray_driver_mid_run(tmp_path: Path, wait_s: float = 8.0) -> dict:
     try:
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and proc.poll() is None:
-            shards = [p for p in (out / "scenes").glob("scene_*") if _final(p.name)] if (out / "scenes").is_dir() else []
+            shards = ([p for p in (out / "scenes").glob("scene_*") if _final(p.name)]
+                      if (out / "scenes").is_dir() else [])
             if len(shards) >= 2:
                 break
             time.sleep(0.05)

@@ -87,7 +87,8 @@ def test_unwritable_destination_is_found_before_the_work(inputs):
     assert "outcome" not in proc.stdout  # no trial ran
 
 
-@pytest.mark.parametrize("case", [c for c in TRUST_CASES if not c.needs], ids=[c.name for c in TRUST_CASES if not c.needs])
+@pytest.mark.parametrize("case", [c for c in TRUST_CASES if not c.needs],
+                         ids=[c.name for c in TRUST_CASES if not c.needs])
 def test_trust_boundary_case(inputs, case, capsys):
     """Every crafted path, damaged record, config file and out-of-range setting: refused in one line naming
     it, through the same `main` in this process (the slow test above runs each as its own process)."""

@@ -87,7 +87,8 @@ def _make_inputs(root: Path) -> dict[str, Path]:
         '    <visual><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/>'
         '<geometry><mesh filename="meshes/part.stl" scale="0.001 0.001 0.001"/></geometry></visual>\n'
         '    <collision><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/>'
-        '<geometry><mesh filename="package://widget/meshes/part.stl" scale="0.001 0.001 0.001"/></geometry></collision>\n'
+        '<geometry><mesh filename="package://widget/meshes/part.stl" scale="0.001 0.001 0.001"/></geometry>'
+        '</collision>\n'
         "  </link>\n</robot>\n"
     )
     # YCB-like tree: the preferred google_16k/textured.obj plus an alternative of the same object.

@@ -80,8 +80,8 @@ def test_the_loss_check_needs_no_torch():
     import subprocess
     import sys
 
-    code = ("import sys; from simgrasp.cli import main; rc = main(['train', 'nowhere', '--loss', 'gce', '--loss-param', "
-            "'bogus=1', '--out', 'nowhere/run']); print(rc, 'torch' in sys.modules)")
+    code = ("import sys; from simgrasp.cli import main; rc = main(['train', 'nowhere', '--loss', 'gce', "
+            "'--loss-param', 'bogus=1', '--out', 'nowhere/run']); print(rc, 'torch' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert res.stdout.split() == ["2", "False"], res.stdout + res.stderr
     assert "'bogus'" in res.stderr and "its parameters: q" in res.stderr

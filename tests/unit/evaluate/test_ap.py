@@ -14,7 +14,8 @@ def _grasps(t, score, R=None) -> GraspSet:
     t = np.asarray(t, dtype=float).reshape(-1, 3)
     n = len(t)
     R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy() if R is None else np.asarray(R)
-    return GraspSet(np.asarray(score, float), np.full(n, 0.05), np.full(n, 0.02), np.full(n, 0.02), R, t, np.full(n, -1))
+    return GraspSet(np.asarray(score, float), np.full(n, 0.05), np.full(n, 0.02), np.full(n, 0.02), R, t,
+                    np.full(n, -1))
 
 
 def test_precision_fewer_than_k_divides_by_k():

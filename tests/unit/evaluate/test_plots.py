@@ -10,7 +10,8 @@ FRICTION = [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
 
 def _doc(name: str, level: float) -> dict:
     p = np.clip(level * np.linspace(1.0, 0.5, 50)[:, None] * np.linspace(0.4, 1.0, 6)[None, :], 0, 1)
-    return {"planner": {"label": name}, "config": {"ap": {"friction": FRICTION}}, "dataset": ["/x/test_seen", "/x/test_novel"],
+    return {"planner": {"label": name}, "config": {"ap": {"friction": FRICTION}},
+            "dataset": ["/x/test_seen", "/x/test_novel"],
             "aggregate": {"all": {"precision_mean": p.tolist(), "AP": 100 * float(p.mean()), "scenes": 4, "views": 8,
                                   "physics": {"success_by_family": {"box": {"grasps": 5, "success_rate": level},
                                                                     "mug": {"grasps": 3, "success_rate": level / 2}}}},
@@ -26,7 +27,8 @@ def test_precision_and_family_plots_fit_1600_px(tmp_path):
         w, h = Image.open(path).size
         assert w <= MAX_WIDTH_PX and h < w  # a grid, not one long row
     assert Image.open(tmp_path / "p.png").size[1] > 500  # five panels wrap into two rows
-    assert run_title(docs, "precision@k") == "precision@k: x/test_seen + x/test_novel; 4 scenes, 8 views; splits seen, novel"
+    assert run_title(docs, "precision@k") == ("precision@k: x/test_seen + x/test_novel; 4 scenes, 8 views; "
+                                              "splits seen, novel")
 
 
 def test_executed_grasps_are_drawn_in_outcome_colours(gn_dataset, tmp_path):

@@ -179,8 +179,8 @@ def test_cloud_from_depth_matches_simgrasp_cloud(gn_export, gn_dataset):
             # simgrasp's own cloud of the view and which valid pixels it kept (its crop, from its own depth)
             pts, _ids = dset.cloud(sid, v)
             _, pw, idx = depth_to_world_points(views["depth"][v], views["K"], views["T_world_camera"][v])
-            keep = (pw[:, 0] >= x0 - crop) & (pw[:, 0] <= x1 + crop) & (pw[:, 1] >= y0 - crop) & (pw[:, 1] <= y1 + crop) \
-                & (pw[:, 2] >= -crop)
+            keep = (pw[:, 0] >= x0 - crop) & (pw[:, 0] <= x1 + crop) & (pw[:, 1] >= y0 - crop) \
+                & (pw[:, 1] <= y1 + crop) & (pw[:, 2] >= -crop)
             np.testing.assert_array_equal(np.flatnonzero(mask.reshape(-1)), idx)  # same valid pixels
             err = np.linalg.norm(rebuilt[keep] - pts, axis=1)
             row, col = np.divmod(idx[keep], d["depth"].shape[1])

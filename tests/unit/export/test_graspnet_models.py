@@ -71,7 +71,8 @@ def test_torus_sdf_file_matches_the_torus():
     # the tessellated tube (12 segments around it) lies inside the true circle by up to r (1 - cos(pi / 12))
     # and the ring (32 segments) by up to R (1 - cos(pi / 32))
     tol = 0.5 * res + r * (1 - np.cos(np.pi / 12)) + R * (1 - np.cos(np.pi / 32))
-    for p, want in [((R + 0.004, 0, 0.002), np.hypot(0.004, 0.002) - r), ((0.01, 0, 0), R - r - 0.01), ((0, -R, 0.02), 0.02 - r), ((-R, 0, -0.005), -0.005),
+    for p, want in [((R + 0.004, 0, 0.002), np.hypot(0.004, 0.002) - r), ((0.01, 0, 0), R - r - 0.01),
+                    ((0, -R, 0.02), 0.02 - r), ((-R, 0, -0.005), -0.005),
                     ((R + r + 0.004, 0, 0), 0.004)]:
         assert trilinear(grid, origin, res, np.array(p)) == pytest.approx(want, abs=tol), p
 

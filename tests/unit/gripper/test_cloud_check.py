@@ -12,7 +12,8 @@ G = GripperGeometry()  # fingers 6 cm long, 1 cm thick, 2 cm high; palm 6 cm dee
 
 
 def _grasp(R: np.ndarray, t: np.ndarray, width: float = 0.05, depth: float = 0.02) -> GraspSet:
-    return GraspSet(np.ones(1), np.full(1, width), np.full(1, 0.02), np.full(1, depth), R[None], t[None], np.full(1, -1))
+    return GraspSet(np.ones(1), np.full(1, width), np.full(1, 0.02), np.full(1, depth), R[None], t[None],
+                    np.full(1, -1))
 
 
 def test_points_by_hand_in_the_grasp_frame():
@@ -37,7 +38,8 @@ def test_points_by_hand_in_the_grasp_frame():
 
 def test_world_frame_grasps_and_tolerance():
     c, s = np.cos(0.7), np.sin(0.7)
-    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    R = (np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+         @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))
     t = np.array([0.1, -0.2, 0.3])
     finger = t + R @ np.array([0.0, 0.03, 0.0])
     between = t + R @ np.array([0.01, 0.0, 0.0])

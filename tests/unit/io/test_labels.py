@@ -20,7 +20,8 @@ def synthetic_labels(P=3, V=2, A=2, D=2, seed=0) -> fmt.SceneLabels:
     O = 2
     shape = (P, V, A, D)
     fc = rng.choice([0.2, 0.4, np.nan], size=shape).astype(np.float32)
-    flags = rng.choice([0, 0, 0, fmt.FLAG_COLLIDES | fmt.FLAG_COLLIDES_PATH, fmt.FLAG_EMPTY], size=shape).astype(np.uint8)
+    flags = rng.choice([0, 0, 0, fmt.FLAG_COLLIDES | fmt.FLAG_COLLIDES_PATH, fmt.FLAG_EMPTY],
+                       size=shape).astype(np.uint8)
     valid = np.flatnonzero(flags.reshape(-1) == 0)
     cells = valid[: max(1, len(valid) // 2)]
     M, F = len(cells), 5

@@ -66,8 +66,9 @@ def test_centre_grasps_across_a_face_close_and_succeed(cube_library, label_cache
     # The grid: cells within 1.5 cm of the top centre, approach within 20 deg of straight down and
     # closing within 15 deg of a face normal are valid and force-closed at mu <= tan(15 deg) rounded up.
     grid = label_scene_analytic(spec, cube_library, cfg.candidates)
-    L = fmt.SceneLabels(**analytic_arrays(spec, grid, cfg), **physics_stage(spec, cube_library, grid, np.zeros(0, np.int64),
-                                                                           np.zeros(0, np.float32), cfg)[0])
+    L = fmt.SceneLabels(**analytic_arrays(spec, grid, cfg),
+                        **physics_stage(spec, cube_library, grid, np.zeros(0, np.int64), np.zeros(0, np.float32),
+                                        cfg)[0])
     R, t, d = L.cell_poses(np.arange(L.n_cells))
     near = (np.linalg.norm(t[:, :2], axis=1) < 0.015) & (t[:, 2] > 0.049) & (d >= 0.015)
     down = R[:, 2, 0] < -np.cos(np.radians(20))

@@ -180,7 +180,8 @@ def test_export_roundtrip_and_stats(reference, tmp_path):
         assert np.all(arr[:, 16] == 0)
     # Physical export against the analytic rows (an independent pose source).
     q = dataset_quality(root)
-    assert q["scenes"] == N_SCENES and sum(r["verified"] for r in q["splits"]) == sum(len(fmt.load_scene_labels(root, i).phys_cell) for i in range(N_SCENES))
+    assert q["scenes"] == N_SCENES and sum(r["verified"] for r in q["splits"]) == sum(
+        len(fmt.load_scene_labels(root, i).phys_cell) for i in range(N_SCENES))
     assert {r["split"] for r in q["objects"]} == {"seen", "novel"}
     assert main(["stats", str(root), "--json", str(tmp_path / "q.json")]) == 0
 

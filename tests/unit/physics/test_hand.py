@@ -25,7 +25,8 @@ DEPTH = 0.02
 def _model(mass: float, force: float) -> tuple[TrialModel, object]:
     lib = library(box_record("box", (0.05, 0.05, 0.05), mass))
     cfg = dataclasses.replace(TrialConfig(), dynamics=dataclasses.replace(GripperDynamics(), grip_force=force))
-    return TrialModel(scene([("box", (0.0, 0.0, 0.025), UP, 0.5, mass)]), lib, cfg), topdown([[0, 0, 0.025]], 0.05, depth=DEPTH)
+    return (TrialModel(scene([("box", (0.0, 0.0, 0.025), UP, 0.5, mass)]), lib, cfg),
+            topdown([[0, 0, 0.025]], 0.05, depth=DEPTH))
 
 
 def _accel(p: np.ndarray, dt: float) -> np.ndarray:
