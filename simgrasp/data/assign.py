@@ -14,7 +14,10 @@ indices and the label codes at the chosen view, for every head (`simgrasp.data.g
 
 Codes keep their meaning: >= 0 label, -1 MISSING (unlabeled: the baseline masks it, the robust losses
 use it), -2 IGNORE. Background seeds are IGNORE on every grasp head; object seeds with no grasp point
-within the assignment radius are MISSING (or IGNORE with ``far_seeds="ignore"``). Every target comes
+within the assignment radius are MISSING in both versions (or IGNORE with ``far_seeds="ignore"``; with
+``far_seeds="nearest"`` every object seed has a grasp point). MISSING in both versions means "never
+labelled", which the losses leave out entirely; only an observed MISSING over a clean label is a label
+the overlay hid (`simgrasp.train.loss`). Every target comes
 in an observed and a clean version. Which of them a loss supervises is `simgrasp.train.loss`'s choice.
 
 `label_view_index` picks the view a seed is cropped along during training: the best labeled view of

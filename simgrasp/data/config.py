@@ -11,6 +11,7 @@ object, versus graspnet-1Billion's 5 mm voxels): at 5 mm most object seeds would
 every surface point is within about half a grid spacing of a labeled point, and the gripper's
 geometry (2 cm fingers, 5 cm crop cylinder) changes little over 1 cm. Use about half the grasp-point
 spacing of your label grid; the per-epoch metrics report the fraction of object seeds labeled.
+`far_seeds="nearest"` drops the radius (graspnet-baseline's rule: no object seed is without a label).
 
 Score source (`score`): "hybrid" by default, physical where the cell was verified and analytic elsewhere
 (docs/benchmarks.md "Score source" has the measurements that chose it).
@@ -26,7 +27,7 @@ from simgrasp.core.errors import ConfigError
 from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE, SCORE_SOURCES
 
 ScoreSource = Literal["physical", "analytic", "hybrid"]
-FAR_SEEDS = ("missing", "ignore")
+FAR_SEEDS = ("missing", "ignore", "nearest")
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,10 @@ class DataConfig:
     workspace_margin: float | None = 0.02  # crop to the box of the points above the table ± this (None: no crop)
     table_z: float = 0.005  # m: cloud points higher than this above the table (z = 0) count as objects for the crop
     assign_radius: float = 0.01  # see the module docstring
-    far_seeds: str = "missing"  # object seeds beyond assign_radius: "missing" (-1) or "ignore" (not supervised)
+    # object seeds beyond assign_radius: "missing" (-1: no label, out of every loss, robust L_u included),
+    # "ignore" (-2: not supervised) or "nearest" (graspnet-baseline: every object point takes the nearest
+    # grasp point of its object, however far)
+    far_seeds: str = "missing"
     score: str = DEFAULT_SCORE_SOURCE  # "hybrid" (default), "physical" or "analytic" (simgrasp.data.source)
     seed: int = 0  # sampling and augmentation streams derive from (seed, epoch, sample index)
     fixed_sampling: bool = False  # the same points (and augmentation) every epoch: overfit checks

@@ -8,8 +8,8 @@ to the points and to the labels' frames alike, objectness per point (object id >
 of the grasp points near the cloud on the network's grid (`simgrasp.data.grid`), observed and clean.
 
 Which grasp point a seed takes is decided per cloud point here (nearest grasp point of the same object
-within `assign_radius`, else none); the seeds themselves are picked inside the network, so the loss
-reads the assignment at the seed indices (`simgrasp.data.assign`). `collate` pads the grasp-point
+within `assign_radius`, else none; with ``far_seeds="nearest"`` the nearest however far); the seeds
+themselves are picked inside the network, so the loss reads the assignment at the seed indices (`simgrasp.data.assign`). `collate` pads the grasp-point
 arrays of a batch. The reader is numpy/json only: no mujoco.
 """
 
@@ -195,7 +195,8 @@ class GraspDataset(Dataset):
             if not len(cand):
                 continue
             mine = np.flatnonzero(oid == o)
-            d, j = cKDTree(gp_all[cand]).query(pts[mine], k=1, distance_upper_bound=cfg.assign_radius)
+            bound = math.inf if cfg.far_seeds == "nearest" else cfg.assign_radius
+            d, j = cKDTree(gp_all[cand]).query(pts[mine], k=1, distance_upper_bound=bound)
             hit = np.isfinite(d)
             point_gp[mine[hit]] = cand[j[hit]]
         used, local = np.unique(point_gp[point_gp >= 0], return_inverse=True)

@@ -84,7 +84,7 @@ def aggregate_results(
     splits = [t.split for t in data.tests]
     rows = []
     g = cfg.grid
-    for row in corruptions(g.table, g.kappa, g.factor):
+    for row in corruptions(g.table, g.kappa, g.factor, g.controls):
 
         def cells(method: str, slug: str = row.slug) -> list[str]:
             return [f"{slug}/{method}/s{s}" for s in g.seeds]
@@ -146,7 +146,9 @@ def _kappa_cols(doc: dict[str, Any], c: dict[str, Any]) -> list[str]:
     if c["model"] is None:
         return ["0 (clean)"] if doc["table"] == "missing" else ["0 (clean)", "–"]
     k = f"{100 * c['kappa']:g} %"
-    return [k] if doc["table"] == "missing" else [k, f"{c['factor']:g}"]
+    if c["model"] not in ("missing", "noisy"):  # a control row names its overlay model
+        k = f"{k} {c['model']}"
+    return [k] if doc["table"] == "missing" else [k, f"{c['factor']:g}" if c.get("factor") is not None else "–"]
 
 
 def _cell_text(iv: dict[str, Any], n_row: int, paired: bool = False) -> str:

@@ -53,8 +53,10 @@ class Corruption:
         return {"slug": self.slug, "model": self.model, "kappa": self.kappa, "factor": self.factor}
 
 
-def corruptions(table: str, kappa: tuple[float, ...], factor: tuple[float, ...]) -> list[Corruption]:
-    """The rows of a table: clean first, then κ1 (missing) or κ2 × ε (noisy), ascending."""
+def corruptions(table: str, kappa: tuple[float, ...], factor: tuple[float, ...],
+                controls: tuple[tuple[str, float], ...] = ()) -> list[Corruption]:
+    """The rows of a table: clean first, then κ1 (missing) or κ2 × ε (noisy), ascending, then the
+    control rows ((overlay model, κ) pairs, e.g. missing-object 0.7, the positive control that must hurt)."""
     rows = [Corruption("clean", None)]
     if table == "missing":
         rows += [Corruption(f"missing-{k:g}", "missing", float(k)) for k in sorted(kappa)]
@@ -64,6 +66,7 @@ def corruptions(table: str, kappa: tuple[float, ...], factor: tuple[float, ...])
             for k in sorted(kappa)
             for e in sorted(factor)
         ]
+    rows += [Corruption(f"{model}-{k:g}", model, float(k)) for model, k in controls]
     return rows
 
 

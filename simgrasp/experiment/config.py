@@ -5,7 +5,8 @@ Owns the experiment file format (docs/experiments.md). Sections:
 * top level: `name`, `table` ("missing": rows κ1, the paper's Table I; "noisy": rows κ2 × ε, Table II);
 * `[grid]`: `kappa` (κ1 or κ2 list), `factor` (ε list, noisy only), `seeds`, `methods` (names of
   `simgrasp.experiment.methods.METHODS`), `baseline` (the method every paired difference is taken
-  against). The clean row (κ = 0, no overlay) is always part of the grid; the overlays corrupt the score
+  against), `controls` (extra rows "MODEL:KAPPA" of another overlay model, e.g. "missing-object:0.7").
+  The clean row (κ = 0, no overlay) is always part of the grid; the overlays corrupt the score
   the network learns (`[train] score`);
 * `[methods.NAME]`: parameter overrides of a method's loss (recorded and printed with the method);
 * `[dataset]`: generated (`scenes`, `seed`, `train_scenes`, `test_scenes`, `views`, `library`, and the
@@ -141,6 +142,7 @@ class GridSpec:
     methods: tuple[str, ...] = ("baseline", "robust")
     baseline: str = "baseline"
     method_params: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()  # [methods.NAME] overrides
+    controls: tuple[tuple[str, float], ...] = ()  # extra rows: (overlay model, κ), "missing-object:0.7" in TOML
 
     def __post_init__(self) -> None:
         from simgrasp.experiment.methods import get_method
@@ -167,6 +169,12 @@ class GridSpec:
             raise ConfigError(
                 f"[grid] baseline = {self.baseline!r} must be one of the methods {list(self.methods)}"
             )
+        from simgrasp.corrupt.models import MODELS
+
+        for model, k in self.controls:
+            if model not in MODELS or not 0.0 < float(k) <= 1.0:
+                raise ConfigError(f"[grid] controls: {model}:{k:g}; give 'MODEL:KAPPA' with MODEL one of "
+                                  f"{', '.join(sorted(MODELS))} and KAPPA in (0, 1]")
         unknown = [n for n, _ in self.method_params if n not in self.methods]
         if unknown:
             raise ConfigError(f"[methods.{unknown[0]}]: not a method of [grid] methods {list(self.methods)}")
@@ -224,8 +232,20 @@ def _data_spec(doc: dict[str, Any], src: str) -> DataSpec:
     return DataSpec(**kw)
 
 
+def _control(text: Any, src: str) -> tuple[str, float]:
+    """A control row "MODEL:KAPPA" (e.g. "missing-object:0.7") as (model, κ)."""
+    model, sep, k = str(text).rpartition(":")
+    try:
+        kappa = float(k)
+    except ValueError:
+        sep = ""
+    if not sep or not model:
+        raise ConfigError(f"{src}: [grid] controls entry {text!r}; write 'MODEL:KAPPA', e.g. 'missing-object:0.7'")
+    return model, kappa
+
+
 def _grid_spec(table: str, doc: dict[str, Any], methods: dict[str, Any], src: str) -> GridSpec:
-    known = {"kappa", "factor", "seeds", "methods", "baseline"}
+    known = {"kappa", "factor", "seeds", "methods", "baseline", "controls"}
     bad = sorted(set(doc) - known)
     if bad:
         raise ConfigError(f"{src}: unknown field 'grid.{bad[0]}'; known fields: {', '.join(sorted(known))}")
@@ -233,6 +253,8 @@ def _grid_spec(table: str, doc: dict[str, Any], methods: dict[str, Any], src: st
     for k in ("kappa", "factor"):
         if k in kw:
             kw[k] = tuple(float(x) for x in kw[k])
+    if "controls" in kw:
+        kw["controls"] = tuple(_control(c, src) for c in kw["controls"])
     mp = []
     for name, params in sorted(methods.items()):
         if not isinstance(params, dict):

@@ -147,7 +147,7 @@ def build_tasks(
     vers = versions()
     ev = _physics_threads(cfg.evaluate, workers)
     for seed in cfg.grid.seeds:
-        for row in corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor):
+        for row in corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor, cfg.grid.controls):
             ov = overlays.get((row.slug, seed))
             for name in cfg.grid.methods:
                 rec = methods[name]
@@ -248,7 +248,7 @@ def _prepare(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str]
 
     methods = {m: resolve_method(m, dict(dict(cfg.grid.method_params).get(m, ()))) for m in cfg.grid.methods}
     data = prepare_data(cfg, out / "data", workers=workers, say=say)
-    overlays = _overlays(cfg, data, corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor), say)
+    overlays = _overlays(cfg, data, corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor, cfg.grid.controls), say)
     atomic_write_json(
         out / "experiment.json",
         {

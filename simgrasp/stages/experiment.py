@@ -32,6 +32,8 @@ class ExperimentStageConfig:
     """where cells and the data phase run: local processes (default) or Ray tasks (docs/scale-out.md)"""
     address: str | None = None
     """with --backend ray: the cluster (default: a local instance)"""
+    device: Literal["auto", "cpu", "cuda"] | None = None
+    """where the cells train (default: the file's [train] device, else cpu; cuda: bf16 mixed precision)"""
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,10 @@ def run_experiment(config: ExperimentStageConfig, inputs: ExperimentInputs, out:
     if inputs.experiment is None:
         raise InputError("experiment: give CONFIG.toml and --out DIR (or --list-methods)")
     cfg = load_experiment(inputs.experiment, workers=config.workers, backend=config.backend, address=config.address)
+    if config.device is not None:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, train=cfg.train.replace(device=config.device))
     rep = run_grid(cfg, out)
     return ExperimentStageReport(done=rep.done, total=rep.total, reused=rep.reused,
                                  failed={str(k): str(v) for k, v in rep.failed.items()},

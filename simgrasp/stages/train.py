@@ -77,6 +77,8 @@ class TrainStageConfig:
     """BatchNorm statistics recomputed on this many samples after each epoch (0: off)"""
     threads: int | None = None
     """torch threads (default: $SIMGRASP_THREADS, else 1; simgrasp.train.compute)"""
+    device: Literal["auto", "cpu", "cuda"] = "cpu"
+    """where the network trains: cpu (default), cuda (bf16 mixed precision) or auto (cuda if torch sees one)"""
     loader_workers: int | None = None
     """processes building the next batches beside the training step (default 1; 0: none)"""
     dense_crop_epochs: int = 0
@@ -114,7 +116,7 @@ class TrainStageConfig:
                           augment=self.augment, assign_radius=self.assign_radius, threads=choose_threads(self.threads),
                           loader_workers=DEFAULT_LOADER_WORKERS if self.loader_workers is None else self.loader_workers,
                           point_subsets=self.point_subsets, bn_recalibrate_samples=self.bn_recalibrate_samples,
-                          **optional)
+                          device=self.device, **optional)
         cfg = cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
         # Set after scaling, so that the check against the run's epochs sees the final count.
         return cfg.replace(dense_crop_epochs=self.dense_crop_epochs, dense_crop_nsample=self.dense_crop_nsample)

@@ -17,10 +17,12 @@ argument, else SIMGRASP_THREADS, else 1. torch is imported only when a function 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 from simgrasp.core.errors import ConfigError
 
@@ -75,3 +77,32 @@ def _check_wait_policy() -> None:
         _warned = True
         log.warning("torch was imported before simgrasp, so OMP_WAIT_POLICY=PASSIVE came too late for it; on "
                     "shared cores export OMP_WAIT_POLICY=PASSIVE or import simgrasp first")
+
+
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def choose_device(device: str = "cpu") -> str:
+    """The torch device a run trains on: "cpu", "cuda" (a ConfigError when torch sees no GPU) or "auto"
+    (cuda when torch sees one, else cpu)."""
+    if device not in DEVICES:
+        raise ConfigError(f"--device {device!r}; choose one of {', '.join(DEVICES)}")
+    if device == "cpu":
+        return "cpu"
+    import torch
+
+    if torch.cuda.is_available():
+        return "cuda"
+    if device == "cuda":
+        raise ConfigError("--device cuda: torch sees no CUDA GPU here; use --device auto or cpu")
+    return "cpu"
+
+
+def autocast(device: str) -> Any:
+    """Mixed precision for a training step on `device`: bfloat16 autocast on CUDA (no loss scaling needed,
+    its exponent range is float32's), nothing on the CPU (float32 throughout, deterministic)."""
+    if device != "cuda":
+        return contextlib.nullcontext()
+    import torch
+
+    return torch.autocast(device_type="cuda", dtype=torch.bfloat16)

@@ -95,6 +95,7 @@ class TrainConfig:
     far_seeds: str = "missing"
     teacher_decay: float = 0.999  # EMA teacher (robust loss with target="teacher")
     threads: int = 1  # torch threads of the training process (simgrasp.train.compute.choose_threads picks it)
+    device: str = "cpu"  # "auto" | "cpu" | "cuda" (simgrasp.train.compute.choose_device); CUDA: bf16 autocast
     loader_workers: int = 0  # processes building the next batches and their plans; any count, same weights
     point_subsets: int = 0  # DataConfig.point_subsets: 0 a fresh point subset each epoch, K cycles K fixed ones
     scene_ids: tuple[int, ...] | None = None  # train on a subset of scenes (None: every labeled scene)
@@ -141,6 +142,8 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.label_view_fraction={self.label_view_fraction} must lie in [0, 1]")
         if self.score not in SCORE_SOURCES:
             raise ConfigError(f"TrainConfig.score={self.score!r}; choose one of {SCORE_SOURCES}")
+        if self.device not in ("auto", "cpu", "cuda"):
+            raise ConfigError(f"TrainConfig.device={self.device!r}; choose one of auto, cpu, cuda")
         if self.far_seeds not in FAR_SEEDS:
             raise ConfigError(f"TrainConfig.far_seeds={self.far_seeds!r}; choose one of {FAR_SEEDS}")
 

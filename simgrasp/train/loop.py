@@ -17,6 +17,9 @@ training (and restored after). The same config and seed on the same CPU give ide
 The global thread count is set to `config.threads` for the run and restored after (the policy:
 `simgrasp.train.compute`). Batches and their neighbour plans are built by `config.loader_workers`
 processes (`simgrasp.data.loader`; 0: in this process) without changing a single weight.
+Device (`TrainConfig.device`, `simgrasp train --device auto|cpu|cuda`): the weights are initialised on the
+CPU and moved, batches are moved per step, CUDA steps run under bf16 autocast; checkpoints load on any
+device. Determinism is the CPU's: a CUDA run is close, not bit-identical.
 Progress: one bar over the run's steps (steps/s, samples/s, ETA); metrics.csv adds per epoch its
 wall and CPU seconds (wall_s, cpu_s: the training process only), the run's training wall time so far
 (elapsed_s, for learning curves against training minutes), steps/s and samples/s.
@@ -43,7 +46,7 @@ from simgrasp.io.meta import config_to_dict
 from simgrasp.losses import EMATeacher
 from simgrasp.model import GraspNet, build_model
 from simgrasp.train.checkpoint import CHECKPOINT, dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
-from simgrasp.train.compute import choose_threads
+from simgrasp.train.compute import autocast, choose_device, choose_threads
 from simgrasp.train.config import TrainConfig
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
 from simgrasp.train.tb_log import TensorBoardLog
@@ -93,10 +96,11 @@ def recalibrate_bn(model: torch.nn.Module, ds: GraspDataset, config: TrainConfig
         m.momentum = None  # cumulative average over the calibration batches
     pick = torch.randperm(len(ds), generator=torch.Generator().manual_seed(derive_seed(config.seed, 3, epoch)))[:k]
     was_training = model.training
+    dev = next(model.parameters()).device
     model.train()
     try:
         for i in range(0, k, config.batch_size):
-            model(collate([ds[int(j)] for j in pick[i:i + config.batch_size]])["points"])
+            model(collate([ds[int(j)] for j in pick[i:i + config.batch_size]])["points"].to(dev))
     finally:
         for m, mom in zip(bns, momenta):
             m.momentum = mom
@@ -170,6 +174,8 @@ def _resume_state(out: Path, conf: dict[str, Any], d_hash: str, o_hash: str | No
     # Loader workers change where batches are built, never what they hold (or the weights).
     old.pop("loader_workers", None)
     new.pop("loader_workers", None)
+    old.pop("device", None)  # a run may continue on another device
+    new.pop("device", None)
     old.setdefault("dense_crop_epochs", 0)  # runs written before the dense-crop phase had none
     old.setdefault("dense_crop_nsample", TrainConfig.dense_crop_nsample)
     # The dense phase sits at the run's end, so extending a run may add or lengthen it.
@@ -259,7 +265,9 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
     torch.use_deterministic_algorithms(True, warn_only=True)
     loader = None
     try:
-        model = build_model(net, seed=config.seed)
+        device = choose_device(config.device)
+        # Built on the CPU from the seed, then moved: the same initial weights on every device.
+        model = build_model(net, seed=config.seed).to(device)
         opt = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         teacher = EMATeacher(model) if config.uses_teacher else None
         start, step, history = _restore(state, model, opt, teacher, out)
@@ -278,7 +286,7 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
             clock.start()
             t0 = time.perf_counter()
             metrics, step, stopped = _epoch_steps(model, opt, teacher, loader, config, epoch, step, bar,
-                                                  max_steps, tb)
+                                                  max_steps, tb, device)
             if stopped:
                 break
             recalibrate_bn(model, ds, config, epoch)
@@ -311,21 +319,27 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
 
 def _epoch_steps(model: torch.nn.Module, opt: torch.optim.Optimizer, teacher: EMATeacher | None, loader,
                  config: TrainConfig, epoch: int, step: int, bar, max_steps: int | None,
-                 tb: TensorBoardLog) -> tuple[EpochMetrics, int, bool]:
-    """One epoch's optimizer steps over `loader`'s batches; returns (metrics, step, stopped by max_steps)."""
+                 tb: TensorBoardLog, device: str = "cpu") -> tuple[EpochMetrics, int, bool]:
+    """One epoch's optimizer steps over `loader`'s batches; returns (metrics, step, stopped by max_steps).
+
+    On CUDA the forward pass and the loss run under bf16 autocast (`simgrasp.train.compute.autocast`)
+    and the CPU-built neighbour plans are not used (the GPU's own grouping is faster than a transfer)."""
     metrics = EpochMetrics()
     bs = config.batch_size
     for k, batch in enumerate(loader):
         # Which seeds crop along their labeled view: a stream per (seed, epoch, batch), so that
         # resume and reruns pick the same ones.
         gen = torch.Generator().manual_seed(derive_seed(config.seed, 2, epoch, k * bs))
-        outputs = model(batch["points"], plan=batch.get("plan"), view_fn=lambda o, b=batch, g=gen:
-                        label_view_index(b, o, config.label_view_fraction, g))
-        targets = seed_targets(batch, outputs, config.far_seeds)
-        t_out = None
-        if teacher is not None:
-            t_out = teacher(batch["points"], view_index=outputs["view_index"], plan=batch.get("plan"))
-        loss, terms = graspnet_loss(outputs, targets, config, t_out)
+        points = batch["points"].to(device)
+        plan = batch.get("plan") if device == "cpu" else None
+        with autocast(device):
+            outputs = model(points, plan=plan, view_fn=lambda o, b=batch, g=gen:
+                            label_view_index(b, o, config.label_view_fraction, g))
+            targets = seed_targets(batch, outputs, config.far_seeds)
+            t_out = None
+            if teacher is not None:
+                t_out = teacher(points, view_index=outputs["view_index"], plan=plan)
+            loss, terms = graspnet_loss(outputs, targets, config, t_out)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()

@@ -138,8 +138,13 @@ def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
     # best-angle (the default) also supervises 0 scores where nothing is graspable, certain failures of the
     # geometry stage among them; a geometry cell is never a positive target.
     assert cfg.supervision == "best-angle" and last["sup_geometry"] > 0 and last["sup_geometry_positive"] == 0
-    for head in ("view", "score", "angle", "width", "tol"):
+    for head in ("view", "score", "angle", "width"):
         assert last[f"lu_rows_{head}"] > 0 and 0.0 <= last[f"lu_cover_{head}"] <= 1.0, head
+        assert 0.0 <= last[f"lu_cover_{head}_g0.5"] <= 1.0 and last[f"lu_used_{head}"] <= last[f"lu_rows_{head}"]
+    # ToleranceNet keeps GraspNet's loss (the paper modifies ApproachNet and OperationNet only): its hidden
+    # rows are counted but no γ gate runs there.
+    assert last["lu_rows_tol"] > 0 and "lu_cover_tol" not in last
+    assert 0.0 < last["hidden_informative_angle"] < 1.0 and 0.0 < last["hidden_informative_view"] < 1.0
 
 
 def test_overfits_two_scenes(synth_dataset, tmp_path):
