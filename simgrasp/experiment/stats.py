@@ -1,4 +1,5 @@
-"""Intervals over seeds: Student-t confidence intervals of a mean and of paired differences.
+"""Intervals over seeds: Student-t confidence intervals of a mean and of paired differences; the
+bootstrap standard error over test views; the power of a paired comparison over seeds.
 
 Owns the statistics of the experiment tables. Each cell of a table is one number per seed (a seed fixes
 the overlay's randomness and the network's initialisation and sample order), so an interval here
@@ -139,3 +140,56 @@ def paired_difference(
     )
     diffs = tuple(float(method[s]) - float(baseline[s]) for s in seeds)  # type: ignore[arg-type]
     return Paired(tuple(int(s) for s in seeds), diffs, t_interval(diffs, level))
+
+
+def bootstrap_se(per_view: Iterable[float], n_boot: int = 2000, rng: np.random.Generator | None = None,
+                 paired_with: Iterable[float] | None = None) -> float:
+    """Bootstrap standard error of a mean over test views (the spread that sampling the test views alone
+    gives, for one trained network): the views are resampled with replacement `n_boot` times. With
+    `paired_with` (another network's values on the same views, same order) it is the SE of the mean
+    difference, resampling the views jointly. NaN with fewer than 2 views."""
+    a = np.asarray(list(per_view), dtype=float)
+    if paired_with is not None:
+        b = np.asarray(list(paired_with), dtype=float)
+        if b.shape != a.shape:
+            raise ValueError(f"paired bootstrap needs the same views: {a.shape} vs {b.shape}")
+        a = a - b
+    if len(a) < 2:
+        return float("nan")
+    rng = np.random.default_rng(0) if rng is None else rng
+    idx = rng.integers(0, len(a), size=(int(n_boot), len(a)))
+    return float(a[idx].mean(axis=1).std(ddof=1))
+
+
+def paired_power(n: int, effect: float, sd_diff: float, level: float = LEVEL) -> float:
+    """Power of the two-sided paired t-test over `n` seeds to detect a mean difference `effect` when the
+    per-seed differences have standard deviation `sd_diff` (noncentral t, scipy.stats.nct)."""
+    from scipy.stats import nct
+
+    if n < 2:
+        return float("nan")
+    if sd_diff <= 0:
+        return 1.0 if effect != 0 else 1.0 - level
+    crit = t_quantile(level, n - 1)
+    nc = abs(effect) / (sd_diff / math.sqrt(n))
+    return float(nct.sf(crit, n - 1, nc) + nct.cdf(-crit, n - 1, nc))
+
+
+def seeds_for_power(effect: float, sd_diff: float, power: float = 0.8, level: float = LEVEL,
+                    max_n: int = 10_000) -> int | None:
+    """The fewest seeds whose paired t-test detects `effect` with `power` (None beyond `max_n`)."""
+    for n in range(2, max_n + 1):
+        if paired_power(n, effect, sd_diff, level) >= power:
+            return n
+    return None
+
+
+def detectable_effect(n: int, sd_diff: float, power: float = 0.8, level: float = LEVEL) -> float:
+    """The smallest paired mean difference `n` seeds detect with `power` (bisection on `paired_power`)."""
+    if n < 2:
+        return float("inf")
+    lo, hi = 0.0, 1.0 + 50.0 * sd_diff
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if paired_power(n, mid, sd_diff, level) < power else (lo, mid)
+    return hi

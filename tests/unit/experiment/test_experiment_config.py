@@ -108,3 +108,18 @@ def test_an_existing_data_folder_expands_to_train_and_test_sets():
     assert cfg.data.test == (("seen", "runs/t1/data/test_seen"), ("novel", "runs/t1/data/test_novel"))
     with pytest.raises(ConfigError, match="not both"):
         experiment_from_dict({"grid": {"kappa": [0.5]}, "dataset": {"path": "x", "train": "y"}})
+
+
+def test_control_rows_come_after_the_kappa_rows_and_bad_ones_name_the_fix():
+    doc = {"name": "x", "grid": {"kappa": [0.5], "seeds": [0], "methods": ["baseline"],
+                                 "controls": ["missing-object:0.7"]}}
+    cfg = experiment_from_dict(doc)
+    assert cfg.grid.controls == (("missing-object", 0.7),)
+    rows = corruptions("missing", cfg.grid.kappa, (), cfg.grid.controls)
+    assert [(r.slug, r.model, r.params) for r in rows] == [
+        ("clean", None, {}), ("missing-0.5", "missing", {"kappa": 0.5}),
+        ("missing-object-0.7", "missing-object", {"kappa": 0.7})]
+    with pytest.raises(ConfigError, match="MODEL:KAPPA"):
+        experiment_from_dict({**doc, "grid": {**doc["grid"], "controls": ["missing-object"]}})
+    with pytest.raises(ConfigError, match="MODEL:KAPPA"):
+        experiment_from_dict({**doc, "grid": {**doc["grid"], "controls": ["no-such-model:0.5"]}})

@@ -52,3 +52,27 @@ def test_paired_sign_resolves_only_when_the_interval_excludes_zero():
     assert single.sign == "undefined" and single.text() == "+2.00 (±undef.)"
     nan = paired_difference({0: float("nan"), 1: 2.0}, {0: 1.0, 1: 1.0})
     assert nan.seeds == (1,)
+
+
+def test_bootstrap_se_of_a_view_mean_matches_the_analytic_standard_error():
+    import numpy as np
+
+    from simgrasp.experiment.stats import bootstrap_se
+
+    values = np.arange(40, dtype=float)  # sd (ddof 0) = 11.543; SE of the mean ≈ 11.543 / √40 = 1.825
+    se = bootstrap_se(values, n_boot=20000, rng=np.random.default_rng(1))
+    assert se == pytest.approx(np.std(values) / math.sqrt(40), rel=0.03)
+    # paired on the same views: a constant shift has no spread at all
+    assert bootstrap_se(values + 5.0, paired_with=values) == 0.0
+    assert math.isnan(bootstrap_se([3.0]))
+
+
+def test_power_of_a_paired_t_test_by_hand():
+    from simgrasp.experiment.stats import detectable_effect, paired_power, seeds_for_power
+
+    # effect = sd: n = 10 seeds give power 0.803 (noncentral t, dof 9, nc = √10; G*Power's table value)
+    assert paired_power(10, 1.0, 1.0) == pytest.approx(0.803, abs=0.002)
+    assert seeds_for_power(1.0, 1.0) == 10
+    # larger effects need fewer seeds; the detectable effect at n is the inverse of seeds_for_power
+    assert seeds_for_power(2.0, 1.0) < 10 and seeds_for_power(0.5, 1.0) > 10
+    assert detectable_effect(10, 1.0) == pytest.approx(1.0, abs=0.01)

@@ -1,0 +1,211 @@
+"""The label-efficiency curve of an experiment (experiments/label_efficiency_cpu.toml): per finished cell
+the share of labels kept, test AP and top-5 physics success per split with bootstrap standard errors over
+the test views (and paired against the clean cell of the same seed on the same views), the clean-label
+validation metrics (score AUC, angle accuracy) on held-out labelled piles, the share of informative
+rows hidden (the training run's metrics.csv), the gate table (coverage of hidden rows and pseudo-label
+accuracy against the hidden truth per head and γ, on the validation piles under each cell's own overlay),
+and a power analysis: how many seeds a paired comparison needs to resolve a given AP effect.
+
+    PYTHONPATH=. .venv/bin/python scripts/label_efficiency_report.py --out runs/le100 --val-scenes 100-107 \
+        --val-views 0 1 --json docs/label_efficiency.json --png docs/label_efficiency.png
+
+Validation piles choose (γ, the reading of the curve); the test sets choose nothing. Each cell's own
+seed spread is unknown with one seed: the power analysis then takes the seed standard deviation from
+`--seed-sd` (seen AP points; docs/experiments.md, Table I with 0.2.0: 3.7) and the between-seed
+correlation of paired cells from `--seed-corr` (0.2 measured there), and says so in its output.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from simgrasp.experiment.stats import bootstrap_se, detectable_effect, seeds_for_power
+from simgrasp.io.atomic import atomic_write_json
+from simgrasp.train.validate import GATE_GAMMAS, validate_run
+
+SPLITS = ("seen", "similar", "novel")
+
+
+def _ids(text: list[str]) -> list[int]:
+    out: list[int] = []
+    for t in text:
+        a, sep, b = t.partition("-")
+        out += list(range(int(a), int(b) + 1)) if sep else [int(a)]
+    return out
+
+
+def per_view(doc: dict[str, Any]) -> tuple[list[float], list[list[int]]]:
+    """Per test view (in the document's order): AP (percent) and the top-k trial outcomes."""
+    ap, success = [], []
+    for scene in doc["scenes"]:
+        for v in scene["views"]:
+            ap.append(100.0 * float(np.mean(v["precision"])))
+            success.append([int(x) for x in (v.get("physics") or {}).get("success", [])])
+    return ap, success
+
+
+def topk_rate(success: list[list[int]], idx: np.ndarray | None = None) -> float:
+    pick = success if idx is None else [success[i] for i in idx]
+    alls = [x for s in pick for x in s]
+    return 100.0 * float(np.mean(alls)) if alls else float("nan")
+
+
+def topk_se(success: list[list[int]], n_boot: int = 2000, seed: int = 0) -> float:
+    if len(success) < 2:
+        return float("nan")
+    rng = np.random.default_rng(seed)
+    vals = [topk_rate(success, rng.integers(0, len(success), len(success))) for _ in range(n_boot)]
+    return float(np.nanstd(vals, ddof=1))
+
+
+def kept_share(slug: str) -> float:
+    """Share of labels kept: 1 − κ for every row (the missing-object control hides κ of the objects)."""
+    return 1.0 if slug == "clean" else 1.0 - float(slug.rsplit("-", 1)[1])
+
+
+def last_metrics(run: Path) -> dict[str, str]:
+    rows = list(csv.DictReader((run / "metrics.csv").read_text().splitlines()))
+    return rows[-1] if rows else {}
+
+
+def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[int] | None) -> dict[str, Any]:
+    inputs = json.loads((cell / "cell.json").read_text())["inputs"]
+    corruption = inputs["train"].get("corruption")
+    rec: dict[str, Any] = {"cell": str(cell), "slug": inputs["corruption"]["slug"], "seed": inputs["seed"],
+                           "method": inputs["method"]["name"], "corruption": corruption,
+                           "kept": kept_share(inputs["corruption"]["slug"])}
+    rec["timing"] = json.loads((cell / "timing.json").read_text()) if (cell / "timing.json").is_file() else None
+    rec["test"] = {}
+    for split in SPLITS:
+        p = cell / f"eval_{split}.json"
+        if not p.is_file():
+            continue
+        ap, succ = per_view(json.loads(p.read_text()))
+        rec["test"][split] = {"views": len(ap), "AP": float(np.mean(ap)), "AP_se": bootstrap_se(ap),
+                              "topk": topk_rate(succ), "topk_se": topk_se(succ), "ap_per_view": ap,
+                              "success_per_view": succ}
+    last = last_metrics(cell / "run")
+    rec["train_metrics"] = {k: last.get(k) for k in last if k.startswith(("hidden_informative", "lu_", "missing_rows",
+                                                                        "labeled_seed", "loss"))}
+    val = validate_run(cell / "run", data, val_scenes, val_views)
+    rec["validation"] = {k: val[k] for k in ("score_auc", "angle_acc", "objectness_acc", "rows", "angle_rows",
+                                             "positive_share", "samples", "steps")}
+    if corruption is not None:
+        rec["gate"] = validate_run(cell / "run", data, val_scenes, val_views, corruption=corruption)["gate"]
+    return rec
+
+
+def paired(recs: list[dict[str, Any]]) -> None:
+    """Each cell's test metrics minus the clean cell of its seed and method, on the same views."""
+    clean = {(r["seed"], r["method"]): r for r in recs if r["slug"] == "clean"}
+    for r in recs:
+        base = clean.get((r["seed"], r["method"]))
+        if base is None or r is base:
+            continue
+        r["minus_clean"] = {}
+        for split, t in r["test"].items():
+            b = base["test"].get(split)
+            if b is None or len(b["ap_per_view"]) != len(t["ap_per_view"]):
+                continue
+            r["minus_clean"][split] = {"AP": t["AP"] - b["AP"],
+                                       "AP_se": bootstrap_se(t["ap_per_view"], paired_with=b["ap_per_view"]),
+                                       "topk": t["topk"] - b["topk"]}
+        for k in ("score_auc", "angle_acc"):
+            r["minus_clean"][k] = r["validation"][k] - base["validation"][k]
+
+
+def power(recs: list[dict[str, Any]], seed_sd: float, seed_corr: float) -> dict[str, Any]:
+    """Seeds a paired comparison needs (80 % power, two-sided 5 %) for AP effects of 1, 2, 5 and 10 points."""
+    seeds = sorted({r["seed"] for r in recs})
+    by = {}
+    for r in recs:
+        if "seen" in r["test"]:
+            by.setdefault(r["slug"], {})[r["seed"]] = r["test"]["seen"]["AP"]
+    sds = [float(np.std(list(v.values()), ddof=1)) for v in by.values() if len(v) >= 2]
+    source = "measured over seeds" if sds else f"assumed: seed sd {seed_sd} AP points, correlation {seed_corr}"
+    sd = float(np.mean(sds)) if sds else seed_sd
+    # Var(a − b) = 2 sd² (1 − ρ) for paired cells of equal spread; the test views' own sampling is inside sd.
+    sd_diff = sd * math.sqrt(2.0 * (1.0 - seed_corr))
+    view_se = [r["test"]["seen"]["AP_se"] for r in recs if "seen" in r["test"]]
+    return {"seeds_run": seeds, "sd_source": source, "seed_sd": sd, "seed_corr": seed_corr, "sd_diff": sd_diff,
+            "view_bootstrap_se_seen_AP": float(np.mean(view_se)) if view_se else None,
+            "seeds_needed": {f"{e:g}": seeds_for_power(e, sd_diff) for e in (1.0, 2.0, 5.0, 10.0)},
+            "detectable_at": {str(n): detectable_effect(n, sd_diff) for n in (3, 5, 10, 20)}}
+
+
+def plot(recs: list[dict[str, Any]], png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [("seen AP", lambda r: (r["test"].get("seen", {}).get("AP"), r["test"].get("seen", {}).get("AP_se"))),
+              ("seen top-5 success %", lambda r: (r["test"].get("seen", {}).get("topk"),
+                                                  r["test"].get("seen", {}).get("topk_se"))),
+              ("novel AP", lambda r: (r["test"].get("novel", {}).get("AP"), r["test"].get("novel", {}).get("AP_se"))),
+              ("validation score AUC (clean labels)", lambda r: (r["validation"]["score_auc"], None)),
+              ("validation angle accuracy (clean labels)", lambda r: (r["validation"]["angle_acc"], None))]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.4))
+    for ax, (title, get) in zip(axes, panels):
+        for control in (False, True):
+            pts = sorted((r["kept"], *get(r)) for r in recs if (r["slug"].startswith("missing-object")) == control
+                         and get(r)[0] is not None)
+            if not pts:
+                continue
+            x, y, e = zip(*pts)
+            ax.errorbar(x, y, yerr=[0 if v is None or not math.isfinite(v) else v for v in e],
+                        fmt="s" if control else "o-", color="tab:red" if control else "tab:blue", capsize=3,
+                        label="missing-object (control)" if control else "MCAR missing")
+        ax.set_xscale("log")
+        ax.set_xlabel("share of labels kept (1 − κ1)")
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("Label-efficiency curve (baseline loss; error bars: bootstrap SE over test views)", fontsize=10)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, required=True, help="the experiment's output folder")
+    ap.add_argument("--val-scenes", nargs="+", required=True, help="held-out labelled scene ids, e.g. 100-107")
+    ap.add_argument("--val-views", nargs="*", type=int, default=None)
+    ap.add_argument("--seed-sd", type=float, default=3.7)
+    ap.add_argument("--seed-corr", type=float, default=0.2)
+    ap.add_argument("--json", type=Path, required=True)
+    ap.add_argument("--png", type=Path, default=None)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    data = args.out / "data" / "train"
+    recs = []
+    for cell in sorted(args.out.glob("cells/*/*/s*")):
+        if (cell / "result.json").is_file():
+            recs.append(cell_report(cell, data, _ids(args.val_scenes), args.val_views))
+            print(f"{recs[-1]['slug']:22s} kept {recs[-1]['kept']:.2f} " + " ".join(
+                f"{s} AP {t['AP']:.2f}±{t['AP_se']:.2f} top5 {t['topk']:.1f}" for s, t in recs[-1]["test"].items())
+                + f" | val AUC {recs[-1]['validation']['score_auc']:.3f} angle {recs[-1]['validation']['angle_acc']:.3f}",
+                flush=True)
+    paired(recs)
+    doc = {"experiment": str(args.out), "val_scenes": _ids(args.val_scenes), "val_views": args.val_views,
+           "gammas": list(GATE_GAMMAS), "cells": recs, "power": power(recs, args.seed_sd, args.seed_corr)}
+    atomic_write_json(args.json, doc)
+    if args.png:
+        plot(recs, args.png)
+
+
+if __name__ == "__main__":
+    main()
