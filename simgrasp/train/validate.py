@@ -112,7 +112,7 @@ def validate_run(run: str | Path, dataset: str | Path, scene_ids: Sequence[int],
                     for k in acc:
                         acc[k] += c[k]
     p, y = np.concatenate(probs), np.concatenate(pos)
-    res: dict[str, Any] = {"run": str(run), "scenes": list(scene_ids), "samples": len(ds), "rows": int(len(p)),
+    res: dict[str, Any] = {"run": str(run), "scenes": list(scene_ids), "samples": len(ds), "rows": len(p),
                            "score_auc": roc_auc(p, y), "positive_share": float(y.mean()) if len(y) else float("nan"),
                            "angle_acc": ang_hit / ang_n if ang_n else float("nan"), "angle_rows": ang_n,
                            "objectness_acc": obj_hit / obj_n if obj_n else float("nan"), "steps": int(doc["step"])}
