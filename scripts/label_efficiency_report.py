@@ -70,9 +70,14 @@ def topk_se(success: list[list[int]], n_boot: int = 2000, seed: int = 0) -> floa
     return float(np.nanstd(vals, ddof=1))
 
 
-def kept_share(slug: str) -> float:
-    """Share of labels kept: 1 − κ for every row (the missing-object control hides κ of the objects)."""
-    return 1.0 if slug == "clean" else 1.0 - float(slug.rsplit("-", 1)[1])
+def kept_share(slug: str, overlays: dict[str, Any], seed: int) -> float:
+    """Share of (point, view) label units kept: 1 − the overlay's measured hidden share (κ1 for MCAR; the
+    missing-object control hides κ of the objects, whose share of the units differs)."""
+    if slug == "clean":
+        return 1.0
+    ratios = (overlays.get(f"{slug}/s{seed}") or {}).get("ratios") or {}
+    hidden = ratios.get("hidden", ratios.get("missing"))
+    return 1.0 - float(hidden if hidden is not None else slug.rsplit("-", 1)[1])
 
 
 def last_metrics(run: Path) -> dict[str, str]:
@@ -80,12 +85,13 @@ def last_metrics(run: Path) -> dict[str, str]:
     return rows[-1] if rows else {}
 
 
-def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[int] | None) -> dict[str, Any]:
+def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[int] | None,
+                overlays: dict[str, Any]) -> dict[str, Any]:
     inputs = json.loads((cell / "cell.json").read_text())["inputs"]
     corruption = inputs["train"].get("corruption")
     rec: dict[str, Any] = {"cell": str(cell), "slug": inputs["corruption"]["slug"], "seed": inputs["seed"],
                            "method": inputs["method"]["name"], "corruption": corruption,
-                           "kept": kept_share(inputs["corruption"]["slug"])}
+                           "kept": kept_share(inputs["corruption"]["slug"], overlays, inputs["seed"])}
     rec["timing"] = json.loads((cell / "timing.json").read_text()) if (cell / "timing.json").is_file() else None
     rec["test"] = {}
     for split in SPLITS:
@@ -191,10 +197,11 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     data = args.out / "data" / "train"
+    overlays = json.loads((args.out / "experiment.json").read_text()).get("overlays", {})
     recs = []
     for cell in sorted(args.out.glob("cells/*/*/s*")):
         if (cell / "result.json").is_file():
-            recs.append(cell_report(cell, data, _ids(args.val_scenes), args.val_views))
+            recs.append(cell_report(cell, data, _ids(args.val_scenes), args.val_views, overlays))
             print(f"{recs[-1]['slug']:22s} kept {recs[-1]['kept']:.2f} " + " ".join(
                 f"{s} AP {t['AP']:.2f}±{t['AP_se']:.2f} top5 {t['topk']:.1f}" for s, t in recs[-1]["test"].items())
                 + f" | val AUC {recs[-1]['validation']['score_auc']:.3f} angle {recs[-1]['validation']['angle_acc']:.3f}",

@@ -107,7 +107,7 @@ class TrainStageConfig:
     def train_config(self, corruption: str | None = None) -> TrainConfig:
         """The `TrainConfig` of this run (its checks: loss name and parameters, ranges); imports torch."""
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch is imported
-        from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
+        from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_device, choose_threads
         from simgrasp.train.config import TrainConfig
 
         optional: dict[str, Any] = {k: v for k, v in (("score", self.score), ("supervision", self.supervision)) if v is not None}
@@ -116,7 +116,7 @@ class TrainStageConfig:
                           augment=self.augment, assign_radius=self.assign_radius, threads=choose_threads(self.threads),
                           loader_workers=DEFAULT_LOADER_WORKERS if self.loader_workers is None else self.loader_workers,
                           point_subsets=self.point_subsets, bn_recalibrate_samples=self.bn_recalibrate_samples,
-                          device=self.device, **optional)
+                          device=choose_device(self.device), **optional)
         cfg = cfg if self.epochs is None else cfg.scaled_to(self.epochs, decay=self.lr_schedule)
         # Set after scaling, so that the check against the run's epochs sees the final count.
         return cfg.replace(dense_crop_epochs=self.dense_crop_epochs, dense_crop_nsample=self.dense_crop_nsample)

@@ -81,6 +81,31 @@ def test_assignment_within_radius_and_same_object(synth_dataset):
     assert t["objectness"].tolist() == [[1, 1, 0]]
     t2 = seed_targets(b, outputs, far_seeds="ignore")
     assert (t2["view_obs"][0, 1] == IGNORE).all() and (t2["score_obs"][0, 1] == IGNORE).all()
+    # graspnet-baseline's rule: every object point takes the nearest grasp point of its object, however far;
+    # within the radius it is the same assignment.
+    near = GraspDataset(synth_dataset, TINY, cfg.replace(far_seeds="nearest"))[0]
+    gp_n = near["point_gp"].numpy()
+    assert np.all(gp_n[oid >= 0] >= 0) and np.all(gp_n[oid < 0] == -1)
+    assert np.array_equal(near["gp_xyz"].numpy()[gp_n[hit]], gxyz[gp[hit]])
+    for i in np.flatnonzero(~hit & (oid >= 0))[:50]:
+        mine = lab_cam[lab.point_object_id == oid[i]]
+        got = np.linalg.norm(near["gp_xyz"].numpy()[gp_n[i]] - pts[i])
+        assert got == pytest.approx(np.min(np.linalg.norm(mine - pts[i], axis=1)), abs=1e-5)
+    t3 = seed_targets(collate([near]), outputs, far_seeds="nearest")
+    assert bool(t3["labeled_seed"][0, :2].all()) and (t3["view_obs"][0, 1] >= 0).all()
+
+
+def test_hidden_rows_are_exactly_the_overlay_units_with_nearest_assignment(synth_dataset):
+    """Invariant of the robust loss's rows on generated data: with every object seed assigned, an observed
+    MISSING row is a label the overlay hid (clean known) and the clean run has no MISSING row at all
+    (analytic scores: every cell known), so L_u acts on hidden labels only."""
+    cfg = DataConfig(num_points=TINY.num_points, score="analytic", far_seeds="nearest")
+    clean = GraspDataset(synth_dataset, TINY, cfg)[0]
+    miss = GraspDataset(synth_dataset, TINY, cfg, corruption="missing-0.5")[0]
+    for k in ("view", "best_angle", "best_score", "best_width", "score"):
+        assert int((clean[f"{k}_obs"] == MISSING).sum()) == 0, k
+        hidden = miss[f"{k}_obs"] == MISSING
+        assert hidden.any() and not bool((miss[f"{k}_clean"][hidden] == MISSING).any()), k
 
 
 def _positive_cells(sample):

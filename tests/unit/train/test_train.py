@@ -259,3 +259,69 @@ def test_cpu_config_overfits_two_scenes(synth_dataset, tmp_path):
     train(ds, cfg, tmp_path / "of", progress=False)
     rows = list(csv.DictReader((tmp_path / "of" / "metrics.csv").read_text().splitlines()))
     assert max(float(r["objectness_acc"]) for r in rows[-3:]) > 0.95
+
+
+def test_device_choice_and_mixed_precision_policy(monkeypatch):
+    import contextlib
+
+    from simgrasp.train.compute import autocast, choose_device
+
+    assert choose_device("cpu") == "cpu"
+    assert isinstance(autocast("cpu"), contextlib.nullcontext)  # the CPU trains in float32
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert choose_device("auto") == "cpu"
+    with pytest.raises(ConfigError, match="no CUDA GPU"):
+        choose_device("cuda")
+    with pytest.raises(ConfigError, match="auto, cpu, cuda"):
+        choose_device("tpu")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert choose_device("auto") == "cuda"
+    seen = {}
+    # The CPU build of torch cannot construct a CUDA autocast, so the call is recorded instead.
+    monkeypatch.setattr(torch, "autocast", lambda **kw: seen.update(kw) or contextlib.nullcontext())
+    autocast("cuda")
+    assert seen == {"device_type": "cuda", "dtype": torch.bfloat16}
+
+
+def test_cli_device_flag(synth_dataset, tmp_path):
+    import subprocess
+    import sys
+
+    from simgrasp.cli import main
+
+    rc = main(["train", str(synth_dataset), "--loss", "robust-paper", "--config", "cpu", "--out", str(tmp_path / "r"),
+               "--epochs", "1", "--no-progress", "--corruption", "missing-0.5", "--device", "auto"])
+    assert rc == 0
+    conf = json.loads((tmp_path / "r" / "config.json").read_text())["config"]
+    assert conf["device"] == ("cuda" if torch.cuda.is_available() else "cpu")  # auto is recorded resolved
+    if not torch.cuda.is_available():
+        res = subprocess.run([sys.executable, "-m", "simgrasp", "train", str(synth_dataset), "--out",
+                              str(tmp_path / "c"), "--device", "cuda", "--epochs", "1"], capture_output=True, text=True,
+                             check=False)
+        assert res.returncode == 2 and "--device cuda" in res.stderr and "no CUDA GPU" in res.stderr
+        assert not (tmp_path / "c" / "checkpoint.pt").exists()
+
+
+def test_roc_auc_by_hand():
+    from simgrasp.train.validate import roc_auc
+
+    # positives 0.35, 0.8 vs negatives 0.1, 0.4: 3 of the 4 pairs ranked right
+    assert roc_auc(np.array([0.1, 0.4, 0.35, 0.8]), np.array([0, 0, 1, 1])) == pytest.approx(0.75)
+    assert roc_auc(np.array([0.5, 0.5]), np.array([0, 1])) == pytest.approx(0.5)  # a tie counts half
+    assert np.isnan(roc_auc(np.array([0.2, 0.3]), np.array([1, 1])))
+
+
+def test_validation_on_held_out_scenes(synth_dataset, tmp_path):
+    from simgrasp.train.validate import validate_run
+
+    cfg = TrainConfig(loss="baseline", epochs=1, scene_ids=(0,), far_seeds="nearest", **FAST)
+    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    v = validate_run(tmp_path / "run", synth_dataset, [1], views=[0], corruption="missing-0.5", gammas=(0.0, 0.5))
+    assert 0.0 <= v["score_auc"] <= 1.0 and 0.0 <= v["angle_acc"] <= 1.0 and v["angle_rows"] > 0
+    for head in ("view", "angle", "score", "width"):
+        g0 = v["gate"][head]["0"]
+        # γ = 0 keeps every hidden row L_u takes; accuracy is over the kept rows with a clean label
+        assert g0["rows"] > 0 and g0["confident"] == g0["rows"] and 0.0 <= g0["accuracy"] <= 1.0, head
+        assert v["gate"][head]["0.5"]["confident"] <= g0["confident"]
+    with pytest.raises(InputError, match="training scenes"):
+        validate_run(tmp_path / "run", synth_dataset, [0])
