@@ -90,7 +90,7 @@ def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[i
     inputs = json.loads((cell / "cell.json").read_text())["inputs"]
     corruption = inputs["train"].get("corruption")
     rec: dict[str, Any] = {"cell": str(cell), "slug": inputs["corruption"]["slug"], "seed": inputs["seed"],
-                           "method": inputs["method"]["name"], "corruption": corruption,
+                           "method": inputs["method"]["method"], "corruption": corruption,
                            "kept": kept_share(inputs["corruption"]["slug"], overlays, inputs["seed"])}
     rec["timing"] = json.loads((cell / "timing.json").read_text()) if (cell / "timing.json").is_file() else None
     rec["test"] = {}
@@ -111,6 +111,46 @@ def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[i
     if corruption is not None:
         rec["gate"] = validate_run(cell / "run", data, val_scenes, val_views, corruption=corruption)["gate"]
     return rec
+
+
+def reference(config: Path, out: Path, planner: str, seed: int = 0) -> dict[str, Any]:
+    """A reference planner on the experiment's own test views (the same evaluation config), its documents
+    cached as OUT/reference_<planner>_<split>.json; per split AP and top-k with bootstrap SEs."""
+    import dataclasses
+
+    from simgrasp.evaluate.planners import make_planner
+    from simgrasp.evaluate.report import json_safe
+    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.experiment.config import load_experiment
+    from simgrasp.experiment.stages import prepare_data
+
+    cfg = load_experiment(config)
+    data = prepare_data(cfg, out / "data", workers=1)
+    res: dict[str, Any] = {"planner": planner, "seed": seed}
+    for test in data.tests:
+        p = out / f"reference_{planner}_{test.split}.json"
+        if not p.is_file():
+            ecfg = dataclasses.replace(cfg.evaluate, split=test.split)
+            doc = evaluate_dataset(test.path, make_planner(planner, seed=seed), ecfg, library=test.library)
+            atomic_write_json(p, json_safe(doc))
+        ap, succ = per_view(json.loads(p.read_text()))
+        res[test.split] = {"views": len(ap), "AP": float(np.mean(ap)), "AP_se": bootstrap_se(ap),
+                           "topk": topk_rate(succ), "topk_se": topk_se(succ), "ap_per_view": ap}
+    return res
+
+
+def versus_reference(recs: list[dict[str, Any]], ref: dict[str, Any]) -> dict[str, Any]:
+    """Each cell's AP minus the reference planner's on the same views, with the paired bootstrap SE."""
+    out: dict[str, Any] = {}
+    for r in recs:
+        for split, t in r["test"].items():
+            b = ref.get(split)
+            if b is None or len(b["ap_per_view"]) != len(t["ap_per_view"]):
+                continue
+            out.setdefault(f"{r['slug']}/{r['method']}/s{r['seed']}", {})[split] = {
+                "AP": t["AP"] - b["AP"], "AP_se": bootstrap_se(t["ap_per_view"], paired_with=b["ap_per_view"]),
+                "topk": t["topk"] - b["topk"]}
+    return out
 
 
 def paired(recs: list[dict[str, Any]]) -> None:
@@ -194,6 +234,8 @@ def main() -> None:
     ap.add_argument("--seed-corr", type=float, default=0.2)
     ap.add_argument("--json", type=Path, required=True)
     ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--config", type=Path, default=None, help="the experiment's TOML (for --reference)")
+    ap.add_argument("--reference", default=None, help="a reference planner on the same test views, e.g. analytic")
     args = ap.parse_args()
     torch.set_num_threads(1)
     data = args.out / "data" / "train"
@@ -209,6 +251,15 @@ def main() -> None:
     paired(recs)
     doc = {"experiment": str(args.out), "val_scenes": _ids(args.val_scenes), "val_views": args.val_views,
            "gammas": list(GATE_GAMMAS), "cells": recs, "power": power(recs, args.seed_sd, args.seed_corr)}
+    if args.reference:
+        if args.config is None:
+            ap.error("--reference needs --config (the experiment's TOML)")
+        ref = reference(args.config, args.out, args.reference)
+        doc["reference"] = ref
+        doc["versus_reference"] = versus_reference(recs, ref)
+        print(f"{args.reference}: " + " ".join(f"{s} AP {ref[s]['AP']:.2f}±{ref[s]['AP_se']:.2f} top5 "
+                                               f"{ref[s]['topk']:.1f}±{ref[s]['topk_se']:.1f}"
+                                               for s in SPLITS if s in ref), flush=True)
     atomic_write_json(args.json, doc)
     if args.png:
         plot(recs, args.png)

@@ -217,11 +217,11 @@ def _diagnostics(head: str, r: HeadRows, c: HeadRows, logits: torch.Tensor, raw:
         target = ROBUST_VARIANTS.get(config.loss, "hard")
         gates = [(f"g{g:g}", g) for g in DIAG_GAMMAS] + ([("", float(gamma))] if gamma is not None else [])
         for tag, g in gates:
-            c = gate_counts(logits, r.truth, unl, g, target, teacher)
+            counts = gate_counts(logits, r.truth, unl, g, target, teacher)
             sfx = f"{head}_{tag}" if tag else head
-            out[f"diag/lu_conf_{sfx}"] = torch.tensor(c["confident"])
-            out[f"diag/lu_judged_{sfx}"] = torch.tensor(c["judged"])
-            out[f"diag/lu_correct_{sfx}"] = torch.tensor(c["correct"])
+            out[f"diag/lu_conf_{sfx}"] = torch.tensor(counts["confident"])
+            out[f"diag/lu_judged_{sfx}"] = torch.tensor(counts["judged"])
+            out[f"diag/lu_correct_{sfx}"] = torch.tensor(counts["correct"])
     if head == "score":
         for code, name in enumerate(SOURCE_NAMES):
             here = lab & (r.source == code)
