@@ -110,6 +110,7 @@ def cell_report(cell: Path, data: Path, val_scenes: list[int], val_views: list[i
                                              "positive_share", "samples", "steps")}
     if corruption is not None:
         rec["gate"] = validate_run(cell / "run", data, val_scenes, val_views, corruption=corruption)["gate"]
+        rec["crop_share"] = crop_share(cell / "run", data, val_scenes, val_views, corruption)
     return rec
 
 
@@ -150,6 +151,46 @@ def versus_reference(recs: list[dict[str, Any]], ref: dict[str, Any]) -> dict[st
             out.setdefault(f"{r['slug']}/{r['method']}/s{r['seed']}", {})[split] = {
                 "AP": t["AP"] - b["AP"], "AP_se": bootstrap_se(t["ap_per_view"], paired_with=b["ap_per_view"]),
                 "topk": t["topk"] - b["topk"]}
+    return out
+
+
+@torch.no_grad()
+def crop_share(run: Path, data: Path, scene_ids: list[int], views: list[int] | None, corruption: str,
+               fractions: tuple[float, ...] = (0.0, 0.5)) -> dict[str, Any]:
+    """Share of informative OperationNet rows (clean-graspable (seed, depth) rows of the cropped view) and
+    of informative view rows (a good grasp at that view) that the overlay hid, when `fraction` of the
+    labelled seeds are cropped along their best observed view (`label_view_index`; 0: graspnet-baseline,
+    every seed along its predicted view), with the run's network choosing the seeds and predicted views."""
+    from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets
+    from simgrasp.model import build_model
+    from simgrasp.train.checkpoint import load_checkpoint
+    from simgrasp.train.loss import head_rows
+    from simgrasp.train.planner import _net_from_dict
+
+    doc = load_checkpoint(run / "checkpoint.pt")
+    net = _net_from_dict(doc["net"])
+    model = build_model(net, seed=0)
+    model.load_state_dict(doc["model"])
+    model.eval()
+    conf = doc["config"]
+    far = conf["data"]["far_seeds"]
+    ds = GraspDataset(data, net, DataConfig(num_points=net.num_points, score=conf["data"]["score"], far_seeds=far),
+                      corruption=corruption, scene_ids=scene_ids, views=views)
+    out: dict[str, Any] = {}
+    for f in fractions:
+        n = {"angle": [0, 0], "view": [0, 0]}
+        gen = torch.Generator().manual_seed(0)
+        for i in range(len(ds)):
+            b = collate([ds[i]])
+            o = model(b["points"], view_fn=lambda x, bb=b, g=gen, ff=f: label_view_index(bb, x, ff, g))
+            rows = head_rows(o, seed_targets(b, o, far), conf.get("supervision", "best-angle"))
+            for head, acc in n.items():
+                r = rows[head]
+                inf = r.truth > 0 if head == "view" else r.truth >= 0
+                acc[0] += int((inf & r.hidden).sum())
+                acc[1] += int(inf.sum())
+        out[f"{f:g}"] = {h: {"hidden": a, "informative": b, "share": a / b if b else float("nan")}
+                         for h, (a, b) in n.items()}
     return out
 
 
@@ -197,13 +238,15 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [("seen AP", lambda r: (r["test"].get("seen", {}).get("AP"), r["test"].get("seen", {}).get("AP_se"))),
-              ("seen top-5 success %", lambda r: (r["test"].get("seen", {}).get("topk"),
-                                                  r["test"].get("seen", {}).get("topk_se"))),
-              ("novel AP", lambda r: (r["test"].get("novel", {}).get("AP"), r["test"].get("novel", {}).get("AP_se"))),
+    def test(split: str, key: str):
+        return lambda r: (r["test"].get(split, {}).get(key), r["test"].get(split, {}).get(f"{key}_se"))
+
+    panels = [("seen AP", test("seen", "AP")), ("similar AP", test("similar", "AP")), ("novel AP", test("novel", "AP")),
+              ("seen top-5 physics success %", test("seen", "topk")),
               ("validation score AUC (clean labels)", lambda r: (r["validation"]["score_auc"], None)),
               ("validation angle accuracy (clean labels)", lambda r: (r["validation"]["angle_acc"], None))]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.4))
+    fig, grid = plt.subplots(2, 3, figsize=(12, 6.4))
+    axes = grid.ravel()
     for ax, (title, get) in zip(axes, panels):
         for control in (False, True):
             pts = sorted((r["kept"], *get(r)) for r in recs if (r["slug"].startswith("missing-object")) == control
@@ -215,10 +258,11 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
                         fmt="s" if control else "o-", color="tab:red" if control else "tab:blue", capsize=3,
                         label="missing-object (control)" if control else "MCAR missing")
         ax.set_xscale("log")
-        ax.set_xlabel("share of labels kept (1 − κ1)")
         ax.set_title(title, fontsize=9)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
+    for ax in axes[3:]:
+        ax.set_xlabel("share of labels kept (1 − κ1)")
     fig.suptitle("Label-efficiency curve (baseline loss; error bars: bootstrap SE over test views)", fontsize=10)
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)

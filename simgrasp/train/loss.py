@@ -148,13 +148,17 @@ def gate_counts(logits: torch.Tensor, truth: torch.Tensor, rows: torch.Tensor, g
     """What the robust gate μ(max p̂ > γ) does on `rows` (N,) bool of (N, C) `logits` (the hidden rows L_u
     takes): "rows", "confident" (the rows it keeps), "judged" (confident rows with a clean label,
     `truth` >= 0) and "correct" (judged rows whose pseudo-label, the argmax of the pseudo-source p̂ of
-    `target`, equals the clean label). Coverage = confident / hidden rows, accuracy = correct / judged."""
+    `target`, equals the clean label); "judged_pos" / "correct_pos" the same on rows whose clean label
+    is above class 0 (a grasp; class 0 = none dominates the score head's rows). Coverage = confident /
+    hidden rows, accuracy = correct / judged."""
     conf = confident_rows(logits, gamma, target, teacher_logits, unlabeled_mask=rows)
     z = logits.detach() if teacher_logits is None or target != "teacher" else teacher_logits.detach()
     pseudo = z.argmax(-1)
     judged = conf & (truth >= 0)
+    pos = conf & (truth > 0)
     return {"rows": int(rows.sum()), "confident": int(conf.sum()), "judged": int(judged.sum()),
-            "correct": int((judged & (pseudo == truth)).sum())}
+            "correct": int((judged & (pseudo == truth)).sum()), "judged_pos": int(pos.sum()),
+            "correct_pos": int((pos & (pseudo == truth)).sum())}
 
 
 def graspnet_loss(outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor], config: TrainConfig,

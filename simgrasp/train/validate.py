@@ -82,7 +82,8 @@ def validate_run(run: str | Path, dataset: str | Path, scene_ids: Sequence[int],
                       views=None if views is None else list(views))
     supervision = conf.get("supervision", "best-angle")
     probs, pos, ang_hit, ang_n, obj_hit, obj_n = [], [], 0, 0, 0, 0
-    gate = {h: {f"{g:g}": {"rows": 0, "confident": 0, "judged": 0, "correct": 0} for g in gammas} for h in LU_HEADS}
+    keys = ("rows", "confident", "judged", "correct", "judged_pos", "correct_pos")
+    gate = {h: {f"{g:g}": dict.fromkeys(keys, 0) for g in gammas} for h in LU_HEADS}
     for i in range(0, len(ds), batch_size):
         batch = collate([ds[j] for j in range(i, min(i + batch_size, len(ds)))])
         out = model(batch["points"])
@@ -119,6 +120,7 @@ def validate_run(run: str | Path, dataset: str | Path, scene_ids: Sequence[int],
     if corruption is not None:
         res["corruption"] = corruption
         res["gate"] = {h: {g: {**c, "coverage": c["confident"] / c["rows"] if c["rows"] else float("nan"),
-                               "accuracy": c["correct"] / c["judged"] if c["judged"] else float("nan")}
+                               "accuracy": c["correct"] / c["judged"] if c["judged"] else float("nan"),
+                               "accuracy_pos": c["correct_pos"] / c["judged_pos"] if c["judged_pos"] else float("nan")}
                            for g, c in per.items()} for h, per in gate.items()}
     return res

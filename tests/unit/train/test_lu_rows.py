@@ -96,8 +96,10 @@ def test_gate_counts_hand_computed():
     truth = torch.tensor([0, 1, 1, IGNORE, 0])  # row 2's pseudo-label is wrong; row 3 has no clean label
     rows = torch.tensor([True, True, True, True, False])
     c = gate_counts(logits, truth, rows, gamma=0.9)
-    assert c == {"rows": 4, "confident": 3, "judged": 2, "correct": 1}
-    assert gate_counts(logits, truth, rows, gamma=0.2) == {"rows": 4, "confident": 4, "judged": 3, "correct": 1}
+    # judged: rows 0 and 2 (row 3 has no clean label); positive (clean class > 0): row 2 only, wrong
+    assert c == {"rows": 4, "confident": 3, "judged": 2, "correct": 1, "judged_pos": 1, "correct_pos": 0}
+    assert gate_counts(logits, truth, rows, gamma=0.2) == {"rows": 4, "confident": 4, "judged": 3, "correct": 1,
+                                                           "judged_pos": 2, "correct_pos": 0}
     assert gate_counts(logits, truth, rows, gamma=0.9999)["confident"] == 0
 
 
