@@ -73,6 +73,9 @@ class TrainConfig:
     loss: str = "baseline"
     loss_params: tuple[tuple[str, Any], ...] = ()  # (name, value) pairs passed to every head's loss
     noisy_delta: float | None = None  # robust loss: L_n with this δ on the angle/score/width heads
+    # robust loss: (head, γ) pairs overriding loss_params' γ on those heads (chosen on validation piles,
+    # docs/experiments.md, "The gate, chosen on validation piles"); recorded in loss_record["head_gamma"]
+    head_gamma: tuple[tuple[str, float], ...] = ()
     epochs: int = GRASPNET_EPOCHS
     batch_size: int = 2
     lr: float = 1e-3
@@ -118,6 +121,13 @@ class TrainConfig:
         if self.loss_requested is None:
             object.__setattr__(self, "loss_requested", res.requested)
         object.__setattr__(self, "loss_record", {**res.as_dict(), "requested": self.loss_requested})
+        if self.head_gamma:
+            heads = ("view", "angle", "score", "width")
+            bad = [(h, g) for h, g in self.head_gamma if h not in heads or not 0.0 <= float(g) < 1.0]
+            if bad or res.family != "robust":
+                raise ConfigError(f"TrainConfig.head_gamma={list(self.head_gamma)}: give (head, γ) pairs with head one "
+                                  f"of {', '.join(heads)} and γ in [0, 1), for a robust loss (got {res.name!r})")
+            self.loss_record["head_gamma"] = {h: float(g) for h, g in self.head_gamma}
         if self.supervision not in SUPERVISIONS:
             raise ConfigError(f"TrainConfig.supervision={self.supervision!r}; choose one of {SUPERVISIONS}")
         if self.noisy_delta is not None and not 0.0 < self.noisy_delta < 1.0:

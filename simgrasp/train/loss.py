@@ -182,6 +182,8 @@ def graspnet_loss(outputs: dict[str, torch.Tensor], targets: dict[str, torch.Ten
                 params["teacher_logits"] = teacher
             if config.noisy_delta is not None and head in OPERATION_HEADS:
                 params["delta"] = config.noisy_delta
+            if head in dict(config.head_gamma):
+                params["gamma"] = float(dict(config.head_gamma)[head])
         mask = r.mask if head in LU_HEADS else r.mask & (r.labels >= 0)  # ToleranceNet: GraspNet's loss
         terms[head] = fn(logits, r.labels, mask=mask, **params)
         terms.update(_diagnostics(head, r, clean[head], logits, outputs[OUTPUT_OF[head]], teacher, config))
@@ -217,7 +219,7 @@ def _diagnostics(head: str, r: HeadRows, c: HeadRows, logits: torch.Tensor, raw:
         out[f"diag/inf_n_{head}"] = inf.sum()
         out[f"diag/inf_hidden_{head}"] = (inf & r.hidden).sum()
     if head in LU_HEADS:
-        gamma = dict(config.loss_params).get("gamma")
+        gamma = dict(config.head_gamma).get(head, dict(config.loss_params).get("gamma"))
         target = ROBUST_VARIANTS.get(config.loss, "hard")
         gates = [(f"g{g:g}", g) for g in DIAG_GAMMAS] + ([("", float(gamma))] if gamma is not None else [])
         for tag, g in gates:

@@ -116,3 +116,28 @@ def test_epoch_metrics_report_coverage_and_accuracy_per_head():
         assert s[f"lu_cover_{head}"] == 1.0 and s[f"lu_acc_{head}"] == 1.0, head
         assert s[f"lu_cover_{head}_g0.95"] == 1.0, head
     assert s["hidden_informative_angle"] == 1.0 and s["hidden_informative_view"] == 1.0
+
+
+def test_head_gamma_overrides_the_gate_per_head():
+    out, t = _outputs(), _targets()
+    z = torch.zeros_like(out["view_logits"])
+    z[..., 2] = 1.0  # softmax max e / (e + 2) = 0.576: kept at γ 0.5, not at 0.9
+    out["view_logits"] = z.requires_grad_(True)
+    cfg = TrainConfig(loss="robust-paper", loss_params=(("gamma", 0.5),), head_gamma=(("view", 0.9),))
+    assert cfg.loss_record["head_gamma"] == {"view": 0.9}
+    total, terms = graspnet_loss(out, t, cfg)
+    m = EpochMetrics()
+    m.add(total.detach(), {k: v.detach() for k, v in terms.items()}, out, t)
+    s = m.summary()
+    assert s["lu_cover_view"] == 0.0 and s["lu_cover_view_g0.5"] == 1.0 and s["lu_cover_score"] == 1.0
+    assert float(terms["view"].detach()) == 0.0 and float(terms["score"].detach()) > 0.0
+    base, _ = graspnet_loss(out, t, cfg.replace(head_gamma=()))
+    assert float(base.detach()) > float(total.detach())  # at γ 0.5 the view rows take L_u
+    import pytest
+
+    from simgrasp.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="head_gamma"):
+        TrainConfig(loss="baseline", head_gamma=(("view", 0.9),))
+    with pytest.raises(ConfigError, match="head_gamma"):
+        TrainConfig(loss="robust-paper", head_gamma=(("tol", 0.9),))
