@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from simgrasp.evaluate.report import json_safe
 from simgrasp.experiment.stats import bootstrap_se, detectable_effect, seeds_for_power
 from simgrasp.io.atomic import atomic_write_json
 from simgrasp.train.validate import GATE_GAMMAS, validate_run
@@ -269,6 +270,68 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
     fig.savefig(png, dpi=110)
 
 
+def _f(v: Any, d: int = 2) -> str:
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{d}f}"
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    """The tables of the report (docs/experiments.md, "Label-efficiency curve")."""
+    recs = sorted(doc["cells"], key=lambda r: (r["seed"], r["slug"].startswith("missing-object"), -r["kept"]))
+    lines = ["| row | seed | labels kept | " + " | ".join(f"{s} AP" for s in SPLITS) + " | seen top-5 % | "
+             "similar top-5 % | novel top-5 % | val score AUC | val angle acc | seen AP − clean |",
+             "|---|---:|---:|" + "---:|" * 9]
+    for r in recs:
+        t = r["test"]
+        mc = (r.get("minus_clean") or {}).get("seen")
+        lines.append(f"| {r['slug']} | {r['seed']} | {100 * r['kept']:.1f} % | " + " | ".join(
+            f"{_f(t[s]['AP'])} ± {_f(t[s]['AP_se'])}" if s in t else "–" for s in SPLITS) + " | " + " | ".join(
+            f"{_f(t[s]['topk'], 1)} ± {_f(t[s]['topk_se'], 1)}" if s in t else "–" for s in SPLITS)
+            + f" | {_f(r['validation']['score_auc'], 3)} | {_f(r['validation']['angle_acc'], 3)} | "
+            + (f"{mc['AP']:+.2f} ± {_f(mc['AP_se'])}" if mc else "–") + " |")
+    gammas = [f"{g:g}" for g in doc["gammas"]]
+    lines += ["", ("Each γ column: coverage of the hidden rows L_u takes / pseudo-label accuracy against the hidden "
+                   "truth / the same on rows whose truth holds a grasp (– : no row)."), "",
+              "| row | head | hidden rows L_u takes | " + " | ".join(f"γ {g}" for g in gammas) + " |",
+              "|---|---|---:|" + "---|" * len(gammas)]
+    for r in recs:
+        for head, per in (r.get("gate") or {}).items():
+            rows = next(iter(per.values()))["rows"]
+            cells = [f"{_f(per[g]['coverage'], 3)} / {_f(per[g]['accuracy'], 3)} / {_f(per[g]['accuracy_pos'], 3)}"
+                     for g in gammas]
+            lines.append(f"| {r['slug']} s{r['seed']} | {head} | {rows} | " + " | ".join(cells) + " |")
+    lines += ["", ("| row | informative OperationNet rows hidden, predicted-view crop (f = 0) | f = 0.5 (best observed "
+                   "view for half the labelled seeds) | informative view rows hidden (f = 0) | during training (f = 0) |"),
+              "|---|---:|---:|---:|---:|"]
+    for r in recs:
+        cs = r.get("crop_share")
+        if cs:
+            tm = r["train_metrics"].get("hidden_informative_angle")
+            lines.append(f"| {r['slug']} s{r['seed']} | {100 * cs['0']['angle']['share']:.1f} % | "
+                         f"{100 * cs['0.5']['angle']['share']:.1f} % | {100 * cs['0']['view']['share']:.1f} % | "
+                         f"{_f(100 * float(tm), 1) if tm not in (None, '') else '–'} % |")
+    pw = doc["power"]
+    lines += ["", (f"Power (paired t, two-sided 5 %, 80 %): sd of a paired seed difference {pw['sd_diff']:.2f} AP "
+                   f"({pw['sd_source']}); view-bootstrap SE of one network's seen AP "
+                   f"{_f(pw['view_bootstrap_se_seen_AP'])}."),
+              "", "| AP effect | seeds needed |", "|---:|---:|"]
+    lines += [f"| {e} | {n if n is not None else '> 10 000'} |"
+              for e, n in sorted(pw["seeds_needed"].items(), key=lambda kv: float(kv[0]))]
+    lines += ["", "| seeds | smallest AP effect detected at 80 % |", "|---:|---:|"]
+    lines += [f"| {n} | {e:.1f} |" for n, e in sorted(pw["detectable_at"].items(), key=lambda kv: int(kv[0]))]
+    if "reference" in doc:
+        ref = doc["reference"]
+        lines += ["", "| planner | " + " | ".join(f"{s} AP" for s in SPLITS) + " | "
+                  + " | ".join(f"{s} top-5 %" for s in SPLITS) + " |", "|---|" + "---:|" * 6]
+        lines.append(f"| {ref['planner']} | " + " | ".join(f"{_f(ref[s]['AP'])} ± {_f(ref[s]['AP_se'])}" for s in SPLITS)
+                     + " | " + " | ".join(f"{_f(ref[s]['topk'], 1)} ± {_f(ref[s]['topk_se'], 1)}" for s in SPLITS) + " |")
+        lines += ["", "| network − " + ref["planner"] + " (same views) | " + " | ".join(f"{s} AP" for s in SPLITS) + " |",
+                  "|---|" + "---:|" * 3]
+        for cid, per in sorted(doc["versus_reference"].items()):
+            lines.append(f"| {cid} | " + " | ".join(f"{per[s]['AP']:+.2f} ± {_f(per[s]['AP_se'])}" if s in per else "–"
+                                                     for s in SPLITS) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, required=True, help="the experiment's output folder")
@@ -278,6 +341,7 @@ def main() -> None:
     ap.add_argument("--seed-corr", type=float, default=0.2)
     ap.add_argument("--json", type=Path, required=True)
     ap.add_argument("--png", type=Path, default=None)
+    ap.add_argument("--md", type=Path, default=None, help="the report's tables as markdown")
     ap.add_argument("--config", type=Path, default=None, help="the experiment's TOML (for --reference)")
     ap.add_argument("--reference", default=None, help="a reference planner on the same test views, e.g. analytic")
     args = ap.parse_args()
@@ -287,7 +351,16 @@ def main() -> None:
     recs = []
     for cell in sorted(args.out.glob("cells/*/*/s*")):
         if (cell / "result.json").is_file():
-            recs.append(cell_report(cell, data, _ids(args.val_scenes), args.val_views, overlays))
+            # One report per cell, kept beside it: a finished cell's numbers do not change.
+            cache = cell / "label_efficiency.json"
+            key = {"val_scenes": _ids(args.val_scenes), "val_views": args.val_views,
+                   "result": json.loads((cell / "result.json").read_text())["key"]}
+            old = json.loads(cache.read_text()) if cache.is_file() else {}
+            if old.get("key") != key:
+                old = {"key": key, "report": cell_report(cell, data, _ids(args.val_scenes), args.val_views, overlays)}
+                old = json_safe(old)
+                atomic_write_json(cache, old)
+            recs.append(old["report"])
             print(f"{recs[-1]['slug']:22s} kept {recs[-1]['kept']:.2f} " + " ".join(
                 f"{s} AP {t['AP']:.2f}±{t['AP_se']:.2f} top5 {t['topk']:.1f}" for s, t in recs[-1]["test"].items())
                 + f" | val AUC {recs[-1]['validation']['score_auc']:.3f} angle {recs[-1]['validation']['angle_acc']:.3f}",
@@ -304,7 +377,9 @@ def main() -> None:
         print(f"{args.reference}: " + " ".join(f"{s} AP {ref[s]['AP']:.2f}±{ref[s]['AP_se']:.2f} top5 "
                                                f"{ref[s]['topk']:.1f}±{ref[s]['topk_se']:.1f}"
                                                for s in SPLITS if s in ref), flush=True)
-    atomic_write_json(args.json, doc)
+    atomic_write_json(args.json, json_safe(doc))
+    if args.md:
+        args.md.write_text(markdown(json_safe(doc)))
     if args.png:
         plot(recs, args.png)
 
