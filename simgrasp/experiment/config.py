@@ -290,9 +290,30 @@ def _train_config(doc: dict[str, Any], src: str) -> tuple[Any, str]:
     return cfg.scaled_to(epochs, decay=schedule), schedule
 
 
+_PLANNER_RUNTIME = frozenset({"self", "checkpoint", "path", "name", "threads", "device", "seed"})
+
+
+def network_planner() -> tuple[Any, Any]:
+    """(class to build, class whose signature holds the options): `simgrasp.train.planner.NetworkPlanner`."""
+    from simgrasp.train.planner import NetworkPlanner
+
+    return NetworkPlanner, NetworkPlanner
+
+
+def planner_options() -> dict[str, Any]:
+    """The network planner's options and their defaults ([evaluate.planner] may set these)."""
+    import inspect
+
+    sig = inspect.signature(network_planner()[1].__init__).parameters.values()
+    return {
+        p.name: p.default
+        for p in sig
+        if p.default is not inspect.Parameter.empty and p.name not in _PLANNER_RUNTIME
+    }
+
+
 def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, Any], ...]]:
     from simgrasp.evaluate.config import EvalConfig
-    from simgrasp.experiment.stages import planner_options
 
     d = dict(doc)
     planner = _take(d, "planner", f"{src} [evaluate]")

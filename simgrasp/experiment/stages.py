@@ -24,7 +24,7 @@ from typing import Any
 
 from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.rng import derive_seed
-from simgrasp.experiment.config import ExperimentConfig, replace_fields
+from simgrasp.experiment.config import ExperimentConfig, network_planner, planner_options, replace_fields
 
 log = logging.getLogger(__name__)
 
@@ -218,28 +218,6 @@ def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]
 
 # Arguments of the network planner that are not planning options: the checkpoint, the row name, where
 # it runs, and the seed (set per cell).
-_PLANNER_RUNTIME = frozenset({"self", "checkpoint", "path", "name", "threads", "device", "seed"})
-
-
-def _network_planner() -> tuple[Any, Any]:
-    """(class to build, class whose signature holds the options): `simgrasp.train.planner.NetworkPlanner`."""
-    from simgrasp.train.planner import NetworkPlanner
-
-    return NetworkPlanner, NetworkPlanner
-
-
-def planner_options() -> dict[str, Any]:
-    """The network planner's options and their defaults ([evaluate.planner] may set these)."""
-    import inspect
-
-    sig = inspect.signature(_network_planner()[1].__init__).parameters.values()
-    return {
-        p.name: p.default
-        for p in sig
-        if p.default is not inspect.Parameter.empty and p.name not in _PLANNER_RUNTIME
-    }
-
-
 def planner_record(planner: dict[str, Any]) -> dict[str, Any]:
     """Every option a cell's network planner plans with (defaults filled in) and its seed."""
     out = {**planner_options(), **planner}
@@ -269,7 +247,7 @@ def evaluate_run(
     """The network of `run_dir` evaluated on one test split (`evaluate_dataset`); the results document."""
     from simgrasp.evaluate.runner import evaluate_dataset
 
-    net = _network_planner()[0](run_dir, name=name, **planner)
+    net = network_planner()[0](run_dir, name=name, **planner)
     ecfg = dataclasses.replace(config, split=test.split)
     return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
 
