@@ -254,8 +254,8 @@ def points_in_closing_region(points: np.ndarray, grasps: GraspSet, geometry: Gri
                              chunk_pairs: int = 20_000_000) -> np.ndarray:
     """Number of `points` (N, 3, same frame as the grasps) inside each grasp's closing region.
 
-    graspnetAPI's evaluation calls a grasp empty when fewer than 10 scene points lie there (DESIGN
-    section 10); the region is `GripperGeometry.closing_region(width, depth)`, with each grasp's own
+    graspnetAPI's evaluation calls a grasp empty when fewer than 10 scene points lie there
+    (docs/design.md §10); the region is `GripperGeometry.closing_region(width, depth)`, with each grasp's own
     width and depth.
     """
     pts = np.asarray(points, dtype=np.float64)

@@ -4,7 +4,7 @@ Owns the sampling, cropping, augmentation and label-assignment settings of `simg
 
 Label assignment radius (`assign_radius`, default 0.01 m): a cloud point takes the labels of the
 nearest labeled grasp point *of the same object* only when that point is closer than this; farther
-points are unlabeled (DESIGN section 9: graspnet-baseline's unlimited nearest assignment turns a
+points are unlabeled (docs/design.md §9: graspnet-baseline's unlimited nearest assignment turns a
 dropped label into a wrong label borrowed from a distant point). 1 cm rather than 5 mm because
 simgrasp's default candidate grid puts about 48 grasp points on an object (1-2 cm apart on a 5-10 cm
 object, versus graspnet-1Billion's 5 mm voxels): at 5 mm most object seeds would be unlabeled, at 1 cm

@@ -188,7 +188,7 @@ class GraspDataset(Dataset):
         t = aug @ T_cw[:3, 3]
         pts = pts_w @ M.T + t
         gp_all = lab.points_world @ M.T + t
-        # Assignment: nearest grasp point of the same object within the radius (DESIGN section 9).
+        # Assignment: nearest grasp point of the same object within the radius (docs/design.md §9).
         point_gp = np.full(n, -1, dtype=np.int64)
         for o in np.unique(oid[oid >= 0]):
             cand = np.flatnonzero(lab.point_object_id == o)

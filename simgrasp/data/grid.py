@@ -15,7 +15,7 @@ NaN) and for every cell missing from the label table (collision, empty, too wide
 failures); widths in metres; tolerance (see `tolerance_codes`) in metres, a per-grasp annotation
 computed once from the CLEAN grid (as GraspNet-1Billion ships its tolerance labels with the dataset).
 
-Targets derived from groups of cells (DESIGN section 9; the unit of the paper's corruption, a (point,
+Targets derived from groups of cells (docs/design.md §9; the unit of the paper's corruption, a (point,
 view) with its A x D cells, is what makes each of them either fully observed or fully hidden):
 
 * view target of (point, view): the best label score over its A x D cells (graspnet-baseline's view

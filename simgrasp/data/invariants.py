@@ -8,7 +8,7 @@ the same code path training uses) it compares each head's observed targets with 
   template view and depth: the best-angle targets) and the every-cell score / width / tolerance grids.
 
 A target is *identical* (observed = clean), *missing* (observed MISSING, clean known) or *changed*
-(observed known and different from clean, or known where clean is not). DESIGN section 7's invariants:
+(observed known and different from clean, or known where clean is not). docs/design.md §7's invariants:
 under `missing` every head has 0 changed targets; under `noisy` only the angle and width targets may
 change (score, view, cell, tolerance and objectness targets bit-identical), and the changed fractions of
 rotation and width targets are reported. It also checks that the clean targets under the overlay are

@@ -8,7 +8,7 @@ provider, which reads them through the dataset's own readers (`simgrasp.io.label
 
 Scores here are friction coefficients mu (GraspNet's semantics; smaller = better) with NaN for "no mu
 succeeds"; `score_known` is False where the score is unknown (a physical score of a cell the physics
-stage did not verify). Score sources (DESIGN section 9): "analytic" (force closure of every valid
+stage did not verify). Score sources (docs/design.md §9): "analytic" (force closure of every valid
 cell), "physical" (verified cells only; the rest unknown) and "hybrid" (physical where verified,
 analytic elsewhere); `score_from_physics` marks the rows whose clean score is a physics verdict.
 Training turns them into GraspNet's label score 1.1 - mu (`simgrasp.data.grid`).

@@ -52,7 +52,7 @@ METHODS: dict[str, Method] = {
             summary="GraspNet's loss; missing labels masked out (the paper's baseline [45])",
         ),
         # The paper's L_m (Eq. 1-2) for missing labels. `robust` is the registry's default variant; the
-        # others pin the pseudo-target variant by name (DESIGN section 8).
+        # others pin the pseudo-target variant by name (docs/design.md §8).
         Method(
             "robust",
             "robust",
@@ -89,7 +89,7 @@ METHODS: dict[str, Method] = {
             table="noisy",
             summary="paper L_n = α1·L_ce + α2·L_rce with s built on the label (δ) on OperationNet",
         ),
-        # Reference baselines (DESIGN section 8).
+        # Reference baselines (docs/design.md §8).
         Method(
             "fixmatch",
             "fixmatch",

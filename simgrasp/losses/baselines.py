@@ -1,4 +1,4 @@
-"""Reference baselines for the robust losses (DESIGN section 8, "beyond the paper").
+"""Reference baselines for the robust losses (docs/design.md §8, "beyond the paper").
 
 Owns: plain cross entropy, the paper's preliminary hard pseudo-label loss L_p (= FixMatch's
 unlabeled term, γ = 0.95), symmetric cross entropy (Wang et al., ICCV 2019: α·CE + β·RCE with

@@ -8,7 +8,7 @@ label of −1 marks a missing label. Every entry also accepts ``mask`` ((N,) boo
 * ``baseline``: cross entropy on labeled rows; missing rows are masked out (GraspNet's loss with the
   missing label simply absent).
 * ``robust-paper``, ``robust-hard``, ``robust-teacher``: the paper's L_m = λ1·L_w + λ2·L_u (Eq. (2))
-  with the three readings of its soft pseudo-target ŝ (DESIGN section 8): ŝ from the student's
+  with the three readings of its soft pseudo-target ŝ (docs/design.md §8): ŝ from the student's
   detached prediction (the paper, literally: a confidence penalty toward uniform), ŝ on the one-hot
   argmax (a smoothed hard pseudo-label) and ŝ from an EMA teacher's prediction (``teacher_logits``).
   Params gamma, xi, lambda1, lambda2; with ``delta=`` the labeled rows use the noisy-label loss L_n of
@@ -135,7 +135,7 @@ def fixmatch_loss(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor
 
 def _robust_variant(target: str) -> HeadLoss:
     fn = functools.partial(robust_loss, target=target)
-    fn.__doc__ = f"robust_loss with target={target!r} (DESIGN section 8)."
+    fn.__doc__ = f"robust_loss with target={target!r} (docs/design.md §8)."
     return fn
 
 

@@ -3,7 +3,7 @@ Limited Ground Truth", section 4), on logits.
 
 Owns: the soft pseudo-target of Eq. (1), the missing-label loss L_m = λ1·L_w + λ2·L_u (L_u is
 Eq. (2)), the label-smoothed target s built on the label, and the noisy-label loss
-L_n = α1·L_ce + α2·L_rce of Eq. (3). The exact readings and their pitfalls are DESIGN section 8:
+L_n = α1·L_ce + α2·L_rce of Eq. (3). The exact readings and their pitfalls are docs/design.md §8:
 
 * Eq. (1)/(2) literally build ŝ from the student's own detached prediction p̂. ŝ is affine in p̂, so
   the gradient of L_u with respect to the logits is p̂ − ŝ = (1 − a)(p̂ − 1/C), a = (Cξ − 1)/(C − 1):
@@ -58,7 +58,7 @@ def soft_pseudo_targets(probs: torch.Tensor, xi: float) -> torch.Tensor:
 
 def label_smoothing_targets(labels: torch.Tensor, num_classes: int, delta: float,
                             dtype: torch.dtype | None = None) -> torch.Tensor:
-    """s = δ·q + (1 − δ)/(C − 1)·(1 − q) with q the one-hot of `labels` (DESIGN §8's reading of the
+    """s = δ·q + (1 − δ)/(C − 1)·(1 − q) with q the one-hot of `labels` (docs/design.md §8's reading of the
     s(c|d) defined before Eq. (3), built on the label instead of the prediction).
 
     Returns (N, C) targets of `dtype` (default: torch's default dtype): δ on the label,
@@ -91,7 +91,7 @@ def pseudo_source(logits_unlabeled: torch.Tensor, target: str, teacher_logits: t
     """Detached probabilities that define both the γ mask and ŝ for the chosen target variant (the
     student's own prediction for "paper" and "hard", the teacher's for "teacher")."""
     if target not in PSEUDO_TARGETS:
-        raise InputError(f"target={target!r}; choose one of {PSEUDO_TARGETS} (DESIGN section 8)")
+        raise InputError(f"target={target!r}; choose one of {PSEUDO_TARGETS} (docs/design.md §8)")
     if target == "teacher":
         if teacher_logits is None:
             raise InputError('target="teacher" needs teacher_logits (an EMATeacher\'s logits on the '
@@ -175,7 +175,7 @@ def missing_label_loss(
             FixMatch's. xi: ξ of Eq. (1) (no value in the paper; the registry's defaults are 0.9, and
             0.99 for robust-hard).
         lambda1, lambda2: the weights λ1, λ2 (paper: "weights"; default 1, 1).
-        target: "paper" | "hard" | "teacher" (DESIGN §8); "teacher" needs `teacher_logits` (N_u, C).
+        target: "paper" | "hard" | "teacher" (docs/design.md §8); "teacher" needs `teacher_logits` (N_u, C).
         labeled_mask, unlabeled_mask: optional (N,) booleans marking valid rows (padding = False);
             invalid rows contribute nothing and are not counted in the means.
         reduction: "mean" (per-term means: L_w over valid labeled, L_u over all valid unlabeled),
@@ -251,7 +251,7 @@ def noisy_label_loss(
     """The paper's noisy-ground-truth loss, Eq. (3): L_n = α1·L_ce + α2·L_rce.
 
     L_ce = −Σ s log p and L_rce = −Σ p log s with s = `label_smoothing_targets(labels, C, δ)`
-    (built on the label, DESIGN §8). The paper's experiments use α1 = α2 = 1 (Table II's formula).
+    (built on the label, docs/design.md §8). The paper's experiments use α1 = α2 = 1 (Table II's formula).
     δ in (0, 1]; the loss is noise-robust for δ > 1/C. δ = 1 is allowed only with α2 = 0 (then L_n
     is α1·CE), because L_rce is infinite there. `mask` (N,) selects the samples that take part.
     """

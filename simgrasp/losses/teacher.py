@@ -1,4 +1,4 @@
-"""An exponential-moving-average teacher for the ``target="teacher"`` variant of L_u (DESIGN §8).
+"""An exponential-moving-average teacher for the ``target="teacher"`` variant of L_u (docs/design.md §8).
 
 Owns `EMATeacher`: a frozen copy of a student module whose parameters track the student's by
 θ_t ← decay·θ_t + (1 − decay)·θ_s (Mean Teacher, Tarvainen & Valpola 2017). Buffers (batch-norm

@@ -2,7 +2,7 @@
 
 Owns `NetConfig`, `BinSpec` and the named configurations (`GRASPNET`, `CPU`, `CPU_SMALL`, `get_config`).
 
-`graspnet` is the paper's network (Fang et al., CVPR 2020; DESIGN §9): 20 000 input points;
+`graspnet` is the paper's network (Fang et al., CVPR 2020; docs/design.md §9): 20 000 input points;
 PointNet++ set abstraction to 2048/1024/512/256 points with radii 0.04/0.1/0.2/0.3 m and 64/32/16/16
 neighbours; two feature-propagation layers back to the 1024 SA2 points = seeds with 256 features;
 V = 300 approach views, A = 12 in-plane angles, D = 4 depths (0.01-0.04 m); cylinder crops of radius
@@ -15,7 +15,7 @@ SA to 1024/256/128/64 points (same radii) with 32/16/16/16 neighbours; 256 seeds
 
 `cpu-small` is `cpu` on 2048 points with SA to 512/128/64/32 points (128 seeds), everything else equal.
 
-Binned heads (issue 7): view scores, grasp scores, widths and tolerances are predicted as logits over
+Binned heads: view scores, grasp scores, widths and tolerances are predicted as logits over
 bins so that every classification loss applies; the value is decoded as the expectation over the bin
 centres (differentiable, for the baseline's regression losses) or the argmax centre.
 """

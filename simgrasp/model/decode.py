@@ -1,4 +1,4 @@
-"""Network outputs → grasps in graspnetAPI's GraspGroup layout (17 floats a row, DESIGN §3).
+"""Network outputs → grasps in graspnetAPI's GraspGroup layout (17 floats a row, docs/design.md §3).
 
 Owns `decode_grasps`, following graspnet-baseline's pred_decode (test.py): keep seeds classified as
 objects; per depth, the in-plane angle is the argmax angle class and the score, width and tolerance

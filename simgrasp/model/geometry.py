@@ -1,7 +1,7 @@
 """Grasp-frame geometry of the network: approach-view templates, view → rotation, cylinder crops.
 
 Owns `generate_views` (GraspNet's Fibonacci-sphere templates), `viewpoint_to_matrix` (GraspNet
-convention, DESIGN §3: columns x = approach, y = closing, z = height; in-plane angle about x),
+convention, docs/design.md §3: columns x = approach, y = closing, z = height; in-plane angle about x),
 `cylinder_candidates` (the points near each grasp centre, independent of the approach) and
 `cylinder_query` (the points inside a cylinder along the approach axis, in the grasp frame).
 graspnet-baseline approaches along −view (the template points away from the object), and so does

@@ -5,8 +5,8 @@ ApproachNet → objectness (B, S, 2), view logits (B, S, V, K_view); CloudCrop �
 (B, S, D, C) from the raw points inside the cylinders along the chosen approach (xyz only, as in
 graspnet-baseline, so stage 2 does not back-propagate into the backbone); OperationNet → score
 (B, S, D, A, K_score), angle class (B, S, D, A), width (B, S, D, A, K_width); ToleranceNet →
-(B, S, D, A, K_tol). Differences from graspnet-baseline, on purpose: regression outputs are bins
-(issue 7), so ApproachNet's last layer maps the hidden width to 2 + V·K directly (graspnet's
+(B, S, D, A, K_tol). Differences from graspnet-baseline, on purpose: regression outputs are bins,
+so ApproachNet's last layer maps the hidden width to 2 + V·K directly (graspnet's
 (2+V)×(2+V) third layer would be (2+V·K)² here), and crop coordinates are divided by the
 cylinder radius (like the backbone's normalised groups).
 """

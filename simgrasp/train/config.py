@@ -35,11 +35,11 @@ filled in, and `loss_record` holds the record (variant, γ, ξ, λ1, λ2, δ, α
 carries and results tables print.
 
 `supervision` (`simgrasp.train.loss`): which cells the score, width and tolerance heads learn from;
-"graspnet" (graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (default since
-issue 13: the same plus a 0 score at the predicted angle of each observed (seed, depth) where nothing is
+"graspnet" (graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (the
+default: the same plus a 0 score at the predicted angle of each observed (seed, depth) where nothing is
 graspable, so decoding, which reads the score there to pick the depth and rank the seeds, learns where
-not to grasp) or "all-cells" (every cell of the chosen view, simgrasp's supervision before issue 11).
-docs/benchmarks.md "Supervision" and docs/results.md "A 60-minute training run" measure them; DESIGN §9
+not to grasp) or "all-cells" (every cell of the chosen view, simgrasp's first supervision).
+docs/benchmarks.md "Supervision" and docs/results.md "A 60-minute training run" measure them; docs/design.md §9
 names graspnet-baseline's, and `--supervision graspnet` gives it. Missing ground truth stays missing in
 every one: the extra 0 targets are on observed rows only.
 """

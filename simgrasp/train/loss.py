@@ -17,7 +17,7 @@ Rows per head (`TrainConfig.supervision`; graspnet-baseline's models/loss.py for
   clean best angle (graspable rows) or, where the ground truth is hidden, the angle the network
   predicts (what decoding reads). "graspnet" supervises the graspable rows only; "best-angle" also
   gives the score head a 0 target at the predicted angle of observed non-graspable rows; "all-cells"
-  (before issue 11) supervises score, width and tolerance at every (depth, angle) cell of the view.
+  (simgrasp's first supervision) supervises score, width and tolerance at every (depth, angle) cell of the view.
 
 Hidden rows (the paper's "without ground truth"): a row whose observed code is MISSING while its clean
 code is not, i.e. a label that exists and that the overlay hid. A row MISSING in both versions was never

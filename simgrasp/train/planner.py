@@ -1,13 +1,12 @@
 """`NetworkPlanner`: a trained checkpoint as a `simgrasp.core.planner.Planner`.
 
 `plan(observation)` (the protocol) and `plan_cloud(points_camera (N, 3), T_world_camera (4, 4))` return
-grasps in the WORLD frame (GraspGroup layout, DESIGN section 3); the planner reads only the observed
-cloud and the camera pose. The cloud is first cropped to
-the workspace exactly as the run's training samples were (`simgrasp.data.workspace_mask` with the
+grasps in the WORLD frame (GraspGroup layout, docs/design.md §3); the planner reads only the observed
+cloud and the camera pose. The cloud is first cropped to the workspace exactly as the run's training samples were (`simgrasp.data.workspace_mask` with the
 run's `workspace_margin` and `table_z`: the box of the points above the table, in the world frame),
 because a network fed the whole view (mostly table, at a point density it never saw) classifies
-nothing as an object. Then it is sampled or padded to the network's point count with a numpy Generator seeded per call from the planner's seed (same
-cloud, same grasps), run in eval mode and decoded with `simgrasp.model.decode_grasps` (objectness
+nothing as an object. Then it is sampled or padded to the network's point count with a numpy Generator
+seeded per call from the planner's seed (same cloud, same grasps), run in eval mode and decoded with `simgrasp.model.decode_grasps` (objectness
 filter, best angle and depth per seed, score x tolerance as graspnet-baseline's test-time decoding),
 then mapped from the camera frame to the world frame. Object ids are -1 (the network does not segment
 instances). `describe()` carries the run's training record (`loss_record`), which the results tables
@@ -16,15 +15,14 @@ print beside every network row.
 BatchNorm at inference (`bn_stats`): "cloud" (default) normalises with the statistics of the cloud
 being planned (train-mode BatchNorm, running averages untouched), "running" with the stored running
 averages (plain eval mode). Why: trained with batches of 2 clouds, BatchNorm normalises per batch, and a
-briefly trained network separates objects from the table relative to its batch's statistics; with the
-running averages of a demo-sized run (even recomputed at the final weights) every objectness
-probability fell under 0.12 on its own training clouds (train-mode: 0.98 max, 86 % accuracy), so no
-seed survived the objectness filter. Per-cloud statistics match what the network saw in training.
+briefly trained network separates objects from the table relative to its batch's statistics, so with
+running averages a demo-sized run classifies almost no seed as an object (docs/benchmarks.md);
+per-cloud statistics match what the network saw in training.
 
 Widths are decoded x `width_scale` = 1.2, as graspnet-baseline's pred_decode does. `passes` (default
 16): the network runs on that many different point subsets of the cropped cloud and the grasps of all
-passes are pooled (sorted by score): the `cpu` network has 256 seeds, so one pass leaves about 30
-grasps a view after NMS, fewer than the AP's top 50, and more passes give more seeds on the same cloud.
+passes are pooled (sorted by score): one pass of the `cpu` network (256 seeds) leaves fewer grasps a
+view after NMS than the AP's top 50, and more passes give more seeds on the same cloud.
 `view_weight` (default on): the score is also multiplied by the predicted view score of the seed's
 chosen approach. `cloud_check` (default on): grasps whose
 fingers, palm or last `approach_back` m of approach sweep hold a point of the observed cloud (the whole
@@ -92,7 +90,7 @@ class NetworkPlanner:
     use_teacher: plan with the EMA teacher's weights when the run has one. use_tolerance: score x
     predicted tolerance (graspnet-baseline's decoding; False ranks by the score head alone).
     width_scale: decoded widths x this (graspnet-baseline: 1.2). passes: forward passes on different
-    point subsets whose grasps are pooled (1: one subset, as before issue 13).
+    point subsets whose grasps are pooled (1: one subset, graspnet-baseline's).
     cloud_check: drop grasps blocked by the observed cloud; view_weight: score x the chosen view's
     predicted view score (module docstring).
     """

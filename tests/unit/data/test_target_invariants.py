@@ -1,4 +1,4 @@
-"""DESIGN section 7's invariants at the level the network receives them, on a really generated dataset:
+"""docs/design.md §7's invariants at the level the network receives them, on a really generated dataset:
 every target under `missing` is its clean value or MISSING (0 changed targets, every head, samples and
 loss rows alike); under `noisy` only the rotation and width targets change, exactly as the paper's
 factor says; the score sources; and the `simgrasp stats --corruption` lines that report all of it."""

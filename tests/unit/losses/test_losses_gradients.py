@@ -22,7 +22,7 @@ def test_paper_variant_gradient_is_the_confidence_penalty():
     mask = (p.max(1).values > gamma).to(p.dtype)
     assert 0 < mask.sum() < n  # both kinds of rows present
     a = (c * xi - 1) / (c - 1)
-    expected = lam2 / n * mask[:, None] * (1 - a) * (p - 1 / c)  # DESIGN §8
+    expected = lam2 / n * mask[:, None] * (1 - a) * (p - 1 / c)  # docs/design.md §8
     torch.testing.assert_close(grad, expected, rtol=1e-10, atol=1e-14)
 
 

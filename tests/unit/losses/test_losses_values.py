@@ -119,7 +119,7 @@ def test_noisy_label_loss_hand_values_and_closed_form():
     l_rce = -(p * np.log(s)).sum(1)
     p_y = p[np.arange(2), Y_LAB]
     closed = -math.log(delta) + (1 - p_y) * math.log(delta * (c - 1) / (1 - delta))
-    np.testing.assert_allclose(l_rce, closed, rtol=1e-12)  # DESIGN §8 closed form
+    np.testing.assert_allclose(l_rce, closed, rtol=1e-12)  # docs/design.md §8 closed form
     got = noisy_label_loss(z, y, delta, a1, a2)
     assert got.item() == pytest.approx(np.mean(a1 * l_ce + a2 * l_rce), rel=1e-10)
     rce_only = noisy_label_loss(z, y, delta, 0.0, 1.0, reduction="none")
