@@ -300,7 +300,8 @@ def markdown(doc: dict[str, Any]) -> str:
                      for g in gammas]
             lines.append(f"| {r['slug']} s{r['seed']} | {head} | {rows} | " + " | ".join(cells) + " |")
     lines += ["", ("| row | informative OperationNet rows hidden, predicted-view crop (f = 0) | f = 0.5 (best observed "
-                   "view for half the labelled seeds) | informative view rows hidden (f = 0) | during training (f = 0) |"),
+                   "view for half the labelled seeds) | informative view rows hidden (f = 0) "
+                   "| during training (f = 0) |"),
               "|---|---:|---:|---:|---:|"]
     for r in recs:
         cs = r.get("crop_share")
@@ -322,9 +323,12 @@ def markdown(doc: dict[str, Any]) -> str:
         ref = doc["reference"]
         lines += ["", "| planner | " + " | ".join(f"{s} AP" for s in SPLITS) + " | "
                   + " | ".join(f"{s} top-5 %" for s in SPLITS) + " |", "|---|" + "---:|" * 6]
-        lines.append(f"| {ref['planner']} | " + " | ".join(f"{_f(ref[s]['AP'])} ± {_f(ref[s]['AP_se'])}" for s in SPLITS)
-                     + " | " + " | ".join(f"{_f(ref[s]['topk'], 1)} ± {_f(ref[s]['topk_se'], 1)}" for s in SPLITS) + " |")
-        lines += ["", "| network − " + ref["planner"] + " (same views) | " + " | ".join(f"{s} AP" for s in SPLITS) + " |",
+        lines.append(f"| {ref['planner']} | "
+                     + " | ".join(f"{_f(ref[s]['AP'])} ± {_f(ref[s]['AP_se'])}" for s in SPLITS)
+                     + " | " + " | ".join(f"{_f(ref[s]['topk'], 1)} ± {_f(ref[s]['topk_se'], 1)}" for s in SPLITS)
+                     + " |")
+        lines += ["", "| network − " + ref["planner"] + " (same views) | "
+                  + " | ".join(f"{s} AP" for s in SPLITS) + " |",
                   "|---|" + "---:|" * 3]
         for cid, per in sorted(doc["versus_reference"].items()):
             lines.append(f"| {cid} | " + " | ".join(f"{per[s]['AP']:+.2f} ± {_f(per[s]['AP_se'])}" if s in per else "–"
@@ -363,7 +367,8 @@ def main() -> None:
             recs.append(old["report"])
             print(f"{recs[-1]['slug']:22s} kept {recs[-1]['kept']:.2f} " + " ".join(
                 f"{s} AP {t['AP']:.2f}±{t['AP_se']:.2f} top5 {t['topk']:.1f}" for s, t in recs[-1]["test"].items())
-                + f" | val AUC {recs[-1]['validation']['score_auc']:.3f} angle {recs[-1]['validation']['angle_acc']:.3f}",
+                + f" | val AUC {recs[-1]['validation']['score_auc']:.3f}"
+                f" angle {recs[-1]['validation']['angle_acc']:.3f}",
                 flush=True)
     paired(recs)
     doc = {"experiment": str(args.out), "val_scenes": _ids(args.val_scenes), "val_views": args.val_views,

@@ -9,8 +9,9 @@ of the grasp points near the cloud on the network's grid (`simgrasp.data.grid`),
 
 Which grasp point a seed takes is decided per cloud point here (nearest grasp point of the same object
 within `assign_radius`, else none; with ``far_seeds="nearest"`` the nearest however far); the seeds
-themselves are picked inside the network, so the loss reads the assignment at the seed indices (`simgrasp.data.assign`). `collate` pads the grasp-point
-arrays of a batch. The reader is numpy/json only: no mujoco.
+themselves are picked inside the network, so the loss reads the assignment at the seed indices
+(`simgrasp.data.assign`). `collate` pads the grasp-point arrays of a batch. The reader is numpy/json
+only: no mujoco.
 """
 
 from __future__ import annotations

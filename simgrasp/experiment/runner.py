@@ -249,7 +249,8 @@ def _prepare(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str]
 
     methods = {m: resolve_method(m, dict(dict(cfg.grid.method_params).get(m, ()))) for m in cfg.grid.methods}
     data = prepare_data(cfg, out / "data", workers=workers, say=say)
-    overlays = _overlays(cfg, data, corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor, cfg.grid.controls), say)
+    overlays = _overlays(cfg, data, corruptions(cfg.grid.table, cfg.grid.kappa, cfg.grid.factor, cfg.grid.controls),
+                         say)
     atomic_write_json(
         out / "experiment.json",
         {

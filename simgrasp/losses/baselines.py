@@ -2,10 +2,10 @@
 
 Owns: plain cross entropy, the paper's preliminary hard pseudo-label loss L_p (= FixMatch's
 unlabeled term, γ = 0.95), symmetric cross entropy (Wang et al., ICCV 2019: α·CE + β·RCE with
-log 0 clamped to A = ln 1e-4 ≈ −9.21, see `SCE_LOG_CLAMP`; CIFAR-10 defaults α = 0.1, β = 1.0), generalized cross entropy (Zhang &
-Sabuncu, NeurIPS 2018: (1 − p_y^q)/q, q = 0.7) and plain label-smoothing cross entropy. All take
-(N, C) logits, an optional (N,) boolean mask and a reduction ("mean" over the masked samples by
-default).
+log 0 clamped to A = ln 1e-4 ≈ −9.21, see `SCE_LOG_CLAMP`; CIFAR-10 defaults α = 0.1, β = 1.0),
+generalized cross entropy (Zhang & Sabuncu, NeurIPS 2018: (1 − p_y^q)/q, q = 0.7) and plain
+label-smoothing cross entropy. All take (N, C) logits, an optional (N,) boolean mask and a reduction
+("mean" over the masked samples by default).
 """
 
 from __future__ import annotations

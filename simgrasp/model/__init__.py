@@ -24,6 +24,6 @@ from simgrasp.model.pointnet2 import (
 __all__ = [
     "CONFIGS", "CPU", "CPU_SMALL", "GRASPNET", "OUTPUT_KEYS", "BinSpec", "GraspNet", "NetConfig", "PointNet2Backbone",
     "ball_query", "bin_centres", "build_model", "collate_plans", "cylinder_query", "decode_bins", "decode_grasps",
-    "decode_grasps_batch", "farthest_point_sample", "generate_views", "get_config", "neighbour_plan", "three_interpolate",
-    "three_nn", "value_to_bin", "viewpoint_to_matrix",
+    "decode_grasps_batch", "farthest_point_sample", "generate_views", "get_config", "neighbour_plan",
+    "three_interpolate", "three_nn", "value_to_bin", "viewpoint_to_matrix",
 ]

@@ -108,7 +108,8 @@ class TrainStageConfig:
         from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_device, choose_threads
         from simgrasp.train.config import TrainConfig
 
-        optional: dict[str, Any] = {k: v for k, v in (("score", self.score), ("supervision", self.supervision)) if v is not None}
+        optional: dict[str, Any] = {k: v for k, v in (("score", self.score), ("supervision", self.supervision))
+                                    if v is not None}
         cfg = TrainConfig(net=self.net, loss=self.loss, loss_params=self.loss_params(), noisy_delta=self.noisy_delta,
                           batch_size=self.batch_size, lr=self.lr, seed=self.seed, corruption=corruption,
                           augment=self.augment, assign_radius=self.assign_radius, threads=choose_threads(self.threads),

@@ -134,8 +134,8 @@ class TrainConfig:
         if self.noisy_delta is not None and not 0.0 < self.noisy_delta < 1.0:
             raise ConfigError(f"TrainConfig.noisy_delta={self.noisy_delta} must lie in (0, 1) (robust for δ > 1/C)")
         if self.loader_workers < 0 or self.point_subsets < 0:
-            raise ConfigError(f"TrainConfig.loader_workers={self.loader_workers} and point_subsets={self.point_subsets} "
-                              "must be >= 0")
+            raise ConfigError(f"TrainConfig.loader_workers={self.loader_workers} and "
+                              f"point_subsets={self.point_subsets} must be >= 0")
         for name in ("epochs", "batch_size", "threads", "bn_decay_step"):
             if int(getattr(self, name)) < 1:
                 raise ConfigError(f"TrainConfig.{name}={getattr(self, name)} must be a positive integer")

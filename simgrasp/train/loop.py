@@ -82,9 +82,10 @@ def recalibrate_bn(model: torch.nn.Module, ds: GraspDataset, config: TrainConfig
     Why: graspnet-baseline's BN momentum decays per epoch (0.5 halved every 2 epochs), made for epochs
     of thousands of steps. In a run of a few dozen steps the momentum reaches 0.02 while the weights are
     still moving fast, so the running statistics describe early weights and a short run predicts no
-    object seed in eval mode (docs/benchmarks.md, "Figures moved out of docstrings"). The statistics are reset and averaged
-    (momentum None) over `bn_recalibrate_samples` samples of this epoch in training batches, so they
-    depend only on the final weights and the samples: resume stays exact. The weights do not change.
+    object seed in eval mode (docs/benchmarks.md, "Figures moved out of docstrings"). The statistics are
+    reset and averaged (momentum None) over `bn_recalibrate_samples` samples of this epoch in training
+    batches, so they depend only on the final weights and the samples: resume stays exact. The weights do
+    not change.
     """
     k = min(config.bn_recalibrate_samples, len(ds))
     if k <= 0:
@@ -244,8 +245,8 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
 
     resume: continue from RUN/checkpoint.pt (same config except `epochs`, same dataset and overlay
     hashes, else a DatasetError;
-    `epochs` and `lr_decay_steps` may differ, to extend a run). max_steps: stop after that many optimizer steps in all (benchmarks;
-    no checkpoint is written for a partial epoch).
+    `epochs` and `lr_decay_steps` may differ, to extend a run). max_steps: stop after that many optimizer
+    steps in all (benchmarks; no checkpoint is written for a partial epoch).
     """
     out = Path(out)
     net = config.net_config

@@ -2,15 +2,16 @@
 
 `plan(observation)` (the protocol) and `plan_cloud(points_camera (N, 3), T_world_camera (4, 4))` return
 grasps in the WORLD frame (GraspGroup layout, docs/design.md §3); the planner reads only the observed
-cloud and the camera pose. The cloud is first cropped to the workspace exactly as the run's training samples were (`simgrasp.data.workspace_mask` with the
-run's `workspace_margin` and `table_z`: the box of the points above the table, in the world frame),
-because a network fed the whole view (mostly table, at a point density it never saw) classifies
-nothing as an object. Then it is sampled or padded to the network's point count with a numpy Generator
-seeded per call from the planner's seed (same cloud, same grasps), run in eval mode and decoded with `simgrasp.model.decode_grasps` (objectness
-filter, best angle and depth per seed, score x tolerance as graspnet-baseline's test-time decoding),
-then mapped from the camera frame to the world frame. Object ids are -1 (the network does not segment
-instances). `describe()` carries the run's training record (`loss_record`), which the results tables
-print beside every network row.
+cloud and the camera pose. The cloud is first cropped to the workspace exactly as the run's training
+samples were (`simgrasp.data.workspace_mask` with the run's `workspace_margin` and `table_z`: the box of
+the points above the table, in the world frame), because a network fed the whole view (mostly table, at a
+point density it never saw) classifies nothing as an object. Then it is sampled or padded to the
+network's point count with a numpy Generator seeded per call from the planner's seed (same cloud, same
+grasps), run in eval mode and decoded with `simgrasp.model.decode_grasps` (objectness filter, best angle
+and depth per seed, score x tolerance as graspnet-baseline's test-time decoding), then mapped from the
+camera frame to the world frame. Object ids are -1 (the network does not segment instances). `describe()`
+carries the run's training record (`loss_record`), which the results tables print beside every network
+row.
 
 BatchNorm at inference (`bn_stats`): "cloud" (default) normalises with the statistics of the cloud
 being planned (train-mode BatchNorm, running averages untouched), "running" with the stored running

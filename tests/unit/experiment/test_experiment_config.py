@@ -62,7 +62,8 @@ def test_train_fields_bounded_by_epochs_are_checked_against_the_experiments_epoc
     assert (cfg.epochs, cfg.dense_crop_epochs, cfg.lr_decay_steps) == (20, 19, (19,))
     assert cfg.net_at(0).crop_nsample == cfg.net_config.crop_nsample and cfg.net_at(1).crop_nsample == 64
     with pytest.raises(ConfigError, match="dense_crop_epochs=5 must lie in \\[0, epochs=4\\]"):
-        experiment_from_dict({"grid": {"kappa": [0.5]}, "train": {"epochs": 4, "dense_crop_epochs": 5}}, source="x.toml")
+        experiment_from_dict({"grid": {"kappa": [0.5]}, "train": {"epochs": 4, "dense_crop_epochs": 5}},
+                             source="x.toml")
 
 
 @pytest.mark.parametrize(

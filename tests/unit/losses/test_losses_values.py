@@ -196,7 +196,8 @@ def test_registry_values_and_missing_label_semantics():
     assert LOSSES["fixmatch"](z, y).item() == pytest.approx(ce + lp)
     assert LOSSES["sce"](z, y).item() == pytest.approx(symmetric_cross_entropy(t(Z_LAB), torch.tensor(Y_LAB)).item())
     assert LOSSES["gce"](z, y).item() == pytest.approx(generalized_cross_entropy(t(Z_LAB), torch.tensor(Y_LAB)).item())
-    assert LOSSES["ls"](z, y).item() == pytest.approx(label_smoothing_cross_entropy(t(Z_LAB), torch.tensor(Y_LAB)).item())
+    assert LOSSES["ls"](z, y).item() == pytest.approx(
+        label_smoothing_cross_entropy(t(Z_LAB), torch.tensor(Y_LAB)).item())
     with pytest.raises(InputError):
         LOSSES["baseline"](z, torch.tensor([0, 3, -1, -1, -1]))
     with pytest.raises(InputError):

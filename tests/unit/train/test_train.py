@@ -112,7 +112,8 @@ def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the
     # The dense epoch did crop 24 points: the same weights cropping 8 predict other scores.
     planner = NetworkPlanner(tmp_path / "full", cloud_check=False)
     assert planner.net.crop_nsample == 24 and planner.model.crop.cfg.crop_nsample == 24
-    pts = torch.from_numpy(GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))[0]["points"].numpy())
+    pts = torch.from_numpy(
+        GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))[0]["points"].numpy())
     model = full["model"].eval()
     dense = model(pts[None])["score_logits"]
     model.set_crop_nsample(8)
@@ -210,9 +211,11 @@ def test_evaluate_flags_reach_the_network_planner(synth_dataset, tmp_path):
     train(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
     cfg = EvaluateConfig(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
     d = make_planner(str(tmp_path / "run"), network=cfg.network_options()).describe()
-    assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (3, 1.1, False, False, False)
+    assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
+        3, 1.1, False, False, False)
     d = make_planner(str(tmp_path / "run"), network=EvaluateConfig().network_options()).describe()
-    assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (16, 1.2, True, True, True)
+    assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
+        16, 1.2, True, True, True)
     assert make_planner("analytic", network=cfg.network_options()).describe()["name"] == "analytic"
     for bad, flag in ((EvaluateConfig(passes=0), "--passes"), (EvaluateConfig(width_scale=-1.0), "--width-scale")):
         with pytest.raises(InputError, match=flag):
