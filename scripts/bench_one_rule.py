@@ -11,8 +11,8 @@ objects), on settled scenes of scene seeds no other benchmark uses (`--seed`, de
 
 A valid cell should pass both: the table reports the share that fails each.
 
-Part 2 (`--ap`): per family and split (seen, novel), `--ap-scenes` generated scenes (rendered clouds,
-`--views` views, labels on the default grid without physics), evaluated by the oracle, the analytic
+Part 2 (`--ap`): per family and split (`--splits`: seen, similar, novel), `--ap-scenes` generated scenes
+(rendered clouds, `--views` views, labels on the default grid without physics), evaluated by the oracle, the analytic
 baseline and the random planner (`evaluate_dataset`, analytic AP): the oracle must be the ceiling and the
 baseline above random.
 
@@ -150,6 +150,7 @@ def main() -> int:
     ap.add_argument("--views", type=int, default=2)
     ap.add_argument("--library", default=None)
     ap.add_argument("--skip-agreement", action="store_true")
+    ap.add_argument("--splits", nargs="+", default=["seen", "similar", "novel"], help="splits of the AP part")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args()
     library = Library.load(args.library)
@@ -168,7 +169,7 @@ def main() -> int:
     if args.ap:
         with tempfile.TemporaryDirectory(prefix="one_rule_") as tmp:
             for fam in args.families:
-                for split in ("seen", "novel"):
+                for split in args.splits:
                     report["ap"].append(ap_ordering(fam, split, args.library, args, Path(tmp)))
                     save()
     report["load_average_at_end"] = list(os.getloadavg())
