@@ -1,7 +1,8 @@
 """Every `simgrasp ...` command line of README.md and docs/*.md is run, through the installed CLI, in a
 scratch folder per document, in document order (slow: about 20 minutes on 2 cores).
 
-A documented command is run as written except for its sizes, which shrink to seconds (`--count 1`,
+A documented command is run as written except for its sizes, which shrink to seconds (scene families of 3
+objects, `--count 1`,
 `--epochs 2`, one view, a few physics trials, the `cpu-small` network, the default candidate grid instead
 of GraspNet's full one), absolute paths, which move into the scratch folder, and placeholders
 (`DATASET`, `$S`), which get a value. What a command reads and the document did not make first (a
@@ -74,6 +75,10 @@ def _shrink_experiment(src: Path, dst: Path) -> None:
     tr = doc.setdefault("train", {})
     tr.update(net="cpu-small", epochs=2)
     tr.pop("dense_crop_epochs", None)
+    if "views" in tr:
+        tr["views"] = [0]
+    if "scene_ids" in tr:
+        tr["scene_ids"] = [0, 1]
     ev = doc.setdefault("evaluate", {})
     ev["views"] = [0]
     ev.setdefault("physics", {})["top_k"] = 2
@@ -89,9 +94,14 @@ class Sandbox:
     def __init__(self, root: Path, cache: Path, where: str) -> None:
         self.root, self.cache, self.where = root, cache, where
         root.mkdir(parents=True, exist_ok=True)
-        for name in ("scenes", "experiments"):
-            if not (root / name).exists():
-                (root / name).symlink_to(ROOT / name)
+        if not (root / "experiments").exists():
+            (root / "experiments").symlink_to(ROOT / "experiments")
+        # The scene families as the docs name them (scenes/pile.toml ...), with 3 objects a scene.
+        (root / "scenes").mkdir(exist_ok=True)
+        for family in sorted((ROOT / "scenes").glob("*.toml")):
+            doc = tomllib.loads(family.read_text())
+            doc["n_objects"] = [3, 3]
+            (root / "scenes" / family.name).write_text(tomli_w.dumps(doc))
 
     def run(self, argv: list[str]) -> None:
         _sim(argv, self.root, self.cache, self.where)
@@ -102,7 +112,7 @@ class Sandbox:
             if (self.root / path).exists():
                 shutil.rmtree(self.root / path)
             self.run(["generate", "--config", "scenes/pile.toml", "--count", "1", "--seed", "0", "--views",
-                      "2", "--n-objects", "3", "3", "--physics-budget", "4", "--out", path, "--no-progress"])
+                      "2", "--physics-budget", "4", "--out", path, "--no-progress"])
 
     def overlay(self, dataset: str, name: str) -> None:
         if not (self.root / dataset / "corruptions" / name).is_dir():
@@ -150,7 +160,8 @@ def shrink(argv: list[str], exists: Callable[[Path], bool] = Path.is_file) -> li
         family = _flag(out, "--config") or _flag(out, "--family")
         if family is not None and not exists(Path(family)):
             out[out.index(family)] = "scenes/pile.toml"
-        out += ["--n-objects", "3", "3"] if "--n-objects" not in out else []
+        if cmd == "scenes" and "--n-objects" not in out:
+            out += ["--n-objects", "3", "3"]
         out += ["--views", "1"] if "--views" not in out else []
         if cmd == "generate" and "--physics-budget" not in out:
             out += ["--physics-budget", "4"]
@@ -219,19 +230,23 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
     cache = tmp_path_factory.getbasetemp() / "cache"
     box = Sandbox(tmp_path_factory.mktemp(doc.stem), cache, doc.name)
     ran = skipped = 0
+    failures: list[str] = []
     for where, no, argv in rows:
         box.where = f"{where}:{no}"
-        if argv[-1] == "--help" or "--list-methods" in argv or "--list-models" in argv or argv[:2] == ["assets",
-                                                                                                      "list"]:
-            box.run(argv)
-            ran += 1
-            continue
-        todo = shrink(argv, exists=lambda p: (box.root / p).is_file())
-        if todo is None:
-            skipped += 1
-            continue
-        box.run(make_inputs(todo, box))
+        try:
+            if argv[-1] == "--help" or "--list-methods" in argv or "--list-models" in argv or argv[:2] == [
+                    "assets", "list"]:
+                box.run(argv)
+            else:
+                todo = shrink(argv, exists=lambda p: (box.root / p).is_file())
+                if todo is None:
+                    skipped += 1
+                    continue
+                box.run(make_inputs(todo, box))
+        except AssertionError as exc:  # every failing line of the document, not only the first
+            failures.append(str(exc).splitlines()[0] + " | " + " ".join(str(exc).splitlines()[1:])[-400:])
         ran += 1
+    assert failures == [], "\n".join(failures)
     assert ran > 0 and ran >= skipped, (ran, skipped)
 
 
@@ -241,7 +256,7 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
     ("evaluate R/test_$S --planner $P --split $S --out E --views 0,1 --top-k 5",
      "evaluate R/test_seen --planner analytic --split seen --out E --views 0 --top-k 2"),
     ("generate --config R/pile_novel.toml --count 100 --seed 0 --grid graspnet --out d",
-     "generate --config scenes/pile.toml --count 1 --seed 0 --out d --n-objects 3 3 --views 1 --physics-budget 4"),
+     "generate --config scenes/pile.toml --count 1 --seed 0 --out d --views 1 --physics-budget 4"),
     ("generate --config scenes/pile.toml --count 10000 --out /shared/ds --backend ray --address auto", None),
     ("view data/train --scene 0", "view data/train --scene 0 --save view.rrd"),
 ])
