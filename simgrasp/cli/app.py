@@ -126,7 +126,11 @@ def parse_command(cmd: Command, argv: Sequence[str], prog: str) -> Any:
     try:
         with contextlib.redirect_stderr(buf):
             kwargs: dict[str, Any] = {} if default is None else {"default": default}
-            parsed = tyro.cli(cmd.cls, args=list(argv), prog=prog, config=(tyro.conf.FlagCreatePairsOff,), **kwargs)
+            # Typed choices (a loss, a corruption model) are subcommands without prefixes whose flags may
+            # stand anywhere on the line: `train DATA --out RUN robust-paper --gamma 0.9`.
+            config = (tyro.conf.FlagCreatePairsOff, tyro.conf.OmitSubcommandPrefixes,
+                      tyro.conf.CascadeSubcommandArgs)
+            parsed = tyro.cli(cmd.cls, args=list(argv), prog=prog, config=config, **kwargs)
     except SystemExit as exc:
         if exc.code in (0, None):
             raise
