@@ -1,10 +1,10 @@
-"""Benchmark: corrupting a 100-scene labelled dataset (`simgrasp.corrupt.corrupt_dataset`).
+"""Benchmark: corrupting a 100-scene labelled dataset (`simgrasp.stages.corrupt.run_corrupt`).
 
 Builds a temporary dataset of N scenes whose label files are copies of one scene's labels.npz in the
 real format (`simgrasp.io.labels`): either a synthetic scene of realistic size (default: the default
 candidate grid, 10 objects x 48 points x 60 views x 6 angles x 4 depths = 691 200 cells, a fraction
 --valid of them valid label rows, --physics verified rows) or a real labelled scene (--source DATASET
---scene I). Then times `corrupt_dataset` for several models (each overlay written from scratch) and
+--scene I). Then times `run_corrupt` for several models (each overlay written from scratch) and
 prints a JSON summary. Models that need the scene's views (missing-visibility) are left out, since the
 synthetic dataset has no views. Unit models (missing, noisy) also compute the invariants' counts over
 every cell for the three score sources.
@@ -26,10 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from simgrasp.corrupt import corrupt_dataset
 from simgrasp.io import labels as L
 from simgrasp.io.atomic import atomic_write_json
 from simgrasp.io.meta import artifact_meta
+from simgrasp.io.overlays import read_overlay_meta
+from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
 
 MODELS = [
     ("missing", {"kappa": 0.5}),
@@ -126,7 +127,9 @@ def main() -> None:
             walls, cpus = [], []
             for r in range(args.repeat):
                 c0, w0 = time.process_time(), time.perf_counter()
-                meta = corrupt_dataset(root, "bench", model, params, seed=r, overwrite=True)
+                run_corrupt(CorruptConfig(corruption_model(model, **params), seed=r, force=True), CorruptInputs(root),
+                            root / "corruptions" / "bench")
+                meta = read_overlay_meta(root, "bench")
                 walls.append(time.perf_counter() - w0)
                 cpus.append(time.process_time() - c0)
             size = sum(p.stat().st_size for p in (root / "corruptions" / "bench").iterdir())

@@ -139,9 +139,10 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     if "robust" in args.study and not (args.train / "corruptions" / args.overlay).is_dir():
-        from simgrasp.corrupt import corrupt_dataset
+        from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
 
-        corrupt_dataset(args.train, args.overlay, "missing", {"kappa": 0.5}, seed=args.seed)
+        run_corrupt(CorruptConfig(corruption_model("missing", kappa=0.5), seed=args.seed), CorruptInputs(args.train),
+                    args.train / "corruptions" / args.overlay)
     from simgrasp.model import get_config
 
     val = GraspDataset(args.val, get_config("cpu"), DataConfig(num_points=get_config("cpu").num_points,

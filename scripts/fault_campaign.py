@@ -200,10 +200,10 @@ def crash_corrupt(tmp: Path, rows: list) -> None:
 
     base = tmp / "corrupt-base"
     write_synthetic_dataset(base, n_scenes=2, n_views=1, grasp_points=30)
-    assert run_cli("corrupt", base, "--name", "m", "--missing", "0.3").returncode == 0
+    assert run_cli("corrupt", base, "--name", "m", "missing", "--kappa", "0.3").returncode == 0
     ref_dir = tmp / "corrupt-ref"
     shutil.copytree(base, ref_dir)
-    assert run_cli("corrupt", ref_dir, "--name", "m", "--missing", "0.6", "--force").returncode == 0
+    assert run_cli("corrupt", ref_dir, "--name", "m", "missing", "--kappa", "0.6", "--force").returncode == 0
     ref = tree_bytes(ref_dir)
     points = [
         ("directory:before-replace", None),
@@ -218,9 +218,9 @@ def crash_corrupt(tmp: Path, rows: list) -> None:
         shutil.copytree(base, out)
         extra = {"SIMGRASP_NO_RENAME_EXCHANGE": no_exchange} if no_exchange else None
         c = run_cli(
-            "corrupt", out, "--name", "m", "--missing", "0.6", "--force", crash=point, extra_env=extra
+            "corrupt", out, "--name", "m", "missing", "--kappa", "0.6", "--force", crash=point, extra_env=extra
         )
-        r = run_cli("corrupt", out, "--name", "m", "--missing", "0.6", "--force")
+        r = run_cli("corrupt", out, "--name", "m", "missing", "--kappa", "0.6", "--force")
         _record(
             rows,
             "corrupt --force",
@@ -335,7 +335,7 @@ def random_kills(tmp: Path, kills: int) -> list[dict]:
 
     ref_c = write_synthetic_dataset(tmp / "k-corrupt-ref", n_scenes=3, n_views=1, grasp_points=60)
     out_c = write_synthetic_dataset(tmp / "k-corrupt", n_scenes=3, n_views=1, grasp_points=60)
-    cargs = ("--name", "noisy", "--noisy", "0.5", "--factor", "0.5", "--force")
+    cargs = ("--name", "noisy", "noisy", "--kappa", "0.5", "--factor", "0.5", "--force")
     assert run_cli("corrupt", ref_c, *cargs).returncode == 0
     one("corrupt", cli_argv("corrupt", out_c, *cargs), tree_bytes(ref_c), out_c, 3.0)
 

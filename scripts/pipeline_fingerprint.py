@@ -116,8 +116,8 @@ def fingerprint_family(family: str, out: Path, env: dict[str, str], graspnet1b: 
     _run(["scenes", "--config", str(ROOT / "scenes" / f"{family}.toml"), "--count", "1", "--seed", "7",
           "--views", "2", "--n-objects", "4", "4", "--out", str(data), "--no-progress"], work, env)
     _run(["label", str(data), "--physics-budget", "6", "--workers", "1", "--no-progress"], work, env)
-    _run(["corrupt", str(data), "--name", "miss50", "--missing", "0.5", "--seed", "0"], work, env)
-    _run(["train", str(data), "--corruption", "miss50", "--config", "cpu-small", "--epochs", "1", "--out",
+    _run(["corrupt", str(data), "--name", "miss50", "missing", "--kappa", "0.5", "--seed", "0"], work, env)
+    _run(["train", str(data), "--corruption", "miss50", "--net", "cpu-small", "--epochs", "1", "--out",
           str(work / "run"), "--no-progress"], work, env)
     _run(["evaluate", str(data), "--planner", "analytic", "--planner", str(work / "run"), "--split", "all",
           "--mode", "analytic", "--no-plots", "--out", str(work / "eval")], work, env)

@@ -34,3 +34,14 @@ def generate_tiny_dataset(work: Path, library_dir: Path, toml_text: str, count: 
                       progress=False)
     assert meta["status"] == "complete" and meta["scenes_labeled"] == count
     return root
+
+
+def corrupt(root: str | Path, name: str, model: str, params: dict | None = None, seed: int = 0,
+            score: str | None = None, force: bool = False) -> dict:
+    """Overlay `name` of dataset `root` with corruption `model` through the corrupt stage; its meta.json."""
+    from simgrasp.io.overlays import read_overlay_meta
+    from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
+
+    config = CorruptConfig(corruption_model(model, **(params or {})), seed=seed, score=score, force=force)  # type: ignore[arg-type]
+    run_corrupt(config, CorruptInputs(Path(root)), Path(root) / "corruptions" / name)
+    return read_overlay_meta(root, name)

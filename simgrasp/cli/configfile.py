@@ -1,12 +1,16 @@
 """Config files of the commands: a TOML file whose keys are the fields of a command's config dataclass
-(the flags' names with underscores: `loss_param`, `batch_size`, `workers`), read into that dataclass and
-written back from it.
+(the flags' names with underscores: `batch_size`, `workers`), read into that dataclass and written back
+from it.
 
 `--config-file FILE.toml` gives the defaults (flags on the command line override them),
 `--print-config` prints the resolved config as TOML and `--save-config FILE.toml` writes it; both then
 stop without doing the work. Nested dataclasses (the parallel options) are flattened: their fields are
 top-level keys, as their flags are top-level flags. A key that is no field, or a value of the wrong
 type, is a one-line error naming the file and the key.
+
+A typed choice (a field whose type is a union of dataclasses, each naming itself by a `kind` class
+attribute: the loss of `train`, the model of `corrupt`) is a table: `kind` names the choice, the other
+keys are its fields, e.g. `[loss]` / `kind = "robust-paper"` / `gamma = 0.9`.
 """
 
 from __future__ import annotations
@@ -36,14 +40,41 @@ def _is_dataclass_type(tp: Any) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
 
+def choices(tp: Any) -> dict[str, type] | None:
+    """The options of a typed-choice type (a union of dataclasses) by their `kind`; None for other types."""
+    tp = _strip(tp)
+    if typing.get_origin(tp) not in (Union, types.UnionType):
+        return None
+    options = [_strip(a) for a in typing.get_args(tp)]
+    if not all(_is_dataclass_type(o) and isinstance(getattr(o, "kind", None), str) for o in options):
+        return None
+    return {o.kind: o for o in options}
+
+
 def leaf_names(cls: type) -> list[str]:
-    """Every key a config file of `cls` may hold (nested dataclasses flattened)."""
+    """Every key a config file of `cls` may hold (nested dataclasses flattened; a typed choice is a table)."""
     names: list[str] = []
     hints = _hints(cls)
     for f in dataclasses.fields(cls):
         tp = _strip(hints[f.name])
-        names += leaf_names(tp) if _is_dataclass_type(tp) else [f.name]
+        names += leaf_names(tp) if _is_dataclass_type(tp) else [f"[{f.name}]" if choices(tp) else f.name]
     return names
+
+
+def _choice(options: dict[str, type], value: Any, where: str, missing: Any) -> Any:
+    """The choice a table names (`kind` plus that choice's fields)."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where} = {value!r}: expected a table with kind = one of {', '.join(options)}")
+    table = dict(value)
+    kind = table.pop("kind", None)
+    if kind not in options:
+        raise ConfigError(f"{where}: kind = {kind!r}; choose one of {', '.join(options)}")
+    cls = options[kind]
+    obj = _build(cls, table, f"{where} ({kind})", missing)
+    if table:
+        raise ConfigError(f"{where}: {min(table)!r} is no setting of {kind!r}; its settings: "
+                          f"{', '.join(['kind', *leaf_names(cls)])}")
+    return obj
 
 
 def _convert(tp: Any, value: Any, where: str) -> Any:
@@ -93,8 +124,11 @@ def _build(cls: type, flat: dict[str, Any], source: str, missing: Any) -> Any:
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
         tp = _strip(hints[f.name])
+        options = choices(tp)
         if _is_dataclass_type(tp):
             kwargs[f.name] = _build(tp, flat, source, missing)
+        elif options is not None and f.name in flat:
+            kwargs[f.name] = _choice(options, flat.pop(f.name), f"{source}: {f.name}", missing)
         elif f.name in flat:
             kwargs[f.name] = _convert(hints[f.name], flat.pop(f.name), f"{source}: {f.name}")
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
@@ -136,11 +170,15 @@ def load_config(cls: type, path: Path, missing: Any = _UNSET) -> Any:
 
 
 def config_to_dict(obj: Any) -> dict[str, Any]:
-    """The flat keys of config dataclass instance `obj` (None values left out: TOML has no null)."""
+    """The flat keys of config dataclass instance `obj` (None values left out: TOML has no null; a typed
+    choice as a table with its `kind`)."""
     out: dict[str, Any] = {}
+    hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        if choices(hints[f.name]) is not None:
+            out[f.name] = {"kind": value.kind, **config_to_dict(value)}
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
             out.update(config_to_dict(value))
         elif value is not None:
             out[f.name] = str(value) if isinstance(value, Path) else \

@@ -1,8 +1,11 @@
 """`simgrasp corrupt`: parses into `simgrasp.stages.corrupt` and prints its report as JSON.
 
-    simgrasp corrupt DATASET --name NAME (--missing K1 | --noisy K2 --factor EPS | --model MODEL --param k=v ...)
-                     [--seed S] [--score hybrid|physical|analytic] [--force]
-    simgrasp corrupt --list-models
+    simgrasp corrupt DATASET --name NAME MODEL [--MODEL-PARAMETER V ...] [--seed S]
+                     [--score hybrid|physical|analytic] [--force]
+
+MODEL is a subcommand per registered corruption model (`missing --kappa 0.5`, `noisy --kappa 0.3
+--factor 0.5`, ...); `simgrasp corrupt --help` lists them, `simgrasp corrupt DATA --name N MODEL --help`
+their parameters.
 """
 
 from __future__ import annotations
@@ -24,27 +27,18 @@ class CorruptCommand:
     """write a corruption overlay (missing / noisy labels) of a labelled dataset
 
     Write DATASET/corruptions/NAME: observed labels under a corruption model (the paper's missing (kappa1)
-    and noisy (kappa2, epsilon) protocols, and more: see --list-models). The clean labels are never modified.
+    and noisy (kappa2, epsilon) protocols, and more: one subcommand per model). The clean labels are never
+    modified.
     """
 
-    inputs: Annotated[CorruptInputs, OmitArgPrefixes] = field(default_factory=CorruptInputs)
-    name: str | None = None
+    inputs: Annotated[CorruptInputs, OmitArgPrefixes]
+    name: str
     """overlay name, e.g. missing-0.5 (a directory under DATASET/corruptions)"""
-    config: Annotated[CorruptConfig, OmitArgPrefixes] = field(default_factory=CorruptConfig)
-    force: bool = False
-    """replace an existing overlay of the same name"""
-    list_models: bool = False
-    """list the models and their parameters, then exit"""
+    config: Annotated[CorruptConfig, OmitArgPrefixes]
     files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 
     def check(self) -> None:
-        """DATASET and NAME given, the model and its parameters valid: before any label is read."""
-        from simgrasp.core.errors import InputError
-
-        if self.list_models:
-            return
-        if self.inputs.dataset is None or self.name is None:
-            raise InputError("corrupt: give DATASET and --name NAME (or --list-models)")
+        """The model and its parameters valid: before any label is read."""
         self.config.check()
 
 
@@ -55,13 +49,9 @@ def _overlay(c: Any) -> Path | None:
 
 
 def _run(c: CorruptCommand) -> int:
-    from simgrasp.stages.corrupt import model_usage, run_corrupt
+    from simgrasp.stages.corrupt import run_corrupt
 
-    if c.list_models:
-        print(model_usage())
-        return 0
-    assert c.name is not None  # CorruptCommand.check
-    rep = run_corrupt(c.config, c.inputs, c.name, overwrite=c.force)
+    rep = run_corrupt(c.config, c.inputs, Path(c.inputs.dataset) / "corruptions" / c.name)
     doc = rep.to_json()
     ratios = doc.pop("ratios")
     time_s = doc.pop("time_s")

@@ -27,17 +27,13 @@ class TrainCommand:
     out: Path
     """run directory (created; with --resume continued)"""
     config: Annotated[TrainStageConfig, OmitArgPrefixes] = field(default_factory=TrainStageConfig)
-    resume: bool = False
-    """continue RUN from its last completed epoch"""
-    no_progress: bool = False
-    """no progress bar"""
     files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 
 
 def _run(c: TrainCommand) -> int:
     from simgrasp.stages.train import run_train
 
-    rep = run_train(c.config, c.inputs, c.out, resume=c.resume, progress=not c.no_progress)
+    rep = run_train(c.config, c.inputs, c.out)
     doc = rep.to_json()
     doc.pop("time_s")
     print(json.dumps(doc, indent=2))

@@ -2,12 +2,13 @@
 
 `models` holds the registry `MODELS` of pure corruption functions: unit models over (grasp point, view)
 ground-truth units (`unit_models`: the paper's missing and noisy, MAR by object / visibility) and row
-models over label-table rows (`row_models`); `dataset.corrupt_dataset` writes an overlay (format:
-`simgrasp.io.overlays`); `stats.corruption_stats` measures an overlay against its clean labels and
+models over label-table rows (`row_models`); `dataset.corrupt_scene` corrupts and writes one scene of an
+overlay (format: `simgrasp.io.overlays`; the corrupt stage, `simgrasp.stages.corrupt`, runs it over a
+dataset); `stats.corruption_stats` measures an overlay against its clean labels and
 `unit_stats` checks the invariants. Generation side: never imports torch (or mujoco).
 """
 
-from simgrasp.corrupt.dataset import CorruptionConfig, corrupt_dataset
+from simgrasp.corrupt.dataset import CorruptionConfig
 from simgrasp.corrupt.models import (
     MODELS,
     CleanGrid,
@@ -23,5 +24,5 @@ from simgrasp.corrupt.stats import corruption_stats, format_corruption_stats
 from simgrasp.io.overlays import ObservedLabels, UnitMasks, observed_labels, unit_masks
 
 __all__ = ["MODELS", "CleanGrid", "CleanLabels", "CorruptionConfig", "Observed", "ObservedLabels", "UnitMasks",
-           "UnitObserved", "apply_model", "apply_unit_model", "corrupt_dataset", "corruption_stats",
+           "UnitObserved", "apply_model", "apply_unit_model", "corruption_stats",
            "format_corruption_stats", "get_model", "observed_labels", "resolve_params", "unit_masks"]

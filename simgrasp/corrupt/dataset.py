@@ -1,11 +1,12 @@
-"""Corrupting a labelled dataset: `corrupt_dataset` writes overlay DATASET/corruptions/NAME.
+"""Writing a corruption overlay: `write_overlay` corrupts every labelled scene of a dataset into
+DATASET/corruptions/NAME (the corrupt stage, `simgrasp.stages.corrupt`, is how users and scripts call it).
 
-This module owns the driver: it reads each labelled scene's clean labels (`simgrasp.io.labels`),
-builds the model's inputs (the (point, view) unit grid for unit models, the scored label table for
-row models; visibility from the scene's views.npz when the model needs it), runs the model with the
-scene's own Generator (seed `derive_seed(seed, scene_id)`, so any scene replays alone) and writes the
-unit masks or observed rows plus meta.json through `simgrasp.io.overlays`. The clean label files are
-only read, never written.
+This module owns the per-scene mechanism: it builds the model's inputs from a scene's clean labels (the
+(point, view) unit grid for unit models, the scored label table for row models; visibility from the
+scene's views.npz when the model needs it), runs the model with the scene's own Generator (seed
+`derive_seed(seed, scene_id)`, so any scene replays alone) and writes the unit masks or observed rows
+through `simgrasp.io.overlays`; `overlay_meta` is the meta.json the overlay ends with. The clean label
+files are only read, never written.
 
 Score source: a row overlay corrupts one clean score ("physical", "analytic" or "hybrid") and training
 must read that source. A unit overlay never reads a score and applies to every source alike;
@@ -15,7 +16,6 @@ its `score_source` only picks the source whose statistics the summary headlines 
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -145,31 +145,18 @@ def _unit_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: Corru
     return unit_counts(labels, obs.hidden, obs.scaled, factor, config.max_width)
 
 
-def corrupt_dataset(dataset: str | Path, name: str, model: str, params: Mapping[str, Any] | None = None,
-                    seed: int = 0, score_source: str | None = None, max_width: float = DEFAULT_MAX_WIDTH,
-                    overwrite: bool = False) -> dict[str, Any]:
-    """Write overlay NAME of a labelled dataset with corruption `model` and return its meta.json dict
-    (plus "timing_s", which is not written, so identical inputs give identical bytes).
-
-    score_source None: the model's required source if it has one (analytic-as-truth: physical), else
-    `DEFAULT_SCORE_SOURCE`. Every labelled scene is corrupted with its own Generator seeded
-    `derive_seed(seed, scene_id)`.
-    The overlay names its parent by the hash of the clean label files; the ratios it actually produced
-    are in "ratios" (all scenes; for unit models the invariants of `unit_invariants`) and "scenes".
-    """
-    t0 = time.perf_counter()
-    check_name(name)
+def check_seed(seed: Any) -> int:
+    """The overlay's base seed, a non-negative integer (an InputError otherwise)."""
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise InputError(f"corruption: seed = {seed!r} must be a non-negative integer")
-    spec = get_model(model)
-    config = CorruptionConfig(model=model, params=dict(params or {}),
-                              score_source=score_source or spec.score_source or DEFAULT_SCORE_SOURCE,
-                              max_width=max_width)
-    root = Path(dataset)
+    return int(seed)
+
+
+def scenes_of(root: Path, config: CorruptionConfig) -> tuple[list[int], Any, list[int]]:
+    """(labelled scene ids, the open SceneDataset or None, accepted scenes without labels) of a dataset."""
     ids = labeled_scene_ids(root)
     if not ids:
         raise DatasetError(f"{root} has no labelled scenes; run `simgrasp label {root}` first")
-    parent_hash, shas = clean_labels_hash(root, ids)
     scenes_ds = None
     unlabelled: list[int] = []
     if (root / "meta.json").is_file():  # a scenes dataset: accepted scenes without labels are reported
@@ -180,41 +167,76 @@ def corrupt_dataset(dataset: str | Path, name: str, model: str, params: Mapping[
         if unlabelled:
             log.warning("%s: %d accepted scene(s) have no complete labels and get no overlay: %s", root,
                         len(unlabelled), unlabelled[:10])
-    elif "visible" in spec.needs:
+    elif "visible" in get_model(config.model).needs:
         raise DatasetError(f"{root}: model {config.model!r} needs the scenes' views.npz, but this is not a scenes "
                            "dataset (no meta.json)")
+    return ids, scenes_ds, unlabelled
+
+
+def overlay_unit(config: CorruptionConfig) -> str:
+    """What the overlay's model corrupts: (point, view) units or label-table rows."""
+    return UNIT_POINT_VIEW if get_model(config.model).unit == UNIT else UNIT_ROW
+
+
+def angle_count(labels: SceneLabels, where: str, n_angles: int | None) -> int:
+    """The scene's angle count A, which every scene of one overlay shares."""
+    a = _uniform_angle_grid(labels.angles, where)
+    if n_angles is not None and a != n_angles:
+        raise DatasetError(f"{where} has {a} angles, others {n_angles}")
+    return a
+
+
+def corrupt_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+                  seed: int, labels_sha256: str, total: dict[str, Any]) -> dict[str, Any]:
+    """Corrupt one scene with its own Generator (seed `derive_seed(seed, sid)`, so any scene replays
+    alone), write it, add its counts to `total`; returns its meta.json record."""
+    scene_seed = derive_seed(int(seed), sid)
+    rng = np.random.default_rng(scene_seed)
+    rec: dict[str, Any] = {"seed": scene_seed, "labels_sha256": labels_sha256}
+    if overlay_unit(config) == UNIT_POINT_VIEW:
+        counts = _unit_scene(w, root, sid, labels, config, scenes_ds, rng)
+        add_unit_counts(total, counts)
+        rec.update(units=counts["units"], hidden=counts["hidden_units"], scaled=counts["scaled_units"])
+    else:
+        counts = _row_scene(w, root, sid, labels, config, scenes_ds, rng)
+        add_counts(total, counts)
+        rec.update(rows=counts["rows"], missing=counts["missing"], changed=counts["changed"],
+                   selected=counts["selected"])
+    return rec
+
+
+def overlay_meta(config: CorruptionConfig, seed: int, parent_hash: str, name: str, n_angles: int,
+                 unlabelled: list[int], total: dict[str, Any], scenes: dict[str, Any]) -> dict[str, Any]:
+    """The overlay's meta.json: its config, seed, parent hash, achieved ratios and counts, per-scene records."""
+    unit = overlay_unit(config)
+    summary, counts_out = _summary(total, unit, config, len(scenes))
+    return artifact_meta(OVERLAY_KIND, config, int(seed), parent_hash, overlay_schema_version=OVERLAY_SCHEMA_VERSION,
+                         name=name, unit=unit, n_angles=int(n_angles), selection_note=_selection_note(config, unit),
+                         scenes_without_labels=unlabelled, ratios=summary, counts=counts_out, scenes=scenes)
+
+
+def write_overlay(dataset: str | Path, name: str, config: CorruptionConfig, seed: int = 0,
+                  overwrite: bool = False) -> dict[str, Any]:
+    """Write overlay NAME of a labelled dataset, every labelled scene with `corrupt_scene`, and return its
+    meta.json. The overlay names its parent by the hash of the clean label files; the ratios it actually
+    produced are in "ratios" (all scenes; for unit models the invariants of `unit_invariants`)."""
+    check_name(name)
+    seed = check_seed(seed)
+    root = Path(dataset)
+    ids, scenes_ds, unlabelled = scenes_of(root, config)
+    parent_hash, shas = clean_labels_hash(root, ids)
     total: dict[str, Any] = {}
     scenes: dict[str, Any] = {}
     n_angles = None
-    unit = UNIT_POINT_VIEW if spec.unit == UNIT else UNIT_ROW
     with overlay_writer(root, name, overwrite=overwrite) as w:
         for sid in ids:
             labels = load_scene_labels(root, sid)
-            a = _uniform_angle_grid(labels.angles, f"{root} scene {sid}")
-            if n_angles is None:
-                n_angles = a
-            elif a != n_angles:
-                raise DatasetError(f"{root}: scene {sid} has {a} angles, others {n_angles}")
-            scene_seed = derive_seed(int(seed), sid)
-            rng = np.random.default_rng(scene_seed)
-            rec: dict[str, Any] = {"seed": scene_seed, "labels_sha256": shas[sid]}
-            if unit == UNIT_POINT_VIEW:
-                counts = _unit_scene(w, root, sid, labels, config, scenes_ds, rng)
-                add_unit_counts(total, counts)
-                rec.update(units=counts["units"], hidden=counts["hidden_units"], scaled=counts["scaled_units"])
-            else:
-                counts = _row_scene(w, root, sid, labels, config, scenes_ds, rng)
-                add_counts(total, counts)
-                rec.update(rows=counts["rows"], missing=counts["missing"], changed=counts["changed"],
-                           selected=counts["selected"])
-            scenes[str(sid)] = rec
-        summary, counts_out = _summary(total, unit, config, len(ids))
-        meta = artifact_meta(OVERLAY_KIND, config, int(seed), parent_hash,
-                             overlay_schema_version=OVERLAY_SCHEMA_VERSION, name=name, unit=unit,
-                             n_angles=int(n_angles), selection_note=_selection_note(config, unit),  # type: ignore[arg-type]  # n_angles is set by the first labelled scene (ids is not empty)
-                             scenes_without_labels=unlabelled, ratios=summary, counts=counts_out, scenes=scenes)
+            n_angles = angle_count(labels, f"{root} scene {sid}", n_angles)
+            scenes[str(sid)] = corrupt_scene(w, root, sid, labels, config, scenes_ds, seed, shas[sid], total)
+        assert n_angles is not None  # ids is not empty (scenes_of)
+        meta = overlay_meta(config, seed, parent_hash, name, n_angles, unlabelled, total, scenes)
         w.write_meta(meta)
-    return {**meta, "timing_s": time.perf_counter() - t0}
+    return meta
 
 
 def _summary(total: dict[str, Any], unit: str, config: CorruptionConfig, n_scenes: int

@@ -5,7 +5,7 @@ here changes (docs/experiments.md lists which adapter serves which stage):
 
 * `prepare_data`: the scenes stage (`simgrasp.sensing.stage.run_scenes`) and the labels stage
   (`simgrasp.labels.stage.run_labels`) for the generated dataset, or the checks of existing ones;
-* `ensure_overlay`: `simgrasp.corrupt.corrupt_dataset`, one overlay per (corruption, seed), reused
+* `ensure_overlay`: `simgrasp.corrupt.dataset.write_overlay`, one overlay per (corruption, seed), reused
   while its config, seed and parent labels are the same;
 * `train_run`: `simgrasp.train.train` (resumed from its last epoch when a cell was interrupted);
 * `evaluate_run`: `simgrasp.evaluate.runner.evaluate_dataset` with the network planner;
@@ -177,7 +177,6 @@ def ensure_overlay(
 ) -> dict[str, Any]:
     """Overlay `name` of the training set (written unless an identical one exists); returns its record:
     config, seed, achieved ratios and the hash of its files."""
-    from simgrasp.corrupt import corrupt_dataset
     from simgrasp.corrupt.dataset import CorruptionConfig
     from simgrasp.io.meta import config_to_dict
     from simgrasp.io.overlays import clean_labels_hash, list_overlays, read_overlay_meta
@@ -192,9 +191,10 @@ def ensure_overlay(
         or meta.get("seed") != seed
         or meta.get("parent_hash") != parent
     ):
-        meta = corrupt_dataset(
-            train, name, model, dict(params), seed=seed, score_source=score_source, overwrite=True
-        )
+        from simgrasp.corrupt.dataset import write_overlay
+
+        meta = write_overlay(train, name, CorruptionConfig(model=model, params=dict(params), score_source=score_source),
+                             seed, overwrite=True)
     return {
         "name": name,
         "config": meta["config"],

@@ -216,11 +216,11 @@ def rerun_command(dataset: str | Path, name: str, meta: dict[str, Any]) -> str:
     cfg = meta.get("config") or {}
     model, params = cfg.get("model", "MODEL"), dict(cfg.get("params") or {})
     if model == "missing":
-        how = f"--missing {params.get('kappa', 'K1')}"
+        how = f"missing --kappa {params.get('kappa', 'K1')}"
     elif model == "noisy":
-        how = f"--noisy {params.get('kappa', 'K2')} --factor {params.get('factor', 'EPS')}"
-    else:
-        how = " ".join([f"--model {model}"] + [f"--param {k}={v}" for k, v in params.items()])
+        how = f"noisy --kappa {params.get('kappa', 'K2')} --factor {params.get('factor', 'EPS')}"
+    else:  # the model's subcommand with each parameter as its flag
+        how = " ".join([model] + [f"--{k.replace('_', '-')} {v}" for k, v in params.items()])
     seed = meta.get("seed", 0)
     return f"simgrasp corrupt {dataset} --name {name} {how}" + (f" --seed {seed}" if seed else "") + " --force"
 

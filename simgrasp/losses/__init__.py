@@ -6,37 +6,67 @@ L_u = Eq. 2), `label_smoothing_targets` and `noisy_label_loss` (Eq. 3). Baseline
 cross entropy, hard pseudo-labels / FixMatch, symmetric CE, generalized CE, label smoothing.
 `EMATeacher` serves the "teacher" target variant; `LOSSES` maps names to one calling convention and
 `resolve_loss` turns a name (``robust`` -> the chosen variant) into the record a run writes.
+
+`simgrasp.losses.spec` is the torch-free part: the loss names, their parameters and defaults, and the
+typed loss choices (`LossChoice`) a training config holds. This package imports torch only when one of
+the torch names below is first used, so the command line can check a loss without loading torch.
 """
 
-from simgrasp.losses.baselines import (
-    cross_entropy,
-    generalized_cross_entropy,
-    hard_pseudo_label_loss,
-    label_smoothing_cross_entropy,
-    symmetric_cross_entropy,
-)
-from simgrasp.losses.registry import (
-    DEFAULT_ROBUST,
-    LOSSES,
-    ROBUST_VARIANTS,
-    ResolvedLoss,
-    fixmatch_loss,
-    get_loss,
-    resolve_loss,
-    robust_loss,
-)
-from simgrasp.losses.robust import (
-    PSEUDO_TARGETS,
-    MissingLabelComponents,
-    confident_rows,
-    label_smoothing_targets,
-    missing_label_loss,
-    noisy_label_loss,
-    reverse_cross_entropy_smoothed,
-    soft_pseudo_targets,
-    unlabeled_loss,
-)
-from simgrasp.losses.teacher import EMATeacher
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from simgrasp.losses.baselines import (
+        cross_entropy,
+        generalized_cross_entropy,
+        hard_pseudo_label_loss,
+        label_smoothing_cross_entropy,
+        symmetric_cross_entropy,
+    )
+    from simgrasp.losses.registry import (
+        DEFAULT_ROBUST,
+        LOSSES,
+        ROBUST_VARIANTS,
+        ResolvedLoss,
+        fixmatch_loss,
+        get_loss,
+        resolve_loss,
+        robust_loss,
+    )
+    from simgrasp.losses.robust import (
+        PSEUDO_TARGETS,
+        MissingLabelComponents,
+        confident_rows,
+        label_smoothing_targets,
+        missing_label_loss,
+        noisy_label_loss,
+        reverse_cross_entropy_smoothed,
+        soft_pseudo_targets,
+        unlabeled_loss,
+    )
+    from simgrasp.losses.teacher import EMATeacher
+
+# Each public name and the module that defines it, imported on first use (PEP 562).
+_WHERE = {
+    **dict.fromkeys(("cross_entropy", "generalized_cross_entropy", "hard_pseudo_label_loss",
+                     "label_smoothing_cross_entropy", "symmetric_cross_entropy"), "baselines"),
+    **dict.fromkeys(("DEFAULT_ROBUST", "LOSSES", "ROBUST_VARIANTS", "ResolvedLoss", "fixmatch_loss", "get_loss",
+                     "resolve_loss", "robust_loss"), "registry"),
+    **dict.fromkeys(("PSEUDO_TARGETS", "MissingLabelComponents", "confident_rows", "label_smoothing_targets",
+                     "missing_label_loss", "noisy_label_loss", "reverse_cross_entropy_smoothed",
+                     "soft_pseudo_targets", "unlabeled_loss"), "robust"),
+    "EMATeacher": "teacher",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'simgrasp.losses' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"simgrasp.losses.{module}"), name)
+
 
 __all__ = [
     "DEFAULT_ROBUST",

@@ -14,7 +14,6 @@ import torch
 import torch.nn.functional as F
 
 from simgrasp.core.errors import InputError
-from simgrasp.core.loss_spec import SCE_LOG_CLAMP  # SCE's A (why ln 1e-4: simgrasp.core.loss_spec)
 from simgrasp.losses._common import (
     check_labels,
     check_logits,
@@ -24,6 +23,7 @@ from simgrasp.losses._common import (
     reduce,
 )
 from simgrasp.losses.robust import label_smoothing_targets, unlabeled_loss
+from simgrasp.losses.spec import SCE_LOG_CLAMP  # SCE's A (why ln 1e-4: simgrasp.losses.spec)
 
 
 def cross_entropy(logits: torch.Tensor, labels: torch.Tensor, mask: torch.Tensor | None = None,

@@ -22,7 +22,7 @@ label of −1 marks a missing label. Every entry also accepts ``mask`` ((N,) boo
 Means: the labeled term is averaged over the labeled rows and the unlabeled term over all missing
 rows (FixMatch-style), then the terms are added with their weights.
 
-`resolve_loss(name, params, noisy_delta)` (defined without torch in `simgrasp.core.loss_spec`, with the
+`resolve_loss(name, params, noisy_delta)` (defined without torch in `simgrasp.losses.spec`, with the
 names and parameter defaults, and re-exported here) returns a `ResolvedLoss`: the registry entry that runs, what
 was asked for, and every parameter with its default filled in (target variant, γ, ξ, λ1, λ2, δ, α1,
 α2, and the baselines' own); training writes its `as_dict()` into RUN/config.json and results tables
@@ -38,15 +38,6 @@ from typing import Protocol
 import torch
 
 from simgrasp.core.errors import InputError
-from simgrasp.core.loss_spec import (  # the torch-free schema (names, parameters, resolve_loss), re-exported
-    DEFAULT_ROBUST,
-    PARAM_DEFAULTS,
-    RECORD_FIELDS,
-    ROBUST_DEFAULTS,
-    ROBUST_VARIANTS,
-    ResolvedLoss,
-    resolve_loss,
-)
 from simgrasp.losses._common import check_labels, check_logits, check_mask, check_reduction
 from simgrasp.losses.baselines import (
     cross_entropy,
@@ -56,6 +47,15 @@ from simgrasp.losses.baselines import (
     symmetric_cross_entropy,
 )
 from simgrasp.losses.robust import noisy_label_loss, unlabeled_loss
+from simgrasp.losses.spec import (  # the torch-free schema (names, parameters, resolve_loss), re-exported
+    DEFAULT_ROBUST,
+    PARAM_DEFAULTS,
+    RECORD_FIELDS,
+    ROBUST_DEFAULTS,
+    ROBUST_VARIANTS,
+    ResolvedLoss,
+    resolve_loss,
+)
 
 __all__ = ["DEFAULT_ROBUST", "LOSSES", "PARAM_DEFAULTS", "RECORD_FIELDS", "ROBUST_DEFAULTS", "ROBUST_VARIANTS",
            "HeadLoss", "ResolvedLoss", "fixmatch_loss", "get_loss", "resolve_loss", "robust_loss"]

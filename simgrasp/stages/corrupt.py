@@ -1,90 +1,119 @@
 """The corrupt stage: `run_corrupt(config, inputs, out) -> CorruptReport` writes corruption overlay `out`
 (DATASET/corruptions/NAME: observed labels under a corruption model) of a labelled dataset
-(`simgrasp.corrupt.corrupt_dataset`); the clean labels are never modified.
+(`simgrasp.corrupt.dataset.write_overlay`, one scene at a time); the clean labels are never modified.
 
-`--missing K1` and `--noisy K2 --factor EPS` are the paper's protocols over (point, view) ground-truth
-units (docs/design.md §7); any registered model is `--model MODEL --param k=v ...` (the old row protocols:
-`--model missing-valid` (MNAR) and `--model noisy-cells`). The model and its parameters are checked
-against the model's spec (`simgrasp.corrupt.models.resolve_params`) before any label is read.
+The corruption model is a typed choice: one frozen dataclass per registered model
+(`simgrasp.corrupt.models.MODELS`), made from the model's parameter specs, so its fields, defaults and
+help cannot drift from the registry. On the command line each is a subcommand with its own flags:
+`simgrasp corrupt DATA --name N missing --kappa 0.5`, `noisy --kappa 0.3 --factor 0.5` (the paper's
+protocols over (point, view) ground-truth units, docs/design.md §7), `missing-valid` (the old MNAR rows),
+`noisy-cells`, ... The values are checked against the model's spec before any label is read.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import operator
 import time
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
-from tyro.conf import Positional, UseAppendAction
+from tyro.conf import Positional, arg, subcommand
 
 from simgrasp.core.errors import InputError
+from simgrasp.corrupt.models import MODELS, ModelSpec, ParamSpec, resolve_params
 from simgrasp.stages.base import StageReport, elapsed
+
+if TYPE_CHECKING:
+    from simgrasp.corrupt.dataset import CorruptionConfig
+
+
+@dataclass(frozen=True)
+class CorruptionModel:
+    """Base of the corruption-model choices: `kind` is the registered model's name."""
+
+    kind: ClassVar[str]
+
+    def params(self) -> dict[str, Any]:
+        """The model's parameters, validated against its spec (an InputError names a bad one)."""
+        return resolve_params(self.kind, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
+
+
+def _field_type(p: ParamSpec) -> Any:
+    if p.kind == "choice":
+        tp: Any = Literal[p.choices]  # type: ignore[valid-type]  # the spec's choices, known at run time
+    else:
+        tp = float
+    where = "{" + ", ".join(p.choices) + "}" if p.kind == "choice" else f"[{p.low:g}, {p.high:g}]"
+    return Annotated[tp | None if p.optional else tp, arg(help=f"{p.help}; in {where}")]
+
+
+def _choice_class(spec: ModelSpec) -> type[CorruptionModel]:
+    name = "".join(part.capitalize() for part in spec.name.split("-"))
+    fields = [(p.name, _field_type(p), dataclasses.field(default=p.default)) for p in spec.params]
+    cls = dataclasses.make_dataclass(name, fields, bases=(CorruptionModel,), frozen=True,
+                                     namespace={"kind": spec.name, "__doc__": spec.summary, "__module__": __name__})
+    return cls
+
+
+MODEL_CHOICES: dict[str, type[CorruptionModel]] = {name: _choice_class(spec) for name, spec in MODELS.items()}
+
+if TYPE_CHECKING:
+    ModelArg = CorruptionModel
+else:
+    ModelArg = functools.reduce(operator.or_, (Annotated[cls, subcommand(name)] for name, cls in MODEL_CHOICES.items()))
+
+
+def corruption_model(kind: str, **params: Any) -> CorruptionModel:
+    """The choice of registered model `kind` with `params` (e.g. `corruption_model("missing", kappa=0.5)`)."""
+    cls = MODEL_CHOICES.get(kind)
+    if cls is None:
+        raise InputError(f"unknown corruption model {kind!r}; known models: {', '.join(MODEL_CHOICES)}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(params) - names)
+    if unknown:
+        raise InputError(f"corruption model {kind!r}: unknown parameter {unknown[0]!r}; its parameters: "
+                         f"{', '.join(sorted(names)) or 'none'}")
+    return cls(**params)
 
 
 @dataclass(frozen=True)
 class CorruptInputs:
     """What the corrupt stage reads."""
 
-    dataset: Positional[Path | None] = None
+    dataset: Positional[Path]
     """labelled dataset directory"""
 
 
 @dataclass(frozen=True)
 class CorruptConfig:
-    """The corruption model, its parameters and seed."""
+    """The corruption model with its parameters, the seed, the score source and whether to replace."""
 
-    missing: str | None = None
-    """paper 5.1: fraction K1 of (point, view) ground-truth units made missing, MCAR over every grasp"""
-    noisy: str | None = None
-    """paper 5.2: fraction K2 of units whose rotation and width targets are scaled (needs --factor)"""
-    factor: str | None = None
-    """with --noisy: factor EPS on rotation and width (epsilon)"""
-    model: str | None = None
-    """any registered model (see --list-models), parameters with --param"""
-    param: Annotated[tuple[str, ...], UseAppendAction] = ()
-    """with --model: a model parameter K=V, repeatable"""
+    model: ModelArg
+    """the corruption model, a subcommand with its own flags"""
     seed: int = 0
     """base seed (scene i uses derive_seed(seed, i))"""
     score: Literal["hybrid", "physical", "analytic"] | None = None
-    ("row models: the clean score corrupted (default hybrid); unit models apply to every score source and "
-     "this only picks the headline statistics")
+    ("row models: the clean score corrupted (default hybrid, or the one the model needs); unit models apply "
+     "to every score source and this only picks the headline statistics")
+    force: bool = False
+    """replace an existing overlay of the same name"""
 
-    def model_and_params(self) -> tuple[str, dict[str, Any]]:
-        """(model name, its validated parameters with defaults filled in); an InputError names the flag."""
-        chosen = [f for f in ("missing", "noisy", "model") if getattr(self, f) is not None]
-        if len(chosen) > 1:
-            raise InputError(f"--{chosen[0]} and --{chosen[1]} exclude each other; choose one corruption")
-        if self.factor is not None and self.noisy is None:
-            raise InputError("--factor goes with --noisy K2 (for other models use --model MODEL --param factor=...)")
-        if self.param and self.model is None:
-            raise InputError("--param goes with --model MODEL")
-        if self.missing is not None:
-            model, params = "missing", {"kappa": self.missing}
-        elif self.noisy is not None:
-            if self.factor is None:
-                raise InputError("--noisy K2 needs --factor EPS (the paper's epsilon in [0, 1])")
-            model, params = "noisy", {"kappa": self.noisy, "factor": self.factor}
-        elif self.model is not None:
-            model, params = self.model, _params(self.param)
-        else:
-            raise InputError("corrupt: choose a corruption: --missing K1, --noisy K2 --factor EPS or --model MODEL")
-        from simgrasp.corrupt.models import resolve_params
+    def corruption(self) -> CorruptionConfig:
+        """What the overlay's meta.json records (model, resolved parameters, score source, max width)."""
+        from simgrasp.corrupt.dataset import CorruptionConfig
+        from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
 
-        return model, resolve_params(model, params)
+        spec = MODELS[self.model.kind]
+        return CorruptionConfig(model=self.model.kind, params=self.model.params(),
+                                score_source=self.score or spec.score_source or DEFAULT_SCORE_SOURCE)
 
     def check(self) -> None:
         """The model and its parameters, checked before any label is read."""
-        self.model_and_params()
-
-
-def _params(items: tuple[str, ...]) -> dict[str, str]:
-    out = {}
-    for it in items:
-        k, sep, v = it.partition("=")
-        if not sep or not k.strip():
-            raise InputError(f"--param {it!r}: write it as name=value, e.g. --param kappa=0.5")
-        out[k.strip()] = v.strip()
-    return out
+        self.corruption()
 
 
 @dataclass(frozen=True)
@@ -93,40 +122,39 @@ class CorruptReport(StageReport):
 
     overlay: str
     model: str
-    params: dict[str, Any]
+    params: Mapping[str, float | str | None]
     unit: str
     seed: int
     scenes: int
-    ratios: dict[str, Any] = field(default_factory=dict)
+    ratios: Mapping[str, float | str | None]
     time_s: float = 0.0
 
 
-def run_corrupt(config: CorruptConfig, inputs: CorruptInputs, out: str, *, overwrite: bool = False) -> CorruptReport:
-    """Write overlay `out` of `inputs.dataset` (`overwrite`: replace an existing overlay of that name)."""
-    t0 = time.perf_counter()
-    if inputs.dataset is None:
-        raise InputError("corrupt: give DATASET and --name NAME (or --list-models)")
-    model, params = config.model_and_params()
-    from simgrasp.corrupt.dataset import corrupt_dataset
-    from simgrasp.corrupt.models import get_model
-    from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
+def _overlay_name(inputs: CorruptInputs, out: Path) -> str:
+    from simgrasp.io.overlays import check_name
 
-    score = config.score or get_model(model).score_source or DEFAULT_SCORE_SOURCE
-    meta = corrupt_dataset(inputs.dataset, out, model, params, seed=config.seed, score_source=score,
-                           overwrite=overwrite)
+    if Path(out).parent.resolve() != (Path(inputs.dataset) / "corruptions").resolve():
+        raise InputError(f"corrupt: {out} is no overlay directory of {inputs.dataset}; give "
+                         "DATASET/corruptions/NAME (an overlay name is one path component, e.g. missing-0.5)")
+    return check_name(Path(out).name)
+
+
+def run_corrupt(config: CorruptConfig, inputs: CorruptInputs, out: Path) -> CorruptReport:
+    """Write overlay `out` (DATASET/corruptions/NAME) of `inputs.dataset`, every labelled scene with its
+    own seed; `config.force` replaces an existing overlay of that name."""
+    t0 = time.perf_counter()
+    name = _overlay_name(inputs, out)
+    corruption = config.corruption()
+    from simgrasp.corrupt.dataset import write_overlay
+
+    root = Path(inputs.dataset)
+    meta = write_overlay(root, name, corruption, config.seed, overwrite=config.force)
     r = meta["ratios"]
     if meta["unit"] == "point-view":
         ratios = {"units": r["units"], "cells": r["cells"], "hidden": r["hidden"], "scaled": r["scaled"]}
     else:
-        ratios = {"score_source": score, "rows": r["rows"], "missing": r["missing"], "changed": r["changed"],
-                  "selected": r.get("selected")}
-    return CorruptReport(overlay=str(Path(inputs.dataset) / "corruptions" / out), model=model,
-                         params=meta["config"]["params"], unit=meta["unit"], seed=config.seed,
-                         scenes=len(meta["scenes"]), ratios=ratios, time_s=elapsed(t0) if meta else 0.0)
-
-
-def model_usage() -> str:
-    """Every registered corruption model with its parameters (`simgrasp corrupt --list-models`)."""
-    from simgrasp.corrupt.models import MODELS
-
-    return "\n".join(m.usage() for m in MODELS.values())
+        ratios = {"score_source": corruption.score_source, "rows": r["rows"], "missing": r["missing"],
+                  "changed": r["changed"], "selected": r.get("selected")}
+    return CorruptReport(overlay=str(root / "corruptions" / name), model=corruption.model,
+                         params=dict(corruption.params), unit=meta["unit"], seed=config.seed,
+                         scenes=len(meta["scenes"]), ratios=ratios, time_s=elapsed(t0))

@@ -24,8 +24,9 @@ from typing import Annotated, Any, Literal
 
 from tyro.conf import arg
 
+from simgrasp.losses.spec import loss_from_name
 from simgrasp.stages.base import ParallelOptions, StageReport
-from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
+from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
 from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
 from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
@@ -89,10 +90,10 @@ class DemoConfig:
                               rounds=self.clutter_rounds, clutter_seeds=",".join(map(str, self.clutter_seeds)),
                               seed=self.seed)
 
-    def train_config(self, loss: str) -> TrainStageConfig:
-        return TrainStageConfig(loss=loss, seed=self.seed, score=self.score, epochs=self.train_epochs,  # type: ignore[arg-type]  # loss: one of LossName
+    def train_config(self, loss: str, resume: bool = False) -> TrainStageConfig:
+        return TrainStageConfig(loss=loss_from_name(loss), seed=self.seed, score=self.score, epochs=self.train_epochs,
                                 lr_schedule=self.lr_schedule, bn_recalibrate_samples=8,
-                                dense_crop_epochs=self.dense_crop_epochs)
+                                dense_crop_epochs=self.dense_crop_epochs, resume=resume, no_progress=True)
 
 
 @dataclass(frozen=True)
@@ -152,8 +153,8 @@ def _data(cfg: DemoConfig, family: Path, out: Path, say: Say) -> tuple[Path, lis
     say("labels: done")
     timings["labels_s"] = time.perf_counter() - t0
     overlay = f"missing_{cfg.kappa:g}"
-    c = run_corrupt(CorruptConfig(missing=str(cfg.kappa), seed=cfg.seed, score=cfg.score), CorruptInputs(train_ds),
-                    overlay, overwrite=True)
+    c = run_corrupt(CorruptConfig(corruption_model("missing", kappa=cfg.kappa), seed=cfg.seed, score=cfg.score,
+                                  force=True), CorruptInputs(train_ds), train_ds / "corruptions" / overlay)
     say(f"corrupt: overlay {overlay} (achieved ratios {c.ratios})")
     return train_ds, [out / "test_seen", out / "test_novel"], overlay, timings
 
@@ -166,8 +167,8 @@ def _train(cfg: DemoConfig, train_ds: Path, overlay: str, out: Path, say: Say) -
         say(f"train: cpu network, loss {loss}, {cfg.train_epochs} epochs (lr schedule {cfg.lr_schedule}) on {overlay}")
         if not (run_dir / "summary.json").is_file():
             with _epoch_lines(say, f"train {loss}: "):
-                run_train(cfg.train_config(loss), TrainInputs(train_ds, corruption=overlay), run_dir,
-                          resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
+                run_train(cfg.train_config(loss, resume=(run_dir / "checkpoint.pt").is_file()),
+                          TrainInputs(train_ds, corruption=overlay), run_dir)
         say(f"train: {loss} done -> {run_dir}")
         runs.append((f"network/{loss}", run_dir))
     return runs

@@ -1,30 +1,51 @@
 """The train stage: `run_train(config, inputs, out) -> TrainReport` trains the GraspNet network on a
 labeled dataset (optionally through a corruption overlay) into run directory `out` (`simgrasp.train.train`;
-resumable). torch is imported when the stage runs or its config is checked, never at import.
+resumable). The loss is a typed choice (`simgrasp.losses.spec`), one subcommand per loss. torch is
+imported when the stage runs or its config is checked, never at import.
 
-The fields carry tyro's markers (positional, repeated, aliases): metadata only, read by the command line."""
+The fields carry tyro's markers (positional, subcommand names): metadata only, read by the command line."""
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from tyro.conf import Positional, UseAppendAction, arg
+from tyro.conf import Positional, subcommand
 
 from simgrasp.core.errors import InputError
+from simgrasp.losses.spec import (
+    Baseline,
+    Fixmatch,
+    Gce,
+    Ls,
+    Robust,
+    RobustHard,
+    RobustPaper,
+    RobustTeacher,
+    Sce,
+)
 from simgrasp.stages.base import StageReport, elapsed
 
 if TYPE_CHECKING:
+    from simgrasp.losses.spec import ResolvedLoss
     from simgrasp.train.config import TrainConfig
 
-# `robust` is the measured default variant (simgrasp.losses.DEFAULT_ROBUST); the three variants by name.
-# tests/unit/stages check this list against simgrasp.core.loss_spec.LOSS_NAMES and simgrasp.losses.LOSSES.
+ScoreSource = Literal["hybrid", "physical", "analytic"]
+
+# The loss as a subcommand per choice (`simgrasp train DATA --out RUN robust-paper --gamma 0.9`), named by
+# each choice's `kind`; tests/unit/stages check that every loss of simgrasp.losses.LOSSES is here.
+LossArg = (
+    Annotated[Baseline, subcommand(Baseline.kind)] | Annotated[Robust, subcommand(Robust.kind)]
+    | Annotated[RobustPaper, subcommand(RobustPaper.kind)] | Annotated[RobustHard, subcommand(RobustHard.kind)]
+    | Annotated[RobustTeacher, subcommand(RobustTeacher.kind)] | Annotated[Fixmatch, subcommand(Fixmatch.kind)]
+    | Annotated[Sce, subcommand(Sce.kind)] | Annotated[Gce, subcommand(Gce.kind)] | Annotated[Ls, subcommand(Ls.kind)]
+)
+# The loss names, for commands that pick losses by name (the demo); tests/unit/stages check it against
+# LOSS_CHOICES and simgrasp.losses.LOSSES.
 LossName = Literal["baseline", "robust", "robust-paper", "robust-hard", "robust-teacher", "fixmatch", "sce", "gce",
                    "ls"]
-ScoreSource = Literal["hybrid", "physical", "analytic"]
 
 
 @dataclass(frozen=True)
@@ -41,16 +62,11 @@ class TrainInputs:
 class TrainStageConfig:
     """Settings of a training run (the fields of `simgrasp.train.TrainConfig` a user sets)."""
 
-    loss: LossName = "baseline"
-    ("baseline = cross entropy with missing labels masked; robust = the paper's L_m / L_n in the measured "
-     "default variant (robust-hard); robust-paper / robust-hard / robust-teacher by name")
-    loss_param: Annotated[tuple[str, ...], UseAppendAction] = ()
-    ("a parameter of the loss as NAME=VALUE, repeatable (robust-*: gamma, xi, lambda1, lambda2, alpha1, "
-     "alpha2; with --loss robust also target=paper|hard|teacher); checked against the loss at once")
-    noisy_delta: float | None = None
-    """robust loss: apply L_n with this delta to the angle/score/width heads (noisy labels)"""
-    net: Annotated[Literal["cpu", "cpu-small", "graspnet"], arg(aliases=("--config",))] = "cpu"
-    """network configuration (cpu; cpu-small: 2048 points, docs/benchmarks.md; graspnet); also --config"""
+    loss: LossArg = field(default_factory=Baseline)
+    ("the loss, a subcommand with its own flags (default baseline: cross entropy with missing labels "
+     "masked; robust: the paper's L_m / L_n in the measured default variant, robust-hard)")
+    net: Literal["cpu", "cpu-small", "graspnet"] = "cpu"
+    """network configuration (cpu; cpu-small: 2048 points, docs/benchmarks.md; graspnet)"""
     epochs: int | None = None
     """epochs (default 18, graspnet-baseline's; lr decay steps scale with it, see --lr-schedule)"""
     lr_schedule: Literal["graspnet", "late"] = "graspnet"
@@ -88,20 +104,10 @@ class TrainStageConfig:
     point_subsets: int = 0
     ("K >= 1: each sample cycles over K fixed point subsets, so its neighbour plan is cached (default 0: a "
      "fresh subset every epoch)")
-
-    def loss_params(self) -> tuple[tuple[str, Any], ...]:
-        """`loss_param` as sorted (name, value) pairs; values JSON-decoded (0.9, "hard")."""
-        out = []
-        for text in self.loss_param:
-            name, sep, raw = text.partition("=")
-            if not sep or not name.strip():
-                raise InputError(f"--loss-param {text!r}: use NAME=VALUE, e.g. gamma=0.9 or target=hard")
-            try:
-                value: Any = json.loads(raw)
-            except json.JSONDecodeError:
-                value = raw
-            out.append((name.strip(), value))
-        return tuple(sorted(out))
+    resume: bool = False
+    """continue RUN from its last completed epoch"""
+    no_progress: bool = False
+    """no progress bar"""
 
     def train_config(self, corruption: str | None = None) -> TrainConfig:
         """The `TrainConfig` of this run (its checks: loss name and parameters, ranges); imports torch."""
@@ -110,7 +116,8 @@ class TrainStageConfig:
 
         optional: dict[str, Any] = {k: v for k, v in (("score", self.score), ("supervision", self.supervision))
                                     if v is not None}
-        cfg = TrainConfig(net=self.net, loss=self.loss, loss_params=self.loss_params(), noisy_delta=self.noisy_delta,
+        loss = self.resolved_loss()
+        cfg = TrainConfig(net=self.net, loss=loss.requested, loss_params=loss.params, noisy_delta=loss.delta,
                           batch_size=self.batch_size, lr=self.lr, seed=self.seed, corruption=corruption,
                           augment=self.augment, assign_radius=self.assign_radius, threads=choose_threads(self.threads),
                           loader_workers=DEFAULT_LOADER_WORKERS if self.loader_workers is None else self.loader_workers,
@@ -120,16 +127,19 @@ class TrainStageConfig:
         # Set after scaling, so that the check against the run's epochs sees the final count.
         return cfg.replace(dense_crop_epochs=self.dense_crop_epochs, dense_crop_nsample=self.dense_crop_nsample)
 
-    def check(self) -> None:
-        """The loss and its parameters checked at once, without torch (`simgrasp.core.loss_spec`); the rest
-        when the stage builds its TrainConfig, still before any data is read."""
+    def resolved_loss(self) -> ResolvedLoss:
+        """The loss with every parameter (`LossChoice.resolve`); a ConfigError names a bad value."""
         from simgrasp.core.errors import ConfigError
-        from simgrasp.core.loss_spec import resolve_loss
 
         try:
-            resolve_loss(self.loss, dict(self.loss_params()), self.noisy_delta)
+            return self.loss.resolve()
         except InputError as exc:
             raise ConfigError(f"TrainConfig: {exc}") from None
+
+    def check(self) -> None:
+        """The loss and its parameters checked at once, without torch (`simgrasp.losses.spec`); the rest
+        when the stage builds its TrainConfig, still before any data is read."""
+        self.resolved_loss()
 
 
 @dataclass(frozen=True)
@@ -148,14 +158,13 @@ class TrainReport(StageReport):
     time_s: float = field(default=0.0, compare=False)
 
 
-def run_train(config: TrainStageConfig, inputs: TrainInputs, out: Path, *, resume: bool = False,
-              progress: bool = True) -> TrainReport:
-    """Train into run directory `out` (`resume`: continue it from its last completed epoch)."""
+def run_train(config: TrainStageConfig, inputs: TrainInputs, out: Path) -> TrainReport:
+    """Train into run directory `out` (`config.resume`: continue it from its last completed epoch)."""
     t0 = time.perf_counter()
     cfg = config.train_config(inputs.corruption)
     from simgrasp.train import train
 
-    summary = train(inputs.dataset, cfg, out, resume=resume, progress=progress)
+    summary = train(inputs.dataset, cfg, out, resume=config.resume, progress=not config.no_progress)
     last = summary["last"] or {}
     return TrainReport(run=str(summary["run"]), epochs=int(summary["epochs"]), steps=int(summary["steps"]),
                        loss=dict(cfg.loss_record), score=cfg.score, supervision=cfg.supervision,

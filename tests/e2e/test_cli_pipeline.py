@@ -43,11 +43,11 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     stats = json.loads(_run("stats", str(data), "--json", "-", "--no-targets", cwd=tmp_path).stdout)
     assert stats, "stats printed an empty report"
 
-    _run("corrupt", str(data), "--name", "miss50", "--missing", "0.5", "--seed", "0", cwd=tmp_path)
+    _run("corrupt", str(data), "--name", "miss50", "missing", "--kappa", "0.5", "--seed", "0", cwd=tmp_path)
     assert (data / "corruptions" / "miss50").is_dir()
 
     run = tmp_path / "runs" / "robust"
-    _run("train", str(data), "--corruption", "miss50", "--loss", "robust", "--config", "cpu-small", "--epochs",
+    _run("train", str(data), "--corruption", "miss50", "robust", "--net", "cpu-small", "--epochs",
          "1", "--out", str(run), "--no-progress", cwd=tmp_path)
     assert (run / "checkpoint.pt").is_file()
 

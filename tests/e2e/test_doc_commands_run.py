@@ -117,11 +117,11 @@ class Sandbox:
 
     def overlay(self, dataset: str, name: str) -> None:
         if not (self.root / dataset / "corruptions" / name).is_dir():
-            self.run(["corrupt", dataset, "--name", name, "--missing", "0.5", "--seed", "0"])
+            self.run(["corrupt", dataset, "--name", name, "missing", "--kappa", "0.5", "--seed", "0"])
 
     def trained(self, path: str, dataset: str) -> None:
         if not (self.root / path / "checkpoint.pt").is_file():
-            self.run(["train", dataset, "--config", "cpu-small", "--epochs", "1", "--out", path, "--no-progress"])
+            self.run(["train", dataset, "--net", "cpu-small", "--epochs", "1", "--out", path, "--no-progress"])
 
     def grasp_folder(self, path: str, dataset: str) -> None:
         """A planner's grasp folder (GRASPS/scene_XXXXX/VVVV.npy) for scene 0, view 0."""
@@ -246,7 +246,7 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
     for where, no, argv in rows:
         box.where = f"{where}:{no}"
         try:
-            if argv[-1] == "--help" or "--list-methods" in argv or "--list-models" in argv or argv[:2] == [
+            if argv[-1] == "--help" or "--list-methods" in argv or argv[:2] == [
                     "assets", "list"]:
                 box.run(argv)
             else:

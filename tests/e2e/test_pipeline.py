@@ -16,10 +16,9 @@ import math
 import numpy as np
 import pytest
 import torch
-from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
+from dataset_helpers import corrupt, generate_tiny_dataset, tiny_scene_toml
 
 from simgrasp.core.vocabulary import FAIL, SUCCESS
-from simgrasp.corrupt import corrupt_dataset
 from simgrasp.evaluate import EvalConfig
 from simgrasp.evaluate.report import write_outputs
 from simgrasp.evaluate.runner import evaluate_dataset
@@ -57,7 +56,7 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
     assert (outcomes == SUCCESS).any() and (outcomes == FAIL).any(), np.bincount(outcomes)
 
     # corrupt: the overlay hides about half of the (grasp point, view) units of every scene
-    cmeta = corrupt_dataset(root, "missing-0.5", "missing", {"kappa": KAPPA}, seed=0, score_source="analytic")
+    cmeta = corrupt(root, "missing-0.5", "missing", {"kappa": KAPPA}, seed=0, score="analytic")
     assert list_overlays(root) == ["missing-0.5"] and cmeta["ratios"]["kappa_check"]["ok"]
     hidden = np.concatenate([unit_masks(root, sid, "missing-0.5").hidden.reshape(-1) for sid in range(N_SCENES)])
     assert hidden.size > 1000 and abs(hidden.mean() - KAPPA) < 0.02, hidden.mean()

@@ -76,7 +76,8 @@ def unmount(where: Path) -> None:
 
 def prepare(tmp: Path) -> dict[str, str]:
     """Build every input of CASES under `tmp`; returns the placeholders CASES use."""
-    from simgrasp.corrupt.dataset import corrupt_dataset
+    from dataset_helpers import corrupt
+
     from simgrasp.data.synthetic import write_synthetic_dataset
 
     tmp = Path(tmp)
@@ -87,7 +88,7 @@ def prepare(tmp: Path) -> dict[str, str]:
     r = run_cli("scenes", "--config", cfg, "--count", "1", "--out", scenes, "--no-progress")
     assert r.returncode == 0, r.stderr[-3000:]
     synth = write_synthetic_dataset(tmp / "synth", n_scenes=2, n_views=2, grasp_points=40)
-    corrupt_dataset(synth, "missing-0.5", "missing", {"kappa": 0.5}, seed=0)
+    corrupt(synth, "missing-0.5", "missing", {"kappa": 0.5}, seed=0)
     only_scenes = tmp / "only-scenes"
     shutil.copytree(scenes, only_scenes)
     s0 = "scenes/scene_00000"
@@ -160,7 +161,7 @@ TRUST_CASES: tuple[Case, ...] = (
     Case("render: edited scene.json", ("render", "{edited_scene}", "--scene", "0", "--out", "{tmp}/e.png"),
          ("scene.json", "differs")),
     Case("stats: garbage labels.json", ("stats", "{garbage_labels}"), ("labels.json", "damaged", "simgrasp label")),
-    Case("train: garbage labels.json", ("train", "{garbage_labels}", "--loss", "baseline", "--out", "{tmp}/g1"),
+    Case("train: garbage labels.json", ("train", "{garbage_labels}", "baseline", "--out", "{tmp}/g1"),
          ("labels.json", "damaged")),
     Case("scenes: --config-file not UTF-8", ("scenes", "--config", "{cfg}", "--config-file", "{binary}",
                                             "--out", "{tmp}/c1"), ("binary.toml", "UTF-8")),
@@ -178,13 +179,13 @@ TRUST_CASES: tuple[Case, ...] = (
                                            "1000", "--out", "{tmp}/c7"), ("n_objects", "64")),
     Case("scenes: --workers 100000", ("scenes", "--config", "{cfg}", "--count", "1", "--workers", "100000",
                                       "--out", "{tmp}/c8"), ("--workers",)),
-    Case("train: --lr inf", ("train", "{synth}", "--loss", "baseline", "--lr", "inf", "--out", "{tmp}/c9"),
+    Case("train: --lr inf", ("train", "{synth}", "baseline", "--lr", "inf", "--out", "{tmp}/c9"),
          ("--lr", "finite")),
-    Case("train: --lr nan", ("train", "{synth}", "--loss", "baseline", "--lr", "nan", "--out", "{tmp}/c10"),
+    Case("train: --lr nan", ("train", "{synth}", "baseline", "--lr", "nan", "--out", "{tmp}/c10"),
          ("--lr", "finite")),
-    Case("train: --loss-param gamma=nan", ("train", "{synth}", "--loss", "robust", "--loss-param", "gamma=nan",
+    Case("train: robust --gamma nan", ("train", "{synth}", "robust", "--gamma", "nan",
                                            "--out", "{tmp}/c11"), ("gamma", "finite")),
-    Case("train: --epochs 1e12", ("train", "{synth}", "--loss", "baseline", "--epochs", "1000000000000",
+    Case("train: --epochs 1e12", ("train", "{synth}", "baseline", "--epochs", "1000000000000",
                                   "--out", "{tmp}/c12"), ("epochs", "100000")),
     Case("label: --threads 0", ("label", "{scenes}", "--physics-budget", "0", "--threads", "0"), ("--threads",)),
     Case("evaluate: --views ''", ("evaluate", "{scenes}", "--planner", "random", "--views", "", "--out",
@@ -232,20 +233,19 @@ CASES: tuple[Case, ...] = (
          ("scene 99",)),
     Case("trial: --index out of range", (*_T, "{g_ok}", "--index", "7"), ("--index 7",)),
     # train arguments: refused before any data is read
-    Case("train: unknown loss parameter", ("train", "{synth}", "--loss", "robust", "--loss-param", "bogus=1",
-                                           "--out", "{tmp}/r1"), ("bogus", "has no parameter")),
-    Case("train: non-numeric loss parameter", ("train", "{synth}", "--loss", "robust", "--loss-param",
-                                               "gamma=abc",
-                                               "--out", "{tmp}/r2"), ("gamma", "number")),
-    Case("train: malformed --loss-param", ("train", "{synth}", "--loss", "robust", "--loss-param", "gamma",
-                                           "--out", "{tmp}/r3"), ("NAME=VALUE",)),
-    Case("train: missing dataset", ("train", "{missing}", "--loss", "baseline", "--out", "{tmp}/r4"),
+    Case("train: unknown loss parameter", ("train", "{synth}", "robust", "--bogus", "1",
+                                           "--out", "{tmp}/r1"), ("--bogus",)),
+    Case("train: non-numeric loss parameter", ("train", "{synth}", "robust", "--gamma", "abc",
+                                               "--out", "{tmp}/r2"), ("--gamma", "float")),
+    Case("train: loss parameter without a value", ("train", "{synth}", "robust", "--out", "{tmp}/r3", "--gamma"),
+         ("--gamma",)),
+    Case("train: missing dataset", ("train", "{missing}", "baseline", "--out", "{tmp}/r4"),
          ("does not exist",)),
-    Case("train: unknown overlay", ("train", "{synth}", "--loss", "baseline", "--corruption", "nope",
+    Case("train: unknown overlay", ("train", "{synth}", "baseline", "--corruption", "nope",
                                     "--out", "{tmp}/r5"), ("nope",)),
     # "does not exist" against "has no labels"
     Case("stats: missing folder", ("stats", "{missing}"), ("does not exist",)),
-    Case("corrupt: missing folder", ("corrupt", "{missing}", "--name", "m", "--missing", "0.5"),
+    Case("corrupt: missing folder", ("corrupt", "{missing}", "--name", "m", "missing", "--kappa", "0.5"),
          ("does not exist",)),
     Case("export: missing folder", ("export", "{missing}", "--scene", "0", "--grasps", "{tmp}/e.npy"),
          ("does not exist",)),
@@ -264,7 +264,7 @@ CASES: tuple[Case, ...] = (
                                  "--out", "{tmp}/s3"), ("--workers",)),
     Case("scenes: missing config file", ("scenes", "--config", "{tmp}/none.toml", "--count", "1",
                                         "--out", "{tmp}/s4"), ("none.toml",)),
-    Case("corrupt: kappa out of range", ("corrupt", "{synth}", "--name", "bad", "--missing", "2.0"),
+    Case("corrupt: kappa out of range", ("corrupt", "{synth}", "--name", "bad", "missing", "--kappa", "2.0"),
          ("kappa",)),
     Case("render: bad --size", ("render", "{scenes}", "--scene", "0", "--size", "big",
                                 "--out", "{tmp}/r.png"),
@@ -277,24 +277,24 @@ CASES: tuple[Case, ...] = (
          ("is a file",)),
     Case("scenes: --out is a file", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{a_file}"),
          ("is a file",)),
-    Case("train: --out is a file", ("train", "{synth}", "--loss", "baseline", "--out", "{a_file}"),
+    Case("train: --out is a file", ("train", "{synth}", "baseline", "--out", "{a_file}"),
          ("is a file",)),
     Case("label: dataset moved away from its library", ("label", "{moved}", "--physics-budget", "0"),
          ("--library",)),
     # damaged files: named, with the command that rewrites them
-    Case("train: truncated clouds.npz", ("train", "{trunc_clouds}", "--loss", "baseline", "--epochs", "1",
+    Case("train: truncated clouds.npz", ("train", "{trunc_clouds}", "baseline", "--epochs", "1",
                                          "--out", "{tmp}/d1", "--no-progress"),
          ("clouds.npz", "damaged", "rerun")),
-    Case("train: truncated views.npz", ("train", "{trunc_views}", "--loss", "baseline", "--epochs", "1",
+    Case("train: truncated views.npz", ("train", "{trunc_views}", "baseline", "--epochs", "1",
                                         "--out", "{tmp}/d2", "--no-progress"), ("views.npz", "damaged")),
-    Case("train: truncated labels.npz", ("train", "{trunc_labels}", "--loss", "baseline", "--epochs", "1",
+    Case("train: truncated labels.npz", ("train", "{trunc_labels}", "baseline", "--epochs", "1",
                                          "--out", "{tmp}/d3", "--no-progress"),
          ("labels.npz", "simgrasp label")),
-    Case("train: truncated overlay", ("train", "{trunc_overlay}", "--loss", "baseline", "--epochs", "1",
+    Case("train: truncated overlay", ("train", "{trunc_overlay}", "baseline", "--epochs", "1",
                                       "--corruption", "missing-0.5", "--out", "{tmp}/d4", "--no-progress"),
          ("scene_00000.npz", "simgrasp corrupt")),
     Case("stats: truncated labels.npz", ("stats", "{trunc_labels}"), ("labels.npz", "damaged")),
-    Case("corrupt: truncated labels.npz", ("corrupt", "{trunc_labels}", "--name", "m2", "--missing", "0.5"),
+    Case("corrupt: truncated labels.npz", ("corrupt", "{trunc_labels}", "--name", "m2", "missing", "--kappa", "0.5"),
          ("labels.npz", "damaged")),
     Case("export: truncated labels.npz", ("export", "{trunc_labels}", "--scene", "0",
                                           "--grasps", "{tmp}/e2.npy"),
@@ -302,7 +302,7 @@ CASES: tuple[Case, ...] = (
     Case("export --ply: truncated clouds.npz", ("export", "{trunc_clouds}", "--scene", "0", "--grasps",
                                                 "{tmp}/e3.npy", "--ply", "{tmp}/e3.ply"),
          ("clouds.npz", "damaged")),
-    Case("train: truncated meta.json", ("train", "{trunc_meta}", "--loss", "baseline", "--out", "{tmp}/d5"),
+    Case("train: truncated meta.json", ("train", "{trunc_meta}", "baseline", "--out", "{tmp}/d5"),
          ("meta.json", "damaged")),
     Case("stats: truncated labels_meta.json", ("stats", "{trunc_lmeta}"), ("labels_meta.json", "damaged")),
     Case("evaluate: checkpoint with a pickled payload", ("evaluate", "{scenes}", "--planner", "{evil}",
@@ -324,11 +324,11 @@ CASES: tuple[Case, ...] = (
          ("Read-only",), needs="ro"),
     Case("scenes: read-only --out", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{ro}/ds"),
          ("Read-only",), needs="ro"),
-    Case("train: read-only --out", ("train", "{synth}", "--loss", "baseline", "--out", "{ro}/run"),
+    Case("train: read-only --out", ("train", "{synth}", "baseline", "--out", "{ro}/run"),
          ("Read-only",), needs="ro"),
     Case("evaluate: read-only --out", ("evaluate", "{scenes}", "--planner", "random", "--out", "{ro}/ev"),
          ("Read-only",), needs="ro"),
-    Case("corrupt: read-only dataset", ("corrupt", "{ro}", "--name", "m", "--missing", "0.5"),
+    Case("corrupt: read-only dataset", ("corrupt", "{ro}", "--name", "m", "missing", "--kappa", "0.5"),
          ("{ro}",), needs="ro"),
     Case("stats: read-only --json", ("stats", "{synth}", "--json", "{ro}/q.json"),
          ("Read-only",), needs="ro"),
@@ -336,7 +336,7 @@ CASES: tuple[Case, ...] = (
          ("Read-only",), needs="ro"),
     Case("scenes: full disk", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{full}/ds"),
          ("No space left",), needs="full"),
-    Case("train: full disk", ("train", "{synth}", "--loss", "baseline", "--out", "{full}/run"),
+    Case("train: full disk", ("train", "{synth}", "baseline", "--out", "{full}/run"),
          ("No space left",), needs="full"),
     Case("render: full disk", ("render", "{scenes}", "--scene", "0", "--out", "{full}/x.png"),
          ("No space left",), needs="full"),

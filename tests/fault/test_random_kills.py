@@ -61,7 +61,7 @@ def test_corrupt_random_kills(tmp_path):
 
     root = write_synthetic_dataset(tmp_path / "ds", n_scenes=3, n_views=1, grasp_points=60)
     ref = write_synthetic_dataset(tmp_path / "ref", n_scenes=3, n_views=1, grasp_points=60)
-    args = ("corrupt", "--name", "noisy", "--noisy", "0.5", "--factor", "0.5", "--force")
+    args = ("corrupt", "--name", "noisy", "noisy", "--kappa", "0.5", "--factor", "0.5", "--force")
     assert run_cli(args[0], ref, *args[1:]).returncode == 0
     rec = kill_randomly(cli_argv(args[0], root, *args[1:]), np.random.default_rng(3), max_delay=3.0, kills=6)
     assert rec.kills >= 2

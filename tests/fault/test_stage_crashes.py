@@ -150,7 +150,7 @@ def test_corrupt_force_killed_keeps_an_overlay(tmp_path, point):
     root = write_synthetic_dataset(tmp_path / "ds", n_scenes=2, n_views=1, grasp_points=30)
     from simgrasp.cli import main
 
-    base = ("corrupt", str(root), "--name", "m", "--missing")
+    base = ("corrupt", str(root), "--name", "m", "missing", "--kappa")
     assert main([*base, "0.3"]) == 0
     extra = {"SIMGRASP_NO_RENAME_EXCHANGE": "1"} if point == "replace:moved-aside" else None
     r = run_cli(*base, "0.6", "--force", crash=point, extra_env=extra)

@@ -15,12 +15,10 @@ import pytest
 
 @pytest.fixture(scope="session")
 def gn_dataset(small_library_dir, tmp_path_factory) -> Path:
-    from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
-
-    from simgrasp.corrupt import corrupt_dataset
+    from dataset_helpers import corrupt, generate_tiny_dataset, tiny_scene_toml
 
     root = generate_tiny_dataset(tmp_path_factory.mktemp("gn_ds"), small_library_dir,
                                  tiny_scene_toml(split="seen", unique_objects=True), count=2, seed=5, n_points=24,
                                  n_views=32, physics_budget=4)
-    corrupt_dataset(root, "missing-0.5", "missing", {"kappa": 0.5}, seed=0, score_source="analytic")
+    corrupt(root, "missing-0.5", "missing", {"kappa": 0.5}, seed=0, score="analytic")
     return root

@@ -40,8 +40,8 @@ def test_documented_command_line_parses(where, no, argv, inline):
 
 def test_a_documented_line_with_a_wrong_flag_fails():
     """The check above can fail: a renamed flag in a documented line is caught."""
-    argv = command_argv("    simgrasp train data/gen --loss robust --out runs/r --no-augmentation   # comment")
-    assert argv == ["train", "data/gen", "--loss", "robust", "--out", "runs/r", "--no-augmentation"]
+    argv = command_argv("    simgrasp train data/gen --out runs/r robust --no-augmentation   # comment")
+    assert argv == ["train", "data/gen", "--out", "runs/r", "robust", "--no-augmentation"]
     found = find_command(argv)
     assert not isinstance(found, str)
     with pytest.raises(UsageError, match="no-augmentation"):

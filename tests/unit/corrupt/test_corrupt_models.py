@@ -7,13 +7,13 @@ import json
 
 import numpy as np
 import pytest
+from dataset_helpers import corrupt
 
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.corrupt import (
     MODELS,
     CleanLabels,
     apply_model,
-    corrupt_dataset,
     corruption_stats,
     observed_labels,
 )
@@ -152,7 +152,7 @@ def test_gaussian(labelled_dataset_master):
 
 def test_analytic_as_truth_on_disk(labelled_dataset):
     root = labelled_dataset
-    meta = corrupt_dataset(root, "aat", "analytic-as-truth", {}, seed=0)
+    meta = corrupt(root, "aat", "analytic-as-truth", {}, seed=0)
     assert meta["config"]["score_source"] == "physical"
     diff = total = 0
     for sid in labeled_scene_ids(root):
@@ -166,7 +166,7 @@ def test_analytic_as_truth_on_disk(labelled_dataset):
         total += int(v.sum())
     assert total > 0 and meta["ratios"]["changed_of_verified"] == pytest.approx(diff / total, abs=1e-9)
     with pytest.raises(InputError, match="score source 'physical'"):
-        corrupt_dataset(root, "aat2", "analytic-as-truth", {}, score_source="analytic")
+        corrupt(root, "aat2", "analytic-as-truth", {}, score="analytic")
 
 
 @pytest.mark.parametrize("model,params,match", [
@@ -183,7 +183,7 @@ def test_analytic_as_truth_on_disk(labelled_dataset):
 ])
 def test_bad_parameters(labelled_dataset_master, model, params, match):
     with pytest.raises(InputError, match=match):
-        corrupt_dataset(labelled_dataset_master, "bad", model, params)
+        corrupt(labelled_dataset_master, "bad", model, params)
     assert not (labelled_dataset_master / "corruptions" / "bad").exists()
 
 
@@ -191,10 +191,10 @@ def test_bad_names_existing_overlays_and_stale_labels(labelled_dataset):
     root = labelled_dataset
     for bad in ("", "../x", "a/b", "x.tmp-1"):
         with pytest.raises(InputError, match="overlay name"):
-            corrupt_dataset(root, bad, "missing", {"kappa": 0.5})
-    corrupt_dataset(root, "m", "missing", {"kappa": 0.5})
+            corrupt(root, bad, "missing", {"kappa": 0.5})  # a name that is no single path component
+    corrupt(root, "m", "missing", {"kappa": 0.5})
     with pytest.raises(DatasetError, match="already exists"):
-        corrupt_dataset(root, "m", "missing", {"kappa": 0.6})
+        corrupt(root, "m", "missing", {"kappa": 0.6})
     with pytest.raises(DatasetError, match="no corruption overlay 'zzz'"):
         unit_masks(root, 0, "zzz")
     with pytest.raises(DatasetError, match="read it with `unit_masks`"):
@@ -207,7 +207,8 @@ def test_bad_names_existing_overlays_and_stale_labels(labelled_dataset):
         arrays = {k: z[k] for k in z.files}
     arrays["width"] = arrays["width"] * 1.01
     np.savez_compressed(p, **arrays)
-    with pytest.raises(DatasetError, match=r"changed after overlay 'm'.*simgrasp corrupt .* --name m --missing 0.5"):
+    rerun = r"simgrasp corrupt .* --name m missing --kappa 0.5"
+    with pytest.raises(DatasetError, match=r"changed after overlay 'm'.*" + rerun):
         unit_masks(root, 0, "m")
 
 
@@ -226,12 +227,12 @@ def test_old_overlays_are_refused_with_the_rerun_command(labelled_dataset, capsy
     from simgrasp.data import DatasetLabels
 
     root = labelled_dataset
-    corrupt_dataset(root, "old-m", "missing", {"kappa": 0.5}, seed=4)
+    corrupt(root, "old-m", "missing", {"kappa": 0.5}, seed=4)
     _make_old(root, "old-m", "missing", {"kappa": 0.5, "selection": "exact"})
-    corrupt_dataset(root, "old-n", "noisy", {"kappa": 0.5, "factor": 0.6})
+    corrupt(root, "old-n", "noisy", {"kappa": 0.5, "factor": 0.6})
     _make_old(root, "old-n", "noisy", {"kappa": 0.5, "factor": 0.6, "selection": "exact"})
-    want_m = f"simgrasp corrupt {root} --name old-m --missing 0.5 --seed 4 --force"
-    want_n = f"simgrasp corrupt {root} --name old-n --noisy 0.5 --factor 0.6 --force"
+    want_m = f"simgrasp corrupt {root} --name old-m missing --kappa 0.5 --seed 4 --force"
+    want_n = f"simgrasp corrupt {root} --name old-n noisy --kappa 0.5 --factor 0.6 --force"
     for name, want in (("old-m", want_m), ("old-n", want_n)):
         for read in (lambda n: unit_masks(root, 0, n), lambda n: observed_labels(root, 0, n),
                      lambda n: corruption_stats(root, n), lambda n: DatasetLabels(root, corruption=n)):
@@ -241,7 +242,7 @@ def test_old_overlays_are_refused_with_the_rerun_command(labelled_dataset, capsy
     assert main(["stats", str(root), "--corruption", "old-m", "--no-targets"]) == 2
     got = capsys.readouterr()
     assert want_m in got.err and got.out == ""  # refused before any figure is printed
-    assert main(["train", str(root), "--corruption", "old-n", "--loss", "baseline", "--out", str(tmp_path / "r"),
+    assert main(["train", str(root), "--corruption", "old-n", "baseline", "--out", str(tmp_path / "r"),
                  "--epochs", "1", "--no-progress"]) == 2
     assert want_n in capsys.readouterr().err
     # The named rerun command works and the overlay reads again.
@@ -253,8 +254,8 @@ def test_stats_match_meta_and_cli(labelled_dataset, capsys):
     from simgrasp.cli import main
 
     root = labelled_dataset
-    assert main(["corrupt", str(root), "--name", "n", "--model", "noisy-cells", "--param", "kappa=0.6",
-                 "--param", "factor=0.5", "--seed", "9"]) == 0
+    assert main(["corrupt", str(root), "--name", "n", "noisy-cells", "--kappa", "0.6",
+                 "--factor", "0.5", "--seed", "9"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["model"] == "noisy-cells" and out["params"] == {"kappa": 0.6, "factor": 0.5, "selection": "exact"}
     st = corruption_stats(root, "n")
@@ -267,21 +268,22 @@ def test_stats_match_meta_and_cli(labelled_dataset, capsys):
     assert st["ratios"]["width"]["mean_abs_change"] > 0 and st["ratios"]["score"]["changed"] == 0
     assert [r["field"] for r in st["rows"]] == ["all", "angle", "width", "score", "center"]
     st_n_changed = st["ratios"]["changed"]
-    assert main(["corrupt", str(root), "--name", "g", "--model", "gaussian", "--param", "sigma_center=0.002",
-                 "--param", "kappa=0.5"]) == 0
+    assert main(["corrupt", str(root), "--name", "g", "gaussian", "--sigma-center", "0.002",
+                 "--kappa", "0.5"]) == 0
     capsys.readouterr()
     st = corruption_stats(root, "g")
     assert st["ratios"]["center"]["changed"] == pytest.approx(0.5, abs=0.01)
     assert st["ratios"]["center"]["mean_abs_change_changed"] == pytest.approx(0.002 * np.sqrt(8 / np.pi), rel=0.1)
     # Errors: exit code 2 with a message naming the parameter.
-    assert main(["corrupt", str(root), "--name", "x", "--missing", "2"]) == 2
-    assert "'kappa' = '2' is outside the allowed range [0, 1]" in capsys.readouterr().err
-    assert main(["corrupt", str(root), "--name", "x", "--noisy", "0.5"]) == 2
-    assert "--factor" in capsys.readouterr().err
-    assert main(["corrupt", str(root), "--name", "x", "--model", "missing", "--param", "kappa"]) == 2
-    assert main(["corrupt", "--list-models"]) == 0
+    assert main(["corrupt", str(root), "--name", "x", "missing", "--kappa", "2"]) == 2
+    assert "'kappa' = 2.0 is outside the allowed range [0, 1]" in capsys.readouterr().err
+    assert main(["corrupt", str(root), "--name", "x", "noisy", "--factor", "1.5"]) == 2
+    assert "'factor' = 1.5" in capsys.readouterr().err
+    assert main(["corrupt", str(root), "--name", "x", "missing", "--kappa"]) == 2
+    capsys.readouterr()
+    assert main(["corrupt", "--help"]) == 0  # the models are its subcommands
     listing = capsys.readouterr().out
-    assert "missing-visibility" in listing and "missing-valid" in listing and "per (point, view) unit" in listing
+    assert "missing-visibility" in listing and "missing-valid" in listing
     assert main(["stats", str(root), "--corruption", "n"]) == 0
     text = capsys.readouterr().out
     assert "corruption overlay 'n'" in text and "fraction missing" in text and "width" in text
@@ -294,6 +296,6 @@ def test_scenes_without_labels_are_reported(labelled_dataset, caplog):
     root = labelled_dataset
     (root / "scenes" / "scene_00000" / "labels.npz").unlink()
     with caplog.at_level("WARNING"):
-        meta = corrupt_dataset(root, "m", "missing", {"kappa": 0.5})
+        meta = corrupt(root, "m", "missing", {"kappa": 0.5})
     assert meta["scenes_without_labels"] == [0] and list(meta["scenes"]) == ["1"]
     assert "no complete labels" in caplog.text

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from dataset_helpers import corrupt
 from scipy.stats import chi2_contingency
 
-from simgrasp.corrupt import corrupt_dataset, observed_labels
+from simgrasp.corrupt import observed_labels
 from simgrasp.corrupt.unit_stats import cell_scores
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
 from simgrasp.io.overlays import overlay_dir, read_overlay_meta, unit_masks
@@ -63,7 +64,7 @@ def test_missing_is_mcar_over_every_grasp(labelled_dataset, selection):
     root = labelled_dataset
     for kappa in (0.5, 0.7):
         name = f"m{kappa}-{selection}"
-        meta = corrupt_dataset(root, name, "missing", {"kappa": kappa, "selection": selection}, seed=11)
+        meta = corrupt(root, name, "missing", {"kappa": kappa, "selection": selection}, seed=11)
         r = meta["ratios"]
         assert meta["unit"] == "point-view" and r["units"] > 10000 and r["scaled"] == 0
         assert r["kappa_check"]["ok"] and abs(r["hidden"] - kappa) <= _tol(kappa, r["units"])
@@ -85,7 +86,7 @@ def test_the_invariants_have_power(labelled_dataset):
     """The same checks flag the MNAR model (hidden valid cells only: hidden grasps are far richer in
     positives than observed ones) and selections that depend on the object."""
     root = labelled_dataset
-    corrupt_dataset(root, "mv", "missing-valid", {"kappa": 0.5}, seed=1, score_source="analytic")
+    corrupt(root, "mv", "missing-valid", {"kappa": 0.5}, seed=1, score="analytic")
     hidden_pos = hidden = observed_pos = observed = 0
     for sid in labeled_scene_ids(root):
         o = observed_labels(root, sid, "mv")
@@ -98,7 +99,7 @@ def test_the_invariants_have_power(labelled_dataset):
         observed_pos += int((pos_cell.reshape(-1) & ~h).sum())
         observed += int((~h).sum())
     assert hidden_pos / hidden > 20 * observed_pos / observed  # MNAR: not the paper's MCAR
-    corrupt_dataset(root, "obj", "missing-object", {"kappa": 0.5}, seed=1)
+    corrupt(root, "obj", "missing-object", {"kappa": 0.5}, seed=1)
     hidden, obj, _, _ = _pooled_units(root, "obj")
     assert _independence_p(hidden, obj) < 1e-6
 
@@ -107,7 +108,7 @@ def test_noisy_scales_a_fraction_of_units_and_stores_no_score(labelled_dataset):
     root = labelled_dataset
     for kappa, eps in ((0.5, 0.5), (0.6, 0.6)):
         name = f"n{kappa}-{eps}"
-        meta = corrupt_dataset(root, name, "noisy", {"kappa": kappa, "factor": eps}, seed=5)
+        meta = corrupt(root, name, "noisy", {"kappa": kappa, "factor": eps}, seed=5)
         r = meta["ratios"]
         assert r["hidden"] == 0 and r["kappa_check"]["fraction"] == "scaled" and r["kappa_check"]["ok"]
         assert abs(r["scaled"] - kappa) <= _tol(kappa, r["units"])
@@ -129,11 +130,11 @@ def test_noisy_scales_a_fraction_of_units_and_stores_no_score(labelled_dataset):
 
 def test_same_seed_same_bytes_different_seed_different_mask(labelled_dataset):
     root = labelled_dataset
-    corrupt_dataset(root, "a", "missing", {"kappa": 0.5}, seed=3)
+    corrupt(root, "a", "missing", {"kappa": 0.5}, seed=3)
     first = _all_bytes(root, "corruptions/a")
-    corrupt_dataset(root, "a", "missing", {"kappa": 0.5}, seed=3, overwrite=True)
+    corrupt(root, "a", "missing", {"kappa": 0.5}, seed=3, force=True)
     assert _all_bytes(root, "corruptions/a") == first
-    corrupt_dataset(root, "b", "missing", {"kappa": 0.5}, seed=4)
+    corrupt(root, "b", "missing", {"kappa": 0.5}, seed=4)
     for sid in labeled_scene_ids(root):
         assert not np.array_equal(unit_masks(root, sid, "a").hidden, unit_masks(root, sid, "b").hidden)
     from simgrasp.core.rng import derive_seed
@@ -148,7 +149,7 @@ def test_same_seed_same_bytes_different_seed_different_mask(labelled_dataset):
 ])
 def test_kappa_zero_is_identity_for_unit_models(labelled_dataset, model, params):
     root = labelled_dataset
-    meta = corrupt_dataset(root, "id", model, params, seed=2)
+    meta = corrupt(root, "id", model, params, seed=2)
     assert meta["ratios"]["hidden"] == 0 and meta["ratios"]["scaled"] == 0
     for sid in labeled_scene_ids(root):
         m = unit_masks(root, sid, "id")
@@ -162,7 +163,7 @@ def test_kappa_zero_is_identity_for_unit_models(labelled_dataset, model, params)
 ])
 def test_kappa_zero_is_identity_for_row_models(labelled_dataset, model, params):
     root = labelled_dataset
-    meta = corrupt_dataset(root, "id", model, params, seed=2)
+    meta = corrupt(root, "id", model, params, seed=2)
     assert meta["ratios"]["missing"] == 0 and meta["ratios"]["changed"] == 0
     for sid in labeled_scene_ids(root):
         o = observed_labels(root, sid, "id")
@@ -179,6 +180,6 @@ def test_clean_labels_byte_identical(labelled_dataset):
     for i, (model, params) in enumerate([("missing", {"kappa": 0.6}), ("noisy", {"kappa": 0.5, "factor": 0.6}),
                                          ("gaussian", {"sigma_center": 0.005}), ("analytic-as-truth", {}),
                                          ("missing-visibility", {}), ("flip-symmetric", {"kappa": 0.3})]):
-        corrupt_dataset(root, f"c{i}", model, params, seed=i)
+        corrupt(root, f"c{i}", model, params, seed=i)
     assert _clean_bytes(root) == before
     assert sorted(p.name for p in (root / "corruptions").iterdir()) == [f"c{i}" for i in range(6)]

@@ -10,8 +10,8 @@ import json
 import numpy as np
 import pytest
 import torch
+from dataset_helpers import corrupt
 
-from simgrasp.corrupt import corrupt_dataset
 from simgrasp.data import DataConfig, DatasetLabels, GraspDataset, collate, label_view_index, seed_targets
 from simgrasp.data.grid import IGNORE, MISSING, SOURCE_PHYSICS, to_bin
 from simgrasp.data.invariants import target_invariants
@@ -33,8 +33,8 @@ def corrupted(labelled_dataset_master, tmp_path_factory):
 
     root = tmp_path_factory.mktemp("targets") / "ds"
     shutil.copytree(labelled_dataset_master, root)
-    corrupt_dataset(root, "m", "missing", {"kappa": 0.5}, seed=1)
-    corrupt_dataset(root, "n", "noisy", {"kappa": 0.5, "factor": 0.5}, seed=1)
+    corrupt(root, "m", "missing", {"kappa": 0.5}, seed=1)
+    corrupt(root, "n", "noisy", {"kappa": 0.5, "factor": 0.5}, seed=1)
     return root
 
 
@@ -147,8 +147,8 @@ def test_invariants_hold_in_the_other_scene_families(family, small_library_dir, 
 
     root = generate_tiny_dataset(tmp_path, small_library_dir, tiny_scene_toml(family, views=2), count=1, seed=5,
                                  n_points=32, n_views=32, physics_budget=16)
-    m = corrupt_dataset(root, "m", "missing", {"kappa": 0.5}, seed=2)["ratios"]
-    n = corrupt_dataset(root, "n", "noisy", {"kappa": 0.5, "factor": 0.5}, seed=2)["ratios"]
+    m = corrupt(root, "m", "missing", {"kappa": 0.5}, seed=2)["ratios"]
+    n = corrupt(root, "n", "noisy", {"kappa": 0.5, "factor": 0.5}, seed=2)["ratios"]
     assert m["kappa_check"]["ok"] and n["kappa_check"]["ok"]
     assert all(r["ok"] is not False for r in m["positive_rate"].values())
     inv = target_invariants(root, "m", net=TINY)

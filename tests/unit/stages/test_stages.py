@@ -9,7 +9,7 @@ import typing
 
 import pytest
 
-from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
+from simgrasp.stages.corrupt import MODEL_CHOICES, CorruptConfig, CorruptInputs, corruption_model, run_corrupt
 from simgrasp.stages.demo import DemoConfig
 from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
@@ -18,11 +18,34 @@ from simgrasp.stages.train import LossName
 
 
 def test_loss_names_are_the_registry_s():
-    from simgrasp.core.loss_spec import LOSS_NAMES, PARAM_DEFAULTS, ROBUST_VARIANTS
     from simgrasp.losses import LOSSES
+    from simgrasp.losses.spec import LOSS_CHOICES, LOSS_NAMES, PARAM_DEFAULTS, ROBUST_VARIANTS
 
-    assert set(typing.get_args(LossName)) == set(LOSSES) == set(LOSS_NAMES)
+    assert set(typing.get_args(LossName)) == set(LOSSES) == set(LOSS_NAMES) == set(LOSS_CHOICES)
     assert set(PARAM_DEFAULTS) == set(LOSSES) - {"robust"} and set(ROBUST_VARIANTS) < set(PARAM_DEFAULTS)
+
+
+def test_each_loss_choice_defaults_to_its_registered_parameters():
+    """A choice with no flags resolves to the record of its name with no parameters (the runs of before)."""
+    from simgrasp.losses.spec import LOSS_CHOICES, RobustPaper, loss_from_name, resolve_loss
+
+    for kind, cls in LOSS_CHOICES.items():
+        assert cls().resolve() == resolve_loss(kind), kind
+        assert loss_from_name(kind) == cls()
+    assert RobustPaper(gamma=0.9).resolve() == resolve_loss("robust-paper", {"gamma": 0.9})
+    assert loss_from_name("robust", {"target": "paper", "xi": 0.5}) == RobustPaper(xi=0.5)
+    with pytest.raises(Exception, match="no parameter 'gamma'"):
+        loss_from_name("gce", {"gamma": 0.9})
+
+
+def test_each_corruption_model_is_a_choice_with_its_spec_s_fields():
+    from simgrasp.corrupt.models import MODELS, resolve_params
+
+    assert set(MODEL_CHOICES) == set(MODELS)
+    for kind, cls in MODEL_CHOICES.items():
+        assert cls.kind == kind and cls().params() == resolve_params(kind)
+    with pytest.raises(Exception, match="unknown parameter 'factor'"):
+        corruption_model("missing", factor=0.5)
 
 
 def test_demo_trains_with_the_config_it_always_used():
@@ -72,10 +95,15 @@ def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, t
 
     root = tmp_path / "ds"
     shutil.copytree(synth_dataset, root)
-    rep = run_corrupt(CorruptConfig(missing="0.5", seed=3), CorruptInputs(root), "m")
+    rep = run_corrupt(CorruptConfig(corruption_model("missing", kappa=0.5), seed=3), CorruptInputs(root),
+                      root / "corruptions" / "m")
     meta = json.loads((root / "corruptions" / "m" / "meta.json").read_text())
     assert rep.model == "missing" and rep.params == meta["config"]["params"] == {"kappa": 0.5, "selection": "exact"}
     assert rep.ratios["hidden"] == meta["ratios"]["hidden"] and rep.scenes == len(meta["scenes"])
+    with pytest.raises(Exception, match="already exists"):
+        run_corrupt(CorruptConfig(corruption_model("missing")), CorruptInputs(root), root / "corruptions" / "m")
+    with pytest.raises(Exception, match="no overlay directory"):
+        run_corrupt(CorruptConfig(corruption_model("missing")), CorruptInputs(root), tmp_path / "m")
     st = run_stats(StatsConfig(no_targets=True), StatsInputs(root, corruption="m"), tmp_path / "q.json")
     written = json.loads((tmp_path / "q.json").read_text())
     assert written["corruption"]["model"] == "missing" and written["scenes"] == st.figures["scenes"] == 2

@@ -247,11 +247,11 @@ def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp
 def test_cli_trains_one_epoch(synth_dataset, tmp_path):
     from simgrasp.cli import main
 
-    rc = main(["train", str(synth_dataset), "--loss", "baseline", "--config", "cpu", "--out", str(tmp_path / "r"),
+    rc = main(["train", str(synth_dataset), "baseline", "--net", "cpu", "--out", str(tmp_path / "r"),
                "--epochs", "1", "--no-progress", "--corruption", "missing-0.5"])
     assert rc == 0
     assert (tmp_path / "r" / "checkpoint.pt").is_file() and (tmp_path / "r" / "summary.json").is_file()
-    assert main(["train", str(synth_dataset), "--loss", "baseline", "--out", str(tmp_path / "r")]) == 2
+    assert main(["train", str(synth_dataset), "baseline", "--out", str(tmp_path / "r")]) == 2
 
 
 @pytest.mark.slow
@@ -292,7 +292,7 @@ def test_cli_device_flag(synth_dataset, tmp_path):
 
     from simgrasp.cli import main
 
-    rc = main(["train", str(synth_dataset), "--loss", "robust-paper", "--config", "cpu", "--out", str(tmp_path / "r"),
+    rc = main(["train", str(synth_dataset), "robust-paper", "--net", "cpu", "--out", str(tmp_path / "r"),
                "--epochs", "1", "--no-progress", "--corruption", "missing-0.5", "--device", "auto"])
     assert rc == 0
     conf = json.loads((tmp_path / "r" / "config.json").read_text())["config"]
