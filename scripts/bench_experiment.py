@@ -52,7 +52,7 @@ def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
     """CPU and wall seconds per training step of `cell`'s run continued `epochs` more epochs (warm)."""
     from simgrasp.experiment.runner import _init_worker
     from simgrasp.experiment.stages import prepare_data
-    from simgrasp.train import train
+    from simgrasp.train import fit
 
     _init_worker()
     src = out / "cells" / cell
@@ -74,8 +74,8 @@ def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
         shutil.copytree(src / "run", run)
         (run / "summary.json").unlink(missing_ok=True)
         t0, c0 = time.perf_counter(), time.process_time()
-        s = train(data.train, more, run, resume=True, progress=False)
-        steps = s["steps"] - json.loads((src / "run" / "summary.json").read_text())["steps"]
+        s = fit(data.train, more, run, resume=True, progress=False)
+        steps = s.steps - json.loads((src / "run" / "summary.json").read_text())["steps"]
         figures.append(
             {
                 "steps": steps,

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import torch
 
-from simgrasp.train import TrainConfig, train
+from simgrasp.train import TrainConfig, fit
 
 
 def bench(dataset: Path, device: str, net: str, steps: int, warmup: int, batch: int, threads: int) -> dict:
@@ -36,11 +36,11 @@ def bench(dataset: Path, device: str, net: str, steps: int, warmup: int, batch: 
     cfg = TrainConfig(net=net, device=device, epochs=1000, batch_size=batch, threads=threads, augment=True,
                       bn_recalibrate_samples=0, lr_decay_steps=(), lr_decay_rates=())
     with tempfile.TemporaryDirectory() as tmp:
-        train(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=warmup)
+        fit(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=warmup)
         if device == "cuda":
             torch.cuda.synchronize()
         t0 = time.perf_counter()
-        train(dataset, cfg, Path(tmp) / "timed", progress=False, max_steps=steps)
+        fit(dataset, cfg, Path(tmp) / "timed", progress=False, max_steps=steps)
         if device == "cuda":
             torch.cuda.synchronize()
         wall = time.perf_counter() - t0

@@ -43,7 +43,7 @@ from scipy.stats import rankdata
 from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets
 from simgrasp.data.grid import SOURCE_PHYSICS
 from simgrasp.model.bins import decode_bins
-from simgrasp.train import TrainConfig, train
+from simgrasp.train import TrainConfig, fit
 
 STUDIES: dict[str, list[dict[str, Any]]] = {
     "supervision": [{"supervision": s} for s in ("all-cells", "graspnet", "best-angle")],
@@ -115,14 +115,14 @@ def run_one(train_ds: Path, val: GraspDataset, out: Path, spec: dict[str, Any], 
     base = {"net": "cpu", "loss": "baseline", "threads": 1, "seed": seed}
     cfg = TrainConfig(**{**base, **spec}).scaled_to(epochs, decay="late")
     t0 = time.perf_counter()
-    s = train(train_ds, cfg, out, progress=False)
+    s = fit(train_ds, cfg, out, progress=False)
     train_s = time.perf_counter() - t0
-    ev = evaluate(s["model"], val)
-    last = dict(s["last"] or {})
+    ev = evaluate(s.model, val)
+    last = dict(s.last or {})
     keep = {k: v for k, v in last.items() if k.startswith(("sup_", "lu_", "loss")) or k.endswith("acc")
             or "clean_acc" in k}
     return {"spec": spec, "loss_record": cfg.loss_record, "supervision": cfg.supervision, "score": cfg.score,
-            "steps": s["steps"], "train_s": round(train_s, 1), "eval": ev, "train_last_epoch": keep}
+            "steps": s.steps, "train_s": round(train_s, 1), "eval": ev, "train_last_epoch": keep}
 
 
 def main() -> None:

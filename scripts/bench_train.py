@@ -171,7 +171,7 @@ def bench_network(names: list[str], batch: int, steps: int, seed: int = 0) -> li
 
 # -- levers: real training epochs -------------------------------------------------------------------------------
 def lever_run(dataset: Path, lever: str, args: argparse.Namespace, tmp: Path) -> dict[str, Any]:
-    from simgrasp.train import TrainConfig, train
+    from simgrasp.train import TrainConfig, fit
 
     net = "cpu-small" if lever == "cpu-small" else "cpu"
     k = LEVERS.index(lever)
@@ -185,7 +185,7 @@ def lever_run(dataset: Path, lever: str, args: argparse.Namespace, tmp: Path) ->
     out = tmp / f"lever{k}"
     c0, t0 = cpu_now(), time.perf_counter()
     with fps, pb:
-        s = train(dataset, cfg, out, progress=False)
+        s = fit(dataset, cfg, out, progress=False)
     wall, cpu = time.perf_counter() - t0, cpu_now() - c0
     del s
     rows = _history(out)
@@ -239,14 +239,14 @@ def bench_threads(dataset: Path, args: argparse.Namespace) -> list[dict[str, Any
 
 def child_threads(dataset: str, threads: int, workers: int, steps: int, scenes: list[int]) -> None:
     """One fresh training process: steps/s of `steps` steps after a 2-step warm-up."""
-    from simgrasp.train import TrainConfig, train
+    from simgrasp.train import TrainConfig, fit
 
     cfg = TrainConfig(net="cpu", loss="baseline", score="analytic", threads=threads, loader_workers=workers,
                       scene_ids=tuple(scenes), bn_recalibrate_samples=0, epochs=1)
     with tempfile.TemporaryDirectory() as tmp:
-        train(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=2)
+        fit(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=2)
         t0, c0 = time.perf_counter(), cpu_now()
-        train(dataset, cfg, Path(tmp) / "run", progress=False, max_steps=steps)
+        fit(dataset, cfg, Path(tmp) / "run", progress=False, max_steps=steps)
         wall, cpu = time.perf_counter() - t0, cpu_now() - c0
     print(json.dumps({"threads": threads, "loader_workers": workers, "steps": steps, "steps_s": steps / wall,
                       "wall_s": wall, "cpu_s": cpu}))
@@ -257,7 +257,7 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
     from simgrasp.data import GraspDataset, collate, label_view_index, seed_targets
     from simgrasp.evaluate.config import EvalConfig
     from simgrasp.evaluate.runner import evaluate_dataset
-    from simgrasp.train import TrainConfig, data_config, train
+    from simgrasp.train import TrainConfig, data_config, fit
     from simgrasp.train.loss import graspnet_loss
     from simgrasp.train.planner import NetworkPlanner
 
@@ -277,7 +277,7 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
         cfg = cfg.scaled_to(max(1, -(-steps // per_epoch)), decay="late")
         out = tmp / f"learn-{net}-{k}"
         c0 = cpu_now()
-        train(dataset, cfg, out, progress=False)
+        fit(dataset, cfg, out, progress=False)
         cpu = cpu_now() - c0
         # Held-out loss: the same supervision for every variant, predicted views, no augmentation.
         model = build_model(cfg.net_config, seed=0)
@@ -309,7 +309,7 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
     planner's decoding before the recipe (widths x 1.0, one point subset, no cloud check, no view weight)."""
     from simgrasp.evaluate.config import EvalConfig
     from simgrasp.evaluate.runner import evaluate_dataset
-    from simgrasp.train import TrainConfig, train
+    from simgrasp.train import TrainConfig, fit
     from simgrasp.train.planner import NetworkPlanner
 
     rows = []
@@ -319,12 +319,12 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
                               supervision=sup, loader_workers=0, bn_momentum_init=0.01)
             out = tmp / f"ft-{sup}"
             c0 = cpu_now()
-            s = train(dataset, cfg, out, progress=False)
+            s = fit(dataset, cfg, out, progress=False)
             planner = NetworkPlanner(out, width_scale=1.0, passes=1, cloud_check=False, view_weight=False)
             doc = evaluate_dataset(args.val, planner, EvalConfig(modes=("analytic",), views=(0, 1), plots=False))
-            res = {"supervision": sup, "steps": s["steps"], "train_cpu_s": cpu_now() - c0,
-                   "AP": doc["aggregate"]["all"]["AP"], "loss": s["last"]["loss"],
-                   "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
+            res = {"supervision": sup, "steps": s.steps, "train_cpu_s": cpu_now() - c0,
+                   "AP": doc["aggregate"]["all"]["AP"], "loss": s.last["loss"],
+                   "angle_acc": s.last["angle_acc"], "score_acc": s.last["score_acc"]}
             rows.append(res)
             print(f"# supervision {sup}: {json.dumps(res)}", file=sys.stderr, flush=True)
     return rows
@@ -336,7 +336,7 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
     from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.model import get_config
-    from simgrasp.train import TrainConfig, train
+    from simgrasp.train import TrainConfig, fit
     from simgrasp.train.planner import NetworkPlanner
 
     rows = []
@@ -346,18 +346,18 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
                               lr_decay_steps=(), lr_decay_rates=(), loader_workers=0, bn_momentum_init=0.01)
             out = tmp / f"crop-{k}"
             c0, t0 = cpu_now(), time.perf_counter()
-            s = train(dataset, cfg, out, progress=False)
+            s = fit(dataset, cfg, out, progress=False)
             cpu_s, wall_s = cpu_now() - c0, time.perf_counter() - t0
             doc = evaluate_dataset(args.val, NetworkPlanner(out, threads=1), EvalConfig(
                 modes=("analytic", "physics"), views=(0, 1), plots=False,
                 physics=PhysicsEvalConfig(top_k=5, physics_ap=False, threads=1)))
             agg = doc["aggregate"]["all"]
-            res = {"crop_nsample": k, "steps": s["steps"], "steps_s": s["steps"] / wall_s,
-                   "cpu_s_per_step": cpu_s / s["steps"], "AP": agg["AP"],
+            res = {"crop_nsample": k, "steps": s.steps, "steps_s": s.steps / wall_s,
+                   "cpu_s_per_step": cpu_s / s.steps, "AP": agg["AP"],
                    "top5_success": 100 * agg["physics"]["topk_success_rate"],
                    "success_at_1": 100 * agg["physics"]["success_at_1"],
-                   "analytic_topk_AP": agg["physics"]["analytic_topk_AP"], "loss": s["last"]["loss"],
-                   "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
+                   "analytic_topk_AP": agg["physics"]["analytic_topk_AP"], "loss": s.last["loss"],
+                   "angle_acc": s.last["angle_acc"], "score_acc": s.last["score_acc"]}
             rows.append(res)
             print(f"# crop {k}: {json.dumps(res)}", file=sys.stderr, flush=True)
     return rows

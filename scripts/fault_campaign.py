@@ -238,9 +238,9 @@ TRAIN = textwrap.dedent("""
     torch.set_num_threads(1)
     sys.path.insert(0, {tests!r})
     from test_train import FAST
-    from simgrasp.train import TrainConfig, train
+    from simgrasp.train import TrainConfig, fit
     cfg = TrainConfig(loss="robust", loss_params=(("target", "teacher"),), epochs=3, **FAST)
-    train({data!r}, cfg, {out!r}, resume=True, progress=False)
+    fit({data!r}, cfg, {out!r}, resume=True, progress=False)
 """)
 
 

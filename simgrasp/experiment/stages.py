@@ -7,7 +7,7 @@ here changes (docs/experiments.md lists which adapter serves which stage):
   (`simgrasp.labels.stage.run_labels`) for the generated dataset, or the checks of existing ones;
 * `ensure_overlay`: `simgrasp.corrupt.dataset.write_overlay`, one overlay per (corruption, seed), reused
   while its config, seed and parent labels are the same;
-* `train_run`: `simgrasp.train.train` (resumed from its last epoch when a cell was interrupted);
+* `train_run`: `simgrasp.train.fit` (resumed from its last epoch when a cell was interrupted);
 * `evaluate_run`: `simgrasp.evaluate.runner.evaluate_dataset` with the network planner;
 * `cell_metrics`: the numbers of the tables, read from an evaluation document.
 """
@@ -205,14 +205,14 @@ def ensure_overlay(
 
 
 def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
-    """`simgrasp.train.train` into `run_dir`, continuing an interrupted run; returns its summary.json."""
+    """`simgrasp.train.fit` into `run_dir`, continuing an interrupted run; returns its summary.json."""
     import json
 
-    from simgrasp.train import train
+    from simgrasp.train import fit
 
     summary = run_dir / "summary.json"
     if not summary.is_file():
-        train(dataset, config, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
+        fit(dataset, config, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
     return json.loads(summary.read_text())
 
 

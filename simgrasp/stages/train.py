@@ -1,5 +1,5 @@
 """The train stage: `run_train(config, inputs, out) -> TrainReport` trains the GraspNet network on a
-labeled dataset (optionally through a corruption overlay) into run directory `out` (`simgrasp.train.train`;
+labeled dataset (optionally through a corruption overlay) into run directory `out` (`simgrasp.train.fit`;
 resumable). The loss is a typed choice (`simgrasp.losses.spec`), one subcommand per loss. torch is
 imported when the stage runs or its config is checked, never at import.
 
@@ -8,6 +8,7 @@ The fields carry tyro's markers (positional, subcommand names): metadata only, r
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -142,6 +143,10 @@ class TrainStageConfig:
         self.resolved_loss()
 
 
+# A loss record's values: names, numbers, None where the loss lacks a field, and the parameter table.
+LossRecordValue = str | float | None | Mapping[str, float | str]
+
+
 @dataclass(frozen=True)
 class TrainReport(StageReport):
     """What a training run did (RUN/summary.json has the rest)."""
@@ -149,10 +154,11 @@ class TrainReport(StageReport):
     run: str
     epochs: int
     steps: int
-    loss: dict[str, Any]
+    loss: Mapping[str, LossRecordValue]
+    """the run's loss record (RUN/config.json's loss_record: name, variant, every parameter)"""
     score: str
     supervision: str
-    supervised_score_rows: dict[str, Any]
+    supervised_score_rows: Mapping[str, float]
     final_loss: float | None
     objectness_acc: float | None
     time_s: float = field(default=0.0, compare=False)
@@ -162,11 +168,11 @@ def run_train(config: TrainStageConfig, inputs: TrainInputs, out: Path) -> Train
     """Train into run directory `out` (`config.resume`: continue it from its last completed epoch)."""
     t0 = time.perf_counter()
     cfg = config.train_config(inputs.corruption)
-    from simgrasp.train import train
+    from simgrasp.train import fit
 
-    summary = train(inputs.dataset, cfg, out, resume=config.resume, progress=not config.no_progress)
-    last = summary["last"] or {}
-    return TrainReport(run=str(summary["run"]), epochs=int(summary["epochs"]), steps=int(summary["steps"]),
+    result = fit(inputs.dataset, cfg, out, resume=config.resume, progress=not config.no_progress)
+    last = result.last or {}
+    return TrainReport(run=result.run, epochs=result.epochs, steps=result.steps,
                        loss=dict(cfg.loss_record), score=cfg.score, supervision=cfg.supervision,
                        supervised_score_rows={k: v for k, v in last.items() if k.startswith("sup_")},
                        final_loss=last.get("loss"), objectness_acc=last.get("objectness_acc"), time_s=elapsed(t0))

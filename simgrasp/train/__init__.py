@@ -1,18 +1,18 @@
 """Layer 6: training the GraspNet network on simgrasp labels (never imports mujoco).
 
-`TrainConfig` (frozen; graspnet-baseline's optimiser and schedule), `train(dataset, config, out)` (the
-loop: checkpoints, exact resume, per-epoch metrics CSV / TensorBoard), `graspnet_loss` (GraspNet's loss
-weighting with any `simgrasp.losses` entry) and `NetworkPlanner` (a checkpoint as a `Planner` returning
-world-frame GraspSets for evaluation).
+`TrainConfig` (frozen; graspnet-baseline's optimiser and schedule), `fit(dataset, config, out)` (the
+loop: checkpoints, exact resume, per-epoch metrics CSV / TensorBoard; `simgrasp.stages.train` runs it),
+`graspnet_loss` (GraspNet's loss weighting with any `simgrasp.losses` entry) and `NetworkPlanner` (a
+checkpoint as a `Planner` returning world-frame GraspSets for evaluation).
 """
 
 from simgrasp.train.checkpoint import dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
 from simgrasp.train.config import TrainConfig, loss_label, loss_record
-from simgrasp.train.loop import data_config, train
+from simgrasp.train.loop import FitResult, data_config, fit
 from simgrasp.train.loss import EpochMetrics, graspnet_loss
 from simgrasp.train.planner import NetworkPlanner
 
 __all__ = [
-    "EpochMetrics", "NetworkPlanner", "TrainConfig", "data_config", "dataset_hash", "graspnet_loss",
-    "load_checkpoint", "loss_label", "loss_record", "overlay_hash", "save_checkpoint", "train",
+    "EpochMetrics", "FitResult", "NetworkPlanner", "TrainConfig", "data_config", "dataset_hash", "fit",
+    "graspnet_loss", "load_checkpoint", "loss_label", "loss_record", "overlay_hash", "save_checkpoint",
 ]

@@ -2,7 +2,7 @@
 
 Owns `DEFAULT_THREADS`, `DEFAULT_LOADER_WORKERS`, `choose_threads` and `torch_threads`, which every
 entry point that trains or infers with torch calls (`simgrasp train`, `simgrasp demo`, the network planner of `simgrasp
-evaluate`, `simgrasp.train.train`, the experiment runner). It lives on the learning side (the
+evaluate`, `simgrasp.train.fit`, the experiment runner). It lives on the learning side (the
 generation side never imports torch, not even inside a function). The wait policy itself is set by the
 package root (`simgrasp.runtime.process.apply_defaults`), because OpenMP reads OMP_WAIT_POLICY once, when torch starts:
 importing any simgrasp module before torch is enough.

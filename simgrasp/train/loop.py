@@ -1,4 +1,5 @@
-"""The training loop: `train(dataset, config, out, resume=False) -> summary`.
+"""The training loop: `fit(dataset, config, out, resume=False) -> FitResult` (the train stage,
+`simgrasp.stages.train`, is how users and scripts start a run).
 
 Owns a run directory::
 
@@ -32,6 +33,8 @@ import io
 import logging
 import math
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -238,10 +241,33 @@ def _checkpoint(epoch: int, step: int, model: torch.nn.Module, opt: torch.optim.
     }
 
 
-def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path, resume: bool = False,
-          progress: bool = True, max_steps: int | None = None) -> dict[str, Any]:
+@dataclass(frozen=True)
+class FitResult:
+    """What a training run did (RUN/summary.json holds the same but the model): the run directory, the
+    epochs completed, the optimizer steps, the dataset and overlay hashes, the checkpoint, the wall
+    seconds, the last epoch's metrics (metrics.csv's row), whether `max_steps` stopped it, and the
+    trained model (not written)."""
+
+    run: str
+    epochs: int
+    steps: int
+    dataset_hash: str
+    overlay_hash: str | None
+    checkpoint: str
+    seconds: float
+    last: Mapping[str, Any] | None
+    stopped_early: bool
+    model: GraspNet = field(repr=False, compare=False)
+
+    def record(self) -> dict[str, Any]:
+        """RUN/summary.json: every field but the model."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "model"}
+
+
+def fit(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path, resume: bool = False,
+        progress: bool = True, max_steps: int | None = None) -> FitResult:
     """Train the network of `config` on `dataset` (a labeled dataset directory or a GraspDataset)
-    into run directory `out`; returns the summary (also RUN/summary.json).
+    into run directory `out`; returns what it did (RUN/summary.json has it too).
 
     resume: continue from RUN/checkpoint.pt (same config except `epochs`, same dataset and overlay
     hashes, else a DatasetError;
@@ -305,13 +331,12 @@ def train(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Pa
         if bar is not None:
             bar.close()
         tb.close()
-        summary = {"run": str(out), "epochs": len(history), "steps": step, "dataset_hash": d_hash,
-                   "overlay_hash": o_hash, "checkpoint": str(ckpt_path), "seconds": time.perf_counter() - t_run,
-                   "last": history[-1] if history else None, "stopped_early": stopped}
+        result = FitResult(run=str(out), epochs=len(history), steps=step, dataset_hash=d_hash, overlay_hash=o_hash,
+                           checkpoint=str(ckpt_path), seconds=time.perf_counter() - t_run,
+                           last=history[-1] if history else None, stopped_early=stopped, model=model)
         if not stopped:
-            atomic_write_json(out / "summary.json", _jsonable(summary))
-        summary["model"] = model
-        return summary
+            atomic_write_json(out / "summary.json", _jsonable(result.record()))
+        return result
     finally:
         close_loader(loader)
         torch.set_num_threads(threads0)

@@ -9,7 +9,7 @@ from simgrasp.data import DataConfig, GraspDataset
 from simgrasp.data.loader import CachedClouds, EpochBatches, PlannedBatches, batch_loader, close_loader
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.model import CPU, BinSpec, neighbour_plan
-from simgrasp.train import TrainConfig, train
+from simgrasp.train import TrainConfig, fit
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
@@ -73,7 +73,7 @@ def test_loader_workers_and_plan_cache_train_the_same_weights(synth_dataset, tmp
     for name, cfg in {"main": base, "worker": base.replace(loader_workers=1),
                       "subsets": base.replace(point_subsets=1), "subsets+worker": base.replace(
                           point_subsets=1, loader_workers=1)}.items():
-        runs[name] = train(synth_dataset, cfg, tmp_path / name, progress=False)["model"].state_dict()
+        runs[name] = fit(synth_dataset, cfg, tmp_path / name, progress=False).model.state_dict()
     for a, b in (("main", "worker"), ("subsets", "subsets+worker")):
         for k in runs[a]:
             assert torch.equal(runs[a][k], runs[b][k]), (a, b, k)

@@ -13,7 +13,7 @@ import torch
 from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets, workspace_mask
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.model import CPU, BinSpec, build_model
-from simgrasp.train import NetworkPlanner, TrainConfig, train
+from simgrasp.train import NetworkPlanner, TrainConfig, fit
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
@@ -79,7 +79,7 @@ def test_label_views_carry_good_grasps(synth_dataset):
 def test_briefly_trained_net_plans_grasps_near_objects(synth_dataset, tmp_path):
     """A few dozen steps of the tiny network, then planning on a raw stored view (table and all)."""
     cfg = TrainConfig(net=TINY, loss="baseline", score="analytic", batch_size=2, threads=1, seed=0).scaled_to(16)
-    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     # One point subset and no cloud check: the test is about where the network puts its seeds' grasps.
     planner = NetworkPlanner(tmp_path / "run", passes=1, cloud_check=False)
     scenes = SceneDataset(synth_dataset)

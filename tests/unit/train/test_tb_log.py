@@ -5,7 +5,7 @@ import csv
 import pytest
 from test_train import FAST
 
-from simgrasp.train import TrainConfig, train
+from simgrasp.train import TrainConfig, fit
 
 pytest.importorskip("tensorboard")
 
@@ -21,13 +21,13 @@ def _events(run):
 def test_scalars_per_step_and_epoch_and_config_text(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="baseline", epochs=2, **FAST)
     run = tmp_path / "run"
-    train(synth_dataset, cfg.replace(epochs=1), run, progress=False)
-    s = train(synth_dataset, cfg, run, resume=True, progress=False)  # a resumed run appends, no duplicates
+    fit(synth_dataset, cfg.replace(epochs=1), run, progress=False)
+    s = fit(synth_dataset, cfg, run, resume=True, progress=False)  # a resumed run appends, no duplicates
     acc = _events(run)
     tags = acc.Tags()["scalars"]
     assert {"step/loss", "step/lr", "step/objectness", "step/view", "epoch/loss", "epoch/lr"} <= set(tags)
     steps = [e.step for e in acc.Scalars("step/loss")]
-    assert steps == list(range(1, s["steps"] + 1))
+    assert steps == list(range(1, s.steps + 1))
     rows = list(csv.DictReader((run / "metrics.csv").read_text().splitlines()))
     ep = acc.Scalars("epoch/loss")
     assert [e.step for e in ep] == [1, 2]

@@ -16,11 +16,11 @@ from simgrasp.train import (
     NetworkPlanner,
     TrainConfig,
     data_config,
+    fit,
     graspnet_loss,
     load_checkpoint,
     loss_label,
     loss_record,
-    train,
 )
 
 TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
@@ -78,14 +78,14 @@ def _state_equal(a, b):
 
 def test_determinism_and_exact_resume(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="robust", loss_params=(("target", "teacher"),), epochs=2, **FAST)
-    full = train(synth_dataset, cfg, tmp_path / "full", progress=False)
-    again = train(synth_dataset, cfg, tmp_path / "again", progress=False)
-    _state_equal(full["model"].state_dict(), again["model"].state_dict())
-    train(synth_dataset, cfg.replace(epochs=1), tmp_path / "split", progress=False)
+    full = fit(synth_dataset, cfg, tmp_path / "full", progress=False)
+    again = fit(synth_dataset, cfg, tmp_path / "again", progress=False)
+    _state_equal(full.model.state_dict(), again.model.state_dict())
+    fit(synth_dataset, cfg.replace(epochs=1), tmp_path / "split", progress=False)
     with pytest.raises(DatasetError, match="--resume"):
-        train(synth_dataset, cfg, tmp_path / "split", progress=False)
-    resumed = train(synth_dataset, cfg, tmp_path / "split", resume=True, progress=False)
-    _state_equal(full["model"].state_dict(), resumed["model"].state_dict())
+        fit(synth_dataset, cfg, tmp_path / "split", progress=False)
+    resumed = fit(synth_dataset, cfg, tmp_path / "split", resume=True, progress=False)
+    _state_equal(full.model.state_dict(), resumed.model.state_dict())
     a, b = load_checkpoint(tmp_path / "full"), load_checkpoint(tmp_path / "split")
     _state_equal(a["teacher"], b["teacher"])
     assert a["epoch"] == b["epoch"] == 2 and a["dataset_hash"] == b["dataset_hash"]
@@ -93,7 +93,7 @@ def test_determinism_and_exact_resume(synth_dataset, tmp_path):
     rows = list(csv.DictReader((tmp_path / "split" / "metrics.csv").read_text().splitlines()))
     assert [r["epoch"] for r in rows] == ["1", "2"] and float(rows[1]["lr"]) == 0.5e-3
     with pytest.raises(DatasetError, match="another config"):
-        train(synth_dataset, cfg.replace(lr=0.1), tmp_path / "split", resume=True, progress=False)
+        fit(synth_dataset, cfg.replace(lr=0.1), tmp_path / "split", resume=True, progress=False)
 
 
 def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the_planner(synth_dataset, tmp_path):
@@ -102,19 +102,19 @@ def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the
     assert TrainConfig(net=TINY, epochs=3).net_at(2) is TINY  # no dense phase: the net itself
     with pytest.raises(ConfigError, match="dense_crop_epochs=4"):
         TrainConfig(net=TINY, epochs=3, dense_crop_epochs=4)
-    full = train(synth_dataset, cfg, tmp_path / "full", progress=False)
+    full = fit(synth_dataset, cfg, tmp_path / "full", progress=False)
     assert load_checkpoint(tmp_path / "full")["net"]["crop_nsample"] == 24
     # The sparse epochs' checkpoint records the sparse crop; resuming into the dense epoch gives the same weights.
-    train(synth_dataset, cfg.replace(epochs=2, dense_crop_epochs=0), tmp_path / "split", progress=False)
+    fit(synth_dataset, cfg.replace(epochs=2, dense_crop_epochs=0), tmp_path / "split", progress=False)
     assert load_checkpoint(tmp_path / "split")["net"]["crop_nsample"] == 8
-    resumed = train(synth_dataset, cfg, tmp_path / "split", resume=True, progress=False)
-    _state_equal(full["model"].state_dict(), resumed["model"].state_dict())
+    resumed = fit(synth_dataset, cfg, tmp_path / "split", resume=True, progress=False)
+    _state_equal(full.model.state_dict(), resumed.model.state_dict())
     # The dense epoch did crop 24 points: the same weights cropping 8 predict other scores.
     planner = NetworkPlanner(tmp_path / "full", cloud_check=False)
     assert planner.net.crop_nsample == 24 and planner.model.crop.cfg.crop_nsample == 24
     pts = torch.from_numpy(
         GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))[0]["points"].numpy())
-    model = full["model"].eval()
+    model = full.model.eval()
     dense = model(pts[None])["score_logits"]
     model.set_crop_nsample(8)
     assert not torch.allclose(dense, model(pts[None])["score_logits"])
@@ -122,8 +122,8 @@ def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the
 
 def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="robust", corruption="missing-0.5", epochs=1, **FAST)
-    s = train(synth_dataset, cfg, tmp_path / "run", progress=False)
-    last = s["last"]
+    s = fit(synth_dataset, cfg, tmp_path / "run", progress=False)
+    last = s.last
     assert last["score_changed_rows"] > 0 and 0.0 <= last["score_clean_acc_changed"] <= 1.0
     doc = json.loads((tmp_path / "run" / "config.json").read_text())
     assert doc["overlay_hash"]
@@ -152,7 +152,7 @@ def test_overfits_two_scenes(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="baseline", epochs=30, lr=1e-2, augment=False, bn_momentum_init=0.1, bn_decay_rate=1.0,
                       **{**FAST, "lr_decay_steps": (), "lr_decay_rates": ()})
     ds = GraspDataset(synth_dataset, TINY, data_config(cfg).replace(fixed_sampling=True), views=[0])
-    train(ds, cfg, tmp_path / "of", progress=False)
+    fit(ds, cfg, tmp_path / "of", progress=False)
     rows = list(csv.DictReader((tmp_path / "of" / "metrics.csv").read_text().splitlines()))
     acc = [float(r["objectness_acc"]) for r in rows]
     loss = [float(r["loss"]) for r in rows]
@@ -164,7 +164,7 @@ def test_overfits_two_scenes(synth_dataset, tmp_path):
 
 def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
     cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
-    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     planner = NetworkPlanner(tmp_path / "run", topk=20, cloud_check=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
     s = ds[0]
@@ -184,7 +184,7 @@ def test_planner_pools_passes_and_scales_widths(synth_dataset, tmp_path):
     """passes=K pools the grasps of K point subsets (pass 0 is the single-pass planner's subset), sorted
     by score; width_scale multiplies the decoded widths (graspnet-baseline's 1.2), clipped to the bins."""
     cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
-    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points * 2))
     s = ds[0]
     pts, T = s["points"].numpy(), s["T_world_camera"].numpy()  # twice the network's points: subsets differ
@@ -208,7 +208,7 @@ def test_evaluate_flags_reach_the_network_planner(synth_dataset, tmp_path):
     from simgrasp.evaluate.planners import make_planner
     from simgrasp.stages.evaluate import EvaluateConfig
 
-    train(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
+    fit(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
     cfg = EvaluateConfig(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
     d = make_planner(str(tmp_path / "run"), network=cfg.network_options()).describe()
     assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
@@ -228,7 +228,7 @@ def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp
     from simgrasp.gripper.cloud_check import cloud_collides, voxel_mean
 
     cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
-    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
     s = ds[0]
     pts, T = s["points"].numpy().astype(np.float64), s["T_world_camera"].numpy().astype(np.float64)
@@ -259,7 +259,7 @@ def test_cpu_config_overfits_two_scenes(synth_dataset, tmp_path):
     cfg = TrainConfig(net="cpu", loss="baseline", epochs=40, lr=3e-3, augment=False, bn_momentum_init=0.1,
                       bn_decay_rate=1.0, batch_size=2, views=(0,), lr_decay_steps=(), lr_decay_rates=())
     ds = GraspDataset(synth_dataset, CPU, data_config(cfg).replace(fixed_sampling=True), views=[0])
-    train(ds, cfg, tmp_path / "of", progress=False)
+    fit(ds, cfg, tmp_path / "of", progress=False)
     rows = list(csv.DictReader((tmp_path / "of" / "metrics.csv").read_text().splitlines()))
     assert max(float(r["objectness_acc"]) for r in rows[-3:]) > 0.95
 
@@ -318,7 +318,7 @@ def test_validation_on_held_out_scenes(synth_dataset, tmp_path):
     from simgrasp.train.validate import validate_run
 
     cfg = TrainConfig(loss="baseline", epochs=1, scene_ids=(0,), far_seeds="nearest", **FAST)
-    train(synth_dataset, cfg, tmp_path / "run", progress=False)
+    fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     v = validate_run(tmp_path / "run", synth_dataset, [1], views=[0], corruption="missing-0.5", gammas=(0.0, 0.5))
     assert 0.0 <= v["score_auc"] <= 1.0 and 0.0 <= v["angle_acc"] <= 1.0 and v["angle_rows"] > 0
     for head in ("view", "angle", "score", "width"):
