@@ -8,21 +8,25 @@ dataset); `stats.corruption_stats` measures an overlay against its clean labels 
 `unit_stats` checks the invariants. Generation side: never imports torch (or mujoco).
 """
 
-from simgrasp.corrupt.dataset import CorruptionConfig
+from simgrasp.corrupt.dataset import CorruptConfig
 from simgrasp.corrupt.models import (
+    MODEL_CHOICES,
     MODELS,
     CleanGrid,
     CleanLabels,
+    CorruptionModel,
     Observed,
     UnitObserved,
     apply_model,
     apply_unit_model,
+    corruption_model,
     get_model,
     resolve_params,
 )
 from simgrasp.corrupt.stats import corruption_stats, format_corruption_stats
 from simgrasp.io.overlays import ObservedLabels, UnitMasks, observed_labels, unit_masks
 
-__all__ = ["MODELS", "CleanGrid", "CleanLabels", "CorruptionConfig", "Observed", "ObservedLabels", "UnitMasks",
-           "UnitObserved", "apply_model", "apply_unit_model", "corruption_stats",
-           "format_corruption_stats", "get_model", "observed_labels", "resolve_params", "unit_masks"]
+__all__ = ["MODELS", "MODEL_CHOICES", "CleanGrid", "CleanLabels", "CorruptConfig", "CorruptionModel", "Observed",
+           "ObservedLabels", "UnitMasks", "UnitObserved", "apply_model", "apply_unit_model", "corruption_model",
+           "corruption_stats", "format_corruption_stats", "get_model", "observed_labels", "resolve_params",
+           "unit_masks"]

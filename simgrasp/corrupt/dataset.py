@@ -15,11 +15,11 @@ its `score_source` only picks the source whose statistics the summary headlines 
 
 from __future__ import annotations
 
+import functools
 import logging
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -30,10 +30,10 @@ from simgrasp.corrupt.models import (
     UNIT,
     CleanGrid,
     CleanLabels,
+    CorruptionModel,
     apply_model,
     apply_unit_model,
     get_model,
-    resolve_params,
 )
 from simgrasp.corrupt.stats import add_counts, compare_counts, ratios
 from simgrasp.corrupt.unit_stats import add_unit_counts, unit_counts, unit_invariants
@@ -57,24 +57,57 @@ log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class CorruptionConfig:
-    """What determines an overlay besides the dataset and the seed (written to its meta.json)."""
+class CorruptConfig:
+    """An overlay's settings: the corruption model (a typed choice with its parameters), the base seed,
+    the score source and whether to replace an existing overlay. `record()` is what its meta.json keeps."""
 
-    model: str
-    params: Mapping[str, Any] = field(default_factory=dict)  # resolved: every parameter, defaults filled
-    score_source: str = DEFAULT_SCORE_SOURCE  # row models: the clean score corrupted; unit models: headline stats
-    max_width: float = DEFAULT_MAX_WIDTH  # m, widths are clipped to [0, max_width]
+    model: CorruptionModel
+    """the corruption model, a subcommand with its own flags"""
+    seed: int = 0
+    """base seed (scene i uses derive_seed(seed, i))"""
+    score: Literal["hybrid", "physical", "analytic"] | None = None
+    ("row models: the clean score corrupted (default hybrid, or the one the model needs); unit models apply "
+     "to every score source and this only picks the headline statistics")
+    force: bool = False
+    """replace an existing overlay of the same name"""
 
     def __post_init__(self) -> None:
-        spec = get_model(self.model)
-        object.__setattr__(self, "params", resolve_params(self.model, self.params))
-        if self.score_source not in SCORE_SOURCES:
-            raise InputError(f"corruption: score source {self.score_source!r}; use one of {', '.join(SCORE_SOURCES)}")
+        self.check()
+
+    def check(self) -> None:
+        """The model's parameters and the score source, checked before any label is read."""
+        spec = get_model(self.kind)
+        self.params  # noqa: B018  # validates the parameters against the model's spec
+        if self.score is not None and self.score not in SCORE_SOURCES:
+            raise InputError(f"corruption: score source {self.score!r}; use one of {', '.join(SCORE_SOURCES)}")
         if spec.score_source is not None and self.score_source != spec.score_source:
-            raise InputError(f"corruption model {self.model!r} needs score source {spec.score_source!r} "
+            raise InputError(f"corruption model {self.kind!r} needs score source {spec.score_source!r} "
                              f"(its clean scores), got {self.score_source!r}")
-        if not (np.isfinite(self.max_width) and 0 < self.max_width <= 1):
-            raise InputError(f"corruption: max_width = {self.max_width!r} m must lie in (0, 1]")
+
+    @property
+    def kind(self) -> str:
+        return self.model.kind
+
+    @functools.cached_property
+    def params(self) -> dict[str, Any]:
+        """Every parameter of the model, validated, defaults filled in."""
+        return self.model.params()
+
+    @property
+    def score_source(self) -> str:
+        """Row models: the clean score corrupted (the model's own if it needs one); unit models: the
+        headline statistics' source."""
+        return self.score or get_model(self.kind).score_source or DEFAULT_SCORE_SOURCE
+
+    @property
+    def max_width(self) -> float:
+        """m, widths are clipped to [0, max_width] (the gripper's largest opening)."""
+        return DEFAULT_MAX_WIDTH
+
+    def record(self) -> dict[str, Any]:
+        """What determines the overlay besides the dataset and the seed: meta.json's "config"."""
+        return {"model": self.kind, "params": dict(self.params), "score_source": self.score_source,
+                "max_width": self.max_width}
 
 
 def _uniform_angle_grid(angles: np.ndarray, where: str) -> int:
@@ -94,21 +127,21 @@ def _visibility(dataset: str | Path, scene_id: int, labels: SceneLabels, toleran
                             views.get("segmentation"), labels.point_object_id)
 
 
-def scene_grid(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptionConfig,
+def scene_grid(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptConfig,
                scenes: Any = None) -> CleanGrid:
     """A unit model's input for one scene: the (point, view) grid (and visibility if the model needs it)."""
     p, v = labels.grid_shape[:2]
     visible = None
-    if "visible" in get_model(config.model).needs:
+    if "visible" in get_model(config.kind).needs:
         visible = _visibility(dataset, scene_id, labels, config.params["tolerance"], scenes)
     return CleanGrid(n_points=p, n_views=v, point_object_id=labels.point_object_id.astype(np.int64), visible=visible)
 
 
-def scene_inputs(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptionConfig,
+def scene_inputs(dataset: str | Path, scene_id: int, labels: SceneLabels, config: CorruptConfig,
                  scenes: Any = None) -> tuple[Any, CleanLabels]:
     """(clean label table, model inputs) of one scene for a row model; `scenes`: an open SceneDataset."""
     table = scored_label_table(labels, config.score_source)
-    spec = get_model(config.model)
+    spec = get_model(config.kind)
     visible = None
     if "visible" in spec.needs:
         visible = _visibility(dataset, scene_id, labels, config.params["tolerance"], scenes)[table.point_index]
@@ -121,11 +154,11 @@ def scene_inputs(dataset: str | Path, scene_id: int, labels: SceneLabels, config
     return table, clean
 
 
-def _row_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+def _row_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptConfig, scenes_ds: Any,
                rng: np.random.Generator) -> dict[str, float]:
     """Corrupt one scene with a row model, write it; returns its counts."""
     table, clean = scene_inputs(root, sid, labels, config, scenes_ds)
-    obs = apply_model(config.model, clean, rng, config.params)
+    obs = apply_model(config.kind, clean, rng, config.params)
     w.write_scene(sid, {"observed": obs.observed, "angle_index": obs.angle_index, "width": obs.width,
                         "score": obs.score, "changed": obs.changed, "center_offset": obs.center_offset})
     counts = compare_counts(clean.angle_index, clean.width, clean.score, clean.n_angles, obs.observed,
@@ -135,11 +168,11 @@ def _row_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: Corrup
     return counts
 
 
-def _unit_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+def _unit_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptConfig, scenes_ds: Any,
                 rng: np.random.Generator) -> dict[str, Any]:
     """Corrupt one scene with a unit model, write its masks; returns its counts (`unit_counts`)."""
     grid = scene_grid(root, sid, labels, config, scenes_ds)
-    obs = apply_unit_model(config.model, grid, rng, config.params)
+    obs = apply_unit_model(config.kind, grid, rng, config.params)
     w.write_scene(sid, {"hidden": obs.hidden, "scaled": obs.scaled})
     factor = float(config.params.get("factor", 1.0))
     return unit_counts(labels, obs.hidden, obs.scaled, factor, config.max_width)
@@ -152,7 +185,7 @@ def check_seed(seed: Any) -> int:
     return int(seed)
 
 
-def scenes_of(root: Path, config: CorruptionConfig) -> tuple[list[int], Any, list[int]]:
+def scenes_of(root: Path, config: CorruptConfig) -> tuple[list[int], Any, list[int]]:
     """(labelled scene ids, the open SceneDataset or None, accepted scenes without labels) of a dataset."""
     ids = labeled_scene_ids(root)
     if not ids:
@@ -167,15 +200,15 @@ def scenes_of(root: Path, config: CorruptionConfig) -> tuple[list[int], Any, lis
         if unlabelled:
             log.warning("%s: %d accepted scene(s) have no complete labels and get no overlay: %s", root,
                         len(unlabelled), unlabelled[:10])
-    elif "visible" in get_model(config.model).needs:
-        raise DatasetError(f"{root}: model {config.model!r} needs the scenes' views.npz, but this is not a scenes "
+    elif "visible" in get_model(config.kind).needs:
+        raise DatasetError(f"{root}: model {config.kind!r} needs the scenes' views.npz, but this is not a scenes "
                            "dataset (no meta.json)")
     return ids, scenes_ds, unlabelled
 
 
-def overlay_unit(config: CorruptionConfig) -> str:
+def overlay_unit(config: CorruptConfig) -> str:
     """What the overlay's model corrupts: (point, view) units or label-table rows."""
-    return UNIT_POINT_VIEW if get_model(config.model).unit == UNIT else UNIT_ROW
+    return UNIT_POINT_VIEW if get_model(config.kind).unit == UNIT else UNIT_ROW
 
 
 def angle_count(labels: SceneLabels, where: str, n_angles: int | None) -> int:
@@ -186,7 +219,7 @@ def angle_count(labels: SceneLabels, where: str, n_angles: int | None) -> int:
     return a
 
 
-def corrupt_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptionConfig, scenes_ds: Any,
+def corrupt_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: CorruptConfig, scenes_ds: Any,
                   seed: int, labels_sha256: str, total: dict[str, Any]) -> dict[str, Any]:
     """Corrupt one scene with its own Generator (seed `derive_seed(seed, sid)`, so any scene replays
     alone), write it, add its counts to `total`; returns its meta.json record."""
@@ -205,30 +238,30 @@ def corrupt_scene(w: Any, root: Path, sid: int, labels: SceneLabels, config: Cor
     return rec
 
 
-def overlay_meta(config: CorruptionConfig, seed: int, parent_hash: str, name: str, n_angles: int,
+def overlay_meta(config: CorruptConfig, seed: int, parent_hash: str, name: str, n_angles: int,
                  unlabelled: list[int], total: dict[str, Any], scenes: dict[str, Any]) -> dict[str, Any]:
     """The overlay's meta.json: its config, seed, parent hash, achieved ratios and counts, per-scene records."""
     unit = overlay_unit(config)
     summary, counts_out = _summary(total, unit, config, len(scenes))
-    return artifact_meta(OVERLAY_KIND, config, int(seed), parent_hash, overlay_schema_version=OVERLAY_SCHEMA_VERSION,
-                         name=name, unit=unit, n_angles=int(n_angles), selection_note=_selection_note(config, unit),
+    return artifact_meta(OVERLAY_KIND, config.record(), int(seed), parent_hash,
+                         overlay_schema_version=OVERLAY_SCHEMA_VERSION, name=name, unit=unit, n_angles=int(n_angles),
+                         selection_note=_selection_note(config, unit),
                          scenes_without_labels=unlabelled, ratios=summary, counts=counts_out, scenes=scenes)
 
 
-def write_overlay(dataset: str | Path, name: str, config: CorruptionConfig, seed: int = 0,
-                  overwrite: bool = False) -> dict[str, Any]:
+def write_overlay(dataset: str | Path, name: str, config: CorruptConfig) -> dict[str, Any]:
     """Write overlay NAME of a labelled dataset, every labelled scene with `corrupt_scene`, and return its
     meta.json. The overlay names its parent by the hash of the clean label files; the ratios it actually
     produced are in "ratios" (all scenes; for unit models the invariants of `unit_invariants`)."""
     check_name(name)
-    seed = check_seed(seed)
+    seed = check_seed(config.seed)
     root = Path(dataset)
     ids, scenes_ds, unlabelled = scenes_of(root, config)
     parent_hash, shas = clean_labels_hash(root, ids)
     total: dict[str, Any] = {}
     scenes: dict[str, Any] = {}
     n_angles = None
-    with overlay_writer(root, name, overwrite=overwrite) as w:
+    with overlay_writer(root, name, overwrite=config.force) as w:
         for sid in ids:
             labels = load_scene_labels(root, sid)
             n_angles = angle_count(labels, f"{root} scene {sid}", n_angles)
@@ -239,17 +272,17 @@ def write_overlay(dataset: str | Path, name: str, config: CorruptionConfig, seed
     return meta
 
 
-def _summary(total: dict[str, Any], unit: str, config: CorruptionConfig, n_scenes: int
+def _summary(total: dict[str, Any], unit: str, config: CorruptConfig, n_scenes: int
              ) -> tuple[dict[str, Any], dict[str, Any]]:
     """(ratios, counts) recorded in meta.json."""
     if unit == UNIT_POINT_VIEW:
-        return unit_invariants(total, config.model, dict(config.params), n_scenes), total
+        return unit_invariants(total, config.kind, dict(config.params), n_scenes), total
     summary = ratios(total)
     summary["changed_of_verified"] = round(total.get("changed_verified", 0) / max(total.get("verified", 0), 1), 10)
     return summary, {k: (int(v) if float(v).is_integer() else v) for k, v in total.items()}
 
 
-def _selection_note(config: CorruptionConfig, unit: str) -> str:
+def _selection_note(config: CorruptConfig, unit: str) -> str:
     what = "(point, view) units" if unit == UNIT_POINT_VIEW else "label-table rows"
     sel = config.params.get("selection")
     if sel == "exact":

@@ -1,8 +1,9 @@
-"""The registry of corruption models and the functions that validate and run them.
+"""The registry of corruption models, their typed choices, and the functions that validate and run them.
 
-This module owns `MODELS` (name -> `ModelSpec`: function, parameter specs, unit kind, extra inputs)
-and the entry points: `resolve_params` validates user parameters against a spec and fills defaults;
-`apply_unit_model` runs a unit model on a scene's `CleanGrid`; `apply_model` runs a row model on a
+This module owns `MODELS` (name -> `ModelSpec`: function, parameter specs, unit kind, extra inputs),
+one frozen dataclass per model whose fields are its parameters (`CorruptionModel`, the choice a
+`CorruptConfig` holds), and the entry points: `resolve_params` validates user parameters against a spec
+and fills defaults; `apply_unit_model` runs a unit model on a scene's `CleanGrid`; `apply_model` runs a row model on a
 scene's `CleanLabels` and fills `Observed.changed` (`finalize`). It reads and writes nothing: the dataset
 driver (`simgrasp.corrupt.dataset`) feeds it one scene at a time and writes what it returns as an
 overlay (`simgrasp.io.overlays`). The model maths live in `unit_models` (the paper's protocols and the
@@ -19,7 +20,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -43,9 +45,10 @@ from simgrasp.corrupt.spec import (
     select_rows,
 )
 
-__all__ = ["DEFAULT_MAX_WIDTH", "MODELS", "ROW", "UNIT", "CleanGrid", "CleanLabels", "ModelSpec", "Observed",
-           "ParamSpec", "UnitObserved", "apply_model", "apply_unit_model", "finalize", "get_model",
-           "rebin_angle", "rebin_index", "resolve_params", "select_rows"]
+__all__ = ["DEFAULT_MAX_WIDTH", "MODELS", "MODEL_CHOICES", "ROW", "UNIT", "CleanGrid", "CleanLabels", "CorruptionModel",
+           "ModelSpec", "Observed", "ParamSpec", "UnitObserved", "apply_model", "apply_unit_model",
+           "corruption_model", "finalize", "get_model", "rebin_angle", "rebin_index", "resolve_params",
+           "select_rows"]
 
 FACTOR = ParamSpec("factor", 0.5, "factor multiplying rotation and width (the paper's epsilon)")
 
@@ -147,3 +150,175 @@ def finalize(labels: CleanLabels, obs: Observed) -> Observed:
         diff |= np.any(obs.center_offset != 0, axis=1)
     return Observed(observed=o.astype(bool), angle_index=angle, width=width, score=score,
                     selected=obs.selected.astype(bool), changed=o & diff, center_offset=obs.center_offset)
+
+
+# --- typed choices ---------------------------------------------------------------------------------------
+# One frozen dataclass per registered model, its fields the model's parameters with the spec's defaults
+# (tests/unit/corrupt check fields and defaults against MODELS); `params()` validates them against the
+# spec. The command line makes each a subcommand named after the class (`MissingVisibility` ->
+# `missing-visibility`): `simgrasp corrupt DATA --name N noisy --kappa 0.3 --factor 0.5`.
+
+Selection = Literal["exact", "bernoulli"]
+SuccessScore = Literal["random", "max"]
+
+
+@dataclass(frozen=True)
+class _Model:
+    """Base of the model choices: `kind` is the registered model's name."""
+
+    kind: ClassVar[str]
+
+    def params(self) -> dict[str, Any]:
+        """The parameters validated against the model's spec (an InputError names a bad one)."""
+        return resolve_params(self.kind, {f.name: getattr(self, f.name) for f in fields(self)})
+
+
+@dataclass(frozen=True)
+class Missing(_Model):
+    """paper 5.1: missing completely at random over every (point, view) unit of the grid"""
+
+    kind: ClassVar[str] = "missing"
+    kappa: float = 0.5
+    """fraction of (point, view) ground-truth units made unobserved (the paper's kappa1), in [0, 1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N units per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class Noisy(_Model):
+    """paper 5.2: rotation and width targets of a fraction kappa of the units multiplied by factor"""
+
+    kind: ClassVar[str] = "noisy"
+    kappa: float = 0.5
+    """fraction of (point, view) units whose rotation and width are scaled (kappa2), in [0, 1]"""
+    factor: float = 0.5
+    """factor multiplying rotation and width (the paper's epsilon), in [0, 1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N units per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class MissingObject(_Model):
+    """missing at random by object: whole objects unannotated"""
+
+    kind: ClassVar[str] = "missing-object"
+    kappa: float = 0.5
+    """fraction of the scene's objects left unannotated, in [0, 1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N objects per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class MissingVisibility(_Model):
+    """missing at random by camera visibility"""
+
+    kind: ClassVar[str] = "missing-visibility"
+    kappa: float | None = None
+    """fraction of units hidden, invisible grasp points first (None: exactly the invisible points' units)"""
+    tolerance: float = 0.01
+    """m: a point is seen by a view if |depth at its pixel - its depth| <= this, in [0, 0.1]"""
+
+
+@dataclass(frozen=True)
+class MissingValid(_Model):
+    """MNAR (the pre-schema-2 'missing'): only valid cells (label-table rows) can be hidden"""
+
+    kind: ClassVar[str] = "missing-valid"
+    kappa: float = 0.5
+    """fraction of the valid cells (label-table rows) made unobserved, in [0, 1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N rows per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class NoisyCells(_Model):
+    """rows moved to the scaled angle's cell (the pre-schema-2 'noisy'; scores change)"""
+
+    kind: ClassVar[str] = "noisy-cells"
+    kappa: float = 0.5
+    """fraction of label-table rows scaled, in [0, 1]"""
+    factor: float = 0.5
+    """factor multiplying rotation and width (the paper's epsilon), in [0, 1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N rows per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class MissingBest(_Model):
+    """missing not at random: only each object's best-scoring grasps annotated"""
+
+    kind: ClassVar[str] = "missing-best"
+    kappa: float = 0.5
+    """fraction of each object's labels dropped, worst first, in [0, 1]"""
+
+
+@dataclass(frozen=True)
+class FlipSymmetric(_Model):
+    """symmetric flips of success labels"""
+
+    kind: ClassVar[str] = "flip-symmetric"
+    kappa: float = 0.2
+    """fraction of success labels flipped, in [0, 1]"""
+    success_score: SuccessScore = "random"
+    """mu given to a failure flipped to success: random (uniform from the list) or max (weakest)"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N rows per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class FlipAsymmetric(_Model):
+    """asymmetric flips of success labels"""
+
+    kind: ClassVar[str] = "flip-asymmetric"
+    kappa_pos: float = 0.2
+    """fraction of successes turned to failures, in [0, 1]"""
+    kappa_neg: float = 0.0
+    """fraction of failures turned to successes, in [0, 1]"""
+    success_score: SuccessScore = "random"
+    """mu given to a failure flipped to success: random (uniform from the list) or max (weakest)"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N rows per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class Gaussian(_Model):
+    """Gaussian noise on width, angle and grasp centre"""
+
+    kind: ClassVar[str] = "gaussian"
+    kappa: float = 1.0
+    """fraction of labels perturbed, in [0, 1]"""
+    sigma_width: float = 0.005
+    """m, std of width noise, in [0, 0.1]"""
+    sigma_angle: float = 0.1
+    """rad, std of in-plane angle noise, in [0, pi]"""
+    sigma_center: float = 0.0
+    """m, std of grasp-centre noise per axis, in [0, 0.1]"""
+    selection: Selection = "exact"
+    """exact: round(kappa*N) of the N rows per scene; bernoulli: each with probability kappa"""
+
+
+@dataclass(frozen=True)
+class AnalyticAsTruth(_Model):
+    """observed scores are the analytic ones, clean ones physical"""
+
+    kind: ClassVar[str] = "analytic-as-truth"
+
+
+CorruptionModel = (Missing | Noisy | MissingObject | MissingVisibility | MissingValid | NoisyCells | MissingBest
+                   | FlipSymmetric | FlipAsymmetric | Gaussian | AnalyticAsTruth)
+MODEL_CHOICES: dict[str, type[_Model]] = {c.kind: c for c in (
+    Missing, Noisy, MissingObject, MissingVisibility, MissingValid, NoisyCells, MissingBest, FlipSymmetric,
+    FlipAsymmetric, Gaussian, AnalyticAsTruth)}
+
+
+def corruption_model(kind: str, **params: Any) -> CorruptionModel:
+    """The choice of registered model `kind` with `params` (e.g. `corruption_model("missing", kappa=0.5)`);
+    an InputError names an unknown model or parameter."""
+    get_model(kind)
+    cls = MODEL_CHOICES[kind]
+    names = [f.name for f in fields(cls)]
+    unknown = sorted(set(params) - set(names))
+    if unknown:
+        raise InputError(f"corruption model {kind!r}: unknown parameter {unknown[0]!r}; its parameters: "
+                         f"{', '.join(names) or 'none'}")
+    return cls(**params)  # type: ignore[return-value]  # every MODEL_CHOICES value is a CorruptionModel member

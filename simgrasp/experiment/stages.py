@@ -177,12 +177,13 @@ def ensure_overlay(
 ) -> dict[str, Any]:
     """Overlay `name` of the training set (written unless an identical one exists); returns its record:
     config, seed, achieved ratios and the hash of its files."""
-    from simgrasp.corrupt.dataset import CorruptionConfig
-    from simgrasp.io.meta import config_to_dict
+    from simgrasp.corrupt.dataset import CorruptConfig
+    from simgrasp.corrupt.models import corruption_model
     from simgrasp.io.overlays import clean_labels_hash, list_overlays, read_overlay_meta
     from simgrasp.train.checkpoint import overlay_hash
 
-    want = config_to_dict(CorruptionConfig(model=model, params=dict(params), score_source=score_source))
+    config = CorruptConfig(corruption_model(model, **params), seed=seed, score=score_source, force=True)  # type: ignore[arg-type]  # a score source of SCORE_SOURCES
+    want = config.record()
     parent, _ = clean_labels_hash(train)
     meta = read_overlay_meta(train, name) if name in list_overlays(train) else None
     if (
@@ -193,8 +194,7 @@ def ensure_overlay(
     ):
         from simgrasp.corrupt.dataset import write_overlay
 
-        meta = write_overlay(train, name, CorruptionConfig(model=model, params=dict(params), score_source=score_source),
-                             seed, overwrite=True)
+        meta = write_overlay(train, name, config)
     return {
         "name": name,
         "config": meta["config"],

@@ -2,9 +2,9 @@
 (DATASET/corruptions/NAME: observed labels under a corruption model) of a labelled dataset
 (`simgrasp.corrupt.dataset.write_overlay`, one scene at a time); the clean labels are never modified.
 
-The corruption model is a typed choice: one frozen dataclass per registered model
-(`simgrasp.corrupt.models.MODELS`), made from the model's parameter specs, so its fields, defaults and
-help cannot drift from the registry. On the command line each is a subcommand with its own flags:
+`config` is `simgrasp.corrupt.CorruptConfig`, whose model is a typed choice: one frozen dataclass per
+registered model (`simgrasp.corrupt.models.CorruptionModel`). On the command line each is a subcommand
+with its own flags:
 `simgrasp corrupt DATA --name N missing --kappa 0.5`, `noisy --kappa 0.3 --factor 0.5` (the paper's
 protocols over (point, view) ground-truth units, docs/design.md §7), `missing-valid` (the old MNAR rows),
 `noisy-cells`, ... The values are checked against the model's spec before any label is read.
@@ -12,72 +12,19 @@ protocols over (point, view) ground-truth units, docs/design.md §7), `missing-v
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import operator
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
-from tyro.conf import Positional, arg, subcommand
+from tyro.conf import Positional
 
 from simgrasp.core.errors import InputError
-from simgrasp.corrupt.models import MODELS, ModelSpec, ParamSpec, resolve_params
+from simgrasp.corrupt.dataset import CorruptConfig
+from simgrasp.corrupt.models import MODEL_CHOICES, corruption_model
 from simgrasp.stages.base import StageReport, elapsed
 
-if TYPE_CHECKING:
-    from simgrasp.corrupt.dataset import CorruptionConfig
-
-
-@dataclass(frozen=True)
-class CorruptionModel:
-    """Base of the corruption-model choices: `kind` is the registered model's name."""
-
-    kind: ClassVar[str]
-
-    def params(self) -> dict[str, Any]:
-        """The model's parameters, validated against its spec (an InputError names a bad one)."""
-        return resolve_params(self.kind, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
-
-
-def _field_type(p: ParamSpec) -> Any:
-    if p.kind == "choice":
-        tp: Any = Literal[p.choices]  # type: ignore[valid-type]  # the spec's choices, known at run time
-    else:
-        tp = float
-    where = "{" + ", ".join(p.choices) + "}" if p.kind == "choice" else f"[{p.low:g}, {p.high:g}]"
-    return Annotated[tp | None if p.optional else tp, arg(help=f"{p.help}; in {where}")]
-
-
-def _choice_class(spec: ModelSpec) -> type[CorruptionModel]:
-    name = "".join(part.capitalize() for part in spec.name.split("-"))
-    fields = [(p.name, _field_type(p), dataclasses.field(default=p.default)) for p in spec.params]
-    cls = dataclasses.make_dataclass(name, fields, bases=(CorruptionModel,), frozen=True,
-                                     namespace={"kind": spec.name, "__doc__": spec.summary, "__module__": __name__})
-    return cls
-
-
-MODEL_CHOICES: dict[str, type[CorruptionModel]] = {name: _choice_class(spec) for name, spec in MODELS.items()}
-
-if TYPE_CHECKING:
-    ModelArg = CorruptionModel
-else:
-    ModelArg = functools.reduce(operator.or_, (Annotated[cls, subcommand(name)] for name, cls in MODEL_CHOICES.items()))
-
-
-def corruption_model(kind: str, **params: Any) -> CorruptionModel:
-    """The choice of registered model `kind` with `params` (e.g. `corruption_model("missing", kappa=0.5)`)."""
-    cls = MODEL_CHOICES.get(kind)
-    if cls is None:
-        raise InputError(f"unknown corruption model {kind!r}; known models: {', '.join(MODEL_CHOICES)}")
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(params) - names)
-    if unknown:
-        raise InputError(f"corruption model {kind!r}: unknown parameter {unknown[0]!r}; its parameters: "
-                         f"{', '.join(sorted(names)) or 'none'}")
-    return cls(**params)
+__all__ = ["MODEL_CHOICES", "CorruptConfig", "CorruptInputs", "CorruptReport", "corruption_model", "run_corrupt"]
 
 
 @dataclass(frozen=True)
@@ -86,34 +33,6 @@ class CorruptInputs:
 
     dataset: Positional[Path]
     """labelled dataset directory"""
-
-
-@dataclass(frozen=True)
-class CorruptConfig:
-    """The corruption model with its parameters, the seed, the score source and whether to replace."""
-
-    model: ModelArg
-    """the corruption model, a subcommand with its own flags"""
-    seed: int = 0
-    """base seed (scene i uses derive_seed(seed, i))"""
-    score: Literal["hybrid", "physical", "analytic"] | None = None
-    ("row models: the clean score corrupted (default hybrid, or the one the model needs); unit models apply "
-     "to every score source and this only picks the headline statistics")
-    force: bool = False
-    """replace an existing overlay of the same name"""
-
-    def corruption(self) -> CorruptionConfig:
-        """What the overlay's meta.json records (model, resolved parameters, score source, max width)."""
-        from simgrasp.corrupt.dataset import CorruptionConfig
-        from simgrasp.io.overlays import DEFAULT_SCORE_SOURCE
-
-        spec = MODELS[self.model.kind]
-        return CorruptionConfig(model=self.model.kind, params=self.model.params(),
-                                score_source=self.score or spec.score_source or DEFAULT_SCORE_SOURCE)
-
-    def check(self) -> None:
-        """The model and its parameters, checked before any label is read."""
-        self.corruption()
 
 
 @dataclass(frozen=True)
@@ -144,17 +63,17 @@ def run_corrupt(config: CorruptConfig, inputs: CorruptInputs, out: Path) -> Corr
     own seed; `config.force` replaces an existing overlay of that name."""
     t0 = time.perf_counter()
     name = _overlay_name(inputs, out)
-    corruption = config.corruption()
+    config.check()
     from simgrasp.corrupt.dataset import write_overlay
 
     root = Path(inputs.dataset)
-    meta = write_overlay(root, name, corruption, config.seed, overwrite=config.force)
+    meta = write_overlay(root, name, config)
     r = meta["ratios"]
     if meta["unit"] == "point-view":
         ratios = {"units": r["units"], "cells": r["cells"], "hidden": r["hidden"], "scaled": r["scaled"]}
     else:
-        ratios = {"score_source": corruption.score_source, "rows": r["rows"], "missing": r["missing"],
+        ratios = {"score_source": config.score_source, "rows": r["rows"], "missing": r["missing"],
                   "changed": r["changed"], "selected": r.get("selected")}
-    return CorruptReport(overlay=str(root / "corruptions" / name), model=corruption.model,
-                         params=dict(corruption.params), unit=meta["unit"], seed=config.seed,
+    return CorruptReport(overlay=str(root / "corruptions" / name), model=config.kind,
+                         params=dict(config.params), unit=meta["unit"], seed=config.seed,
                          scenes=len(meta["scenes"]), ratios=ratios, time_s=elapsed(t0))

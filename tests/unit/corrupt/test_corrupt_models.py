@@ -17,8 +17,8 @@ from simgrasp.corrupt import (
     corruption_stats,
     observed_labels,
 )
-from simgrasp.corrupt.dataset import CorruptionConfig, scene_grid, scene_inputs
-from simgrasp.corrupt.models import UNIT, apply_unit_model
+from simgrasp.corrupt.dataset import CorruptConfig, scene_grid, scene_inputs
+from simgrasp.corrupt.models import UNIT, apply_unit_model, corruption_model
 from simgrasp.corrupt.visibility import seen_by_views
 from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels
@@ -26,12 +26,12 @@ from simgrasp.io.overlays import overlay_dir, unit_masks
 
 
 def _clean(root, sid, score="analytic", **kw) -> CleanLabels:
-    cfg = CorruptionConfig(model=kw.pop("model", "missing-valid"), score_source=score, params=kw)
+    cfg = CorruptConfig(corruption_model(kw.pop("model", "missing-valid"), **kw), score=score)
     return scene_inputs(root, sid, load_scene_labels(root, sid), cfg)[1]
 
 
 def _grid(root, sid, model="missing", **kw):
-    cfg = CorruptionConfig(model=model, params=kw)
+    cfg = CorruptConfig(corruption_model(model, **kw))
     return scene_grid(root, sid, load_scene_labels(root, sid), cfg)
 
 

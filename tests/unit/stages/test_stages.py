@@ -39,11 +39,16 @@ def test_each_loss_choice_defaults_to_its_registered_parameters():
 
 
 def test_each_corruption_model_is_a_choice_with_its_spec_s_fields():
+    """The choices' fields and defaults are the registry's parameter specs (names, order, defaults)."""
+    import dataclasses
+
     from simgrasp.corrupt.models import MODELS, resolve_params
 
-    assert set(MODEL_CHOICES) == set(MODELS)
+    assert list(MODEL_CHOICES) == list(MODELS)
     for kind, cls in MODEL_CHOICES.items():
         assert cls.kind == kind and cls().params() == resolve_params(kind)
+        fields = [(f.name, f.default) for f in dataclasses.fields(cls)]
+        assert fields == [(p.name, p.default) for p in MODELS[kind].params], kind
     with pytest.raises(Exception, match="unknown parameter 'factor'"):
         corruption_model("missing", factor=0.5)
 
