@@ -49,7 +49,7 @@ def test_loss_parameters_are_checked_when_the_config_is_made():
 
     with pytest.raises(InputError, match="has no parameter 'bogus'.*gamma"):
         TrainConfig(loss="robust", loss_params=(("bogus", 1),))
-    with pytest.raises(InputError, match="takes a number"):
+    with pytest.raises(InputError, match="give a number for .gamma."):
         TrainConfig(loss="robust", loss_params=(("gamma", "high"),))
     with pytest.raises(InputError, match="has no parameter 'gamma'"):
         TrainConfig(loss="gce", loss_params=(("gamma", 0.9),))
