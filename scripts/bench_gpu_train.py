@@ -1,6 +1,6 @@
 """Benchmark: training steps per second on a GPU (bf16 autocast) against the CPU, on one labelled dataset.
 
-Runs `simgrasp.train.train` for --warmup + --steps optimizer steps per device (the warm-up steps are
+Runs `simgrasp.train.fit` for --warmup + --steps optimizer steps per device (the warm-up steps are
 not timed: CUDA context, kernel selection, the first neighbour plans) and reports steps/s and
 samples/s. It is prepared for a machine with a GPU; without one the cuda row says so and only the CPU
 row is measured.

@@ -1,6 +1,6 @@
 """Benchmark: what the network learns under each supervision, score source and robust-loss variant.
 
-A small fixed training of the cpu network (`simgrasp.train.train`, one thread, the demo's lr schedule)
+A small fixed training of the cpu network (`simgrasp.train.fit`, one thread, the demo's lr schedule)
 on a generated dataset, then an evaluation on held-out generated scenes against their CLEAN hybrid
 labels (physical where verified, analytic elsewhere). Studies (--study, repeatable):
 

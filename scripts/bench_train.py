@@ -10,7 +10,7 @@ Sections:
 * ``network``: one forward + backward + Adam step of each configuration (cpu, cpu-small; graspnet
   with --graspnet) on synthetic table-and-boxes clouds, with the index work (the neighbour plan:
   FPS, ball queries, crop candidates) timed apart; the hand-written torch FPS against `fpsample`.
-* ``levers``: real training (`simgrasp.train.train`) on DATASET's samples, each lever added to the
+* ``levers``: real training (`simgrasp.train.fit`) on DATASET's samples, each lever added to the
   previous: ``before`` (torch FPS in the forward pass, no caches, no loader worker: the code before
   the recipe), ``+fpsample``, ``+cloud cache``, ``+plan cache`` (point_subsets=1, so epochs after the
   first reuse every plan), ``+loader worker`` (one process builds the next batch), then ``cpu-small``
@@ -365,7 +365,7 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
 
 @contextlib.contextmanager
 def warm_started(run: Path):
-    """While open, every model `simgrasp.train.train` builds starts from the weights of `run`."""
+    """While open, every model `simgrasp.train.fit` builds starts from the weights of `run`."""
     from simgrasp.train.checkpoint import load_checkpoint
 
     init = load_checkpoint(run)["model"]

@@ -25,7 +25,7 @@ from simgrasp.evaluate.runner import evaluate_dataset
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels, read_labels_meta
 from simgrasp.io.overlays import list_overlays, unit_masks
 from simgrasp.model import CPU, BinSpec
-from simgrasp.train import NetworkPlanner, TrainConfig, train
+from simgrasp.train import NetworkPlanner, TrainConfig, fit
 
 torch.set_num_threads(1)
 
@@ -64,9 +64,9 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
     # train a few steps on the overlay: a finite loss and a checkpoint the planner loads
     cfg = TrainConfig(net=TINY, loss="robust", corruption="missing-0.5", score="analytic", batch_size=2,
                       threads=1, seed=0, epochs=2, views=(0, 1), lr_decay_steps=(), lr_decay_rates=())
-    summary = train(root, cfg, tmp_path / "run", progress=False)
-    assert summary["steps"] == STEPS and summary["epochs"] == 2
-    assert math.isfinite(summary["last"]["loss"]) and summary["last"]["loss"] > 0
+    summary = fit(root, cfg, tmp_path / "run", progress=False)
+    assert summary.steps == STEPS and summary.epochs == 2
+    assert summary.last is not None and math.isfinite(summary.last["loss"]) and summary.last["loss"] > 0
     assert (tmp_path / "run" / "checkpoint.pt").is_file()
 
     # evaluate one view of one scene: a results document with the network's AP in [0, 100]
