@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated
 
-from tyro.conf import OmitArgPrefixes
+from tyro.conf import OmitArgPrefixes, Positional
 
 from simgrasp.cli.app import Command
-from simgrasp.stages.experiment import ExperimentInputs, ExperimentStageConfig
+from simgrasp.stages.experiment import ExperimentRunOptions
 
 
 @dataclass(frozen=True)
@@ -26,28 +26,29 @@ class ExperimentCommand:
     table.md, table.csv and table.png (docs/experiments.md). The experiment file is its config file.
     """
 
-    inputs: Annotated[ExperimentInputs, OmitArgPrefixes] = field(default_factory=ExperimentInputs)
+    experiment: Positional[Path | None] = None
+    """experiment TOML file, e.g. experiments/table1_cpu.toml"""
     out: Path | None = None
     """output directory (created; rerun with the same one to resume)"""
-    config: Annotated[ExperimentStageConfig, OmitArgPrefixes] = field(default_factory=ExperimentStageConfig)
+    options: Annotated[ExperimentRunOptions, OmitArgPrefixes] = field(default_factory=ExperimentRunOptions)
     list_methods: bool = False
     """list the methods and their resolved parameters"""
 
     def check(self) -> None:
         from simgrasp.core.errors import InputError
 
-        if not self.list_methods and (self.inputs.experiment is None or self.out is None):
+        if not self.list_methods and (self.experiment is None or self.out is None):
             raise InputError("experiment: give CONFIG.toml and --out DIR (or --list-methods)")
 
 
 def _run(c: ExperimentCommand) -> int:
-    from simgrasp.stages.experiment import method_lines, run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs, method_lines, run_experiment
 
     if c.list_methods:
         print("\n".join(method_lines()))
         return 0
-    assert c.out is not None  # ExperimentCommand.check
-    rep = run_experiment(c.config, c.inputs, c.out)
+    assert c.out is not None and c.experiment is not None  # ExperimentCommand.check
+    rep = run_experiment(c.options.load(c.experiment), ExperimentInputs(), c.out)
     print(f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "
           f"table: {rep.files.get('table')}")
     for cell, reason in sorted(rep.failed.items()):

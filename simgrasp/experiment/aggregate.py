@@ -19,7 +19,7 @@ from typing import Any
 
 from simgrasp.experiment.cells import corruptions
 from simgrasp.experiment.config import ExperimentConfig
-from simgrasp.experiment.stages import AP_METRICS, PHYSICS_METRICS
+from simgrasp.experiment.data import AP_METRICS, PHYSICS_METRICS
 from simgrasp.experiment.stats import LEVEL, paired_difference, t_interval
 from simgrasp.io.atomic import atomic_write_json, atomic_write_text
 

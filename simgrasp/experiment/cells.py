@@ -1,4 +1,5 @@
-"""The grid's cells: what each one is, the hash of its inputs, and running one (train + evaluate).
+"""The grid's cells: what each one is, the hash of its inputs, and its directory (running one, train +
+evaluate, is `simgrasp.stages.experiment.cell_run`).
 
 A cell is (corruption, method, seed). Its seed fixes the overlay's randomness and the network's
 initialisation, sample order and inference sampling, so the cells of one (corruption, seed) share one
@@ -21,8 +22,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
-import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -108,7 +107,7 @@ def train_key(inputs: dict[str, Any]) -> str:
     return sha256_json({"cell_schema": CELL_SCHEMA_VERSION, "train_set": inputs["dataset"]["train"], **keep})
 
 
-def _start(task: CellTask) -> Path:
+def start_cell(task: CellTask) -> Path:
     """The cell directory, emptied first when it holds another key's work (its inputs changed); a
     finished training run is kept when only the evaluation's inputs changed."""
     d = Path(task.directory)
@@ -137,76 +136,3 @@ def scenes_digest(doc: dict[str, Any]) -> str:
     """Hash of an evaluation's per-view records (grasp scores, qualities, trial outcomes), timings left out:
     two runs that planned and judged the same grasps have the same digest."""
     return sha256_json([{k: v for k, v in s.items() if k != "timing"} for s in doc["scenes"]])
-
-
-def _evaluate_split(task: CellTask, d: Path, test: Any) -> dict[str, Any]:
-    from simgrasp.evaluate.report import json_safe
-    from simgrasp.experiment.stages import cell_metrics, evaluate_run
-
-    p = d / f"eval_{test.split}.json"
-    doc = json.loads(p.read_text()) if p.is_file() else None
-    if doc is None or doc.get("cell_key") != task.key:
-        doc = json_safe(
-            {
-                **evaluate_run(d / "run", test, task.eval_config, task.planner, task.cell_id),
-                "cell_key": task.key,
-            }
-        )
-        atomic_write_json(p, doc)
-    return {**cell_metrics(doc, test.split), "digest": scenes_digest(doc)}
-
-
-def run_cell(task: CellTask) -> dict[str, Any]:
-    """Train and evaluate one cell (resuming what an earlier run left); returns its result.json content."""
-    from simgrasp.experiment.stages import train_run
-
-    done = read_result(task.directory, task.key)
-    if done is not None:
-        return done
-    d = _start(task)
-    t0, c0 = time.perf_counter(), time.process_time()
-    summary = train_run(task.train_dataset, task.train_config, d / "run")
-    t1, c1 = time.perf_counter(), time.process_time()
-    metrics = {t.split: _evaluate_split(task, d, t) for t in task.tests}
-    t2, c2 = time.perf_counter(), time.process_time()
-    views = sum(m["views"] for m in metrics.values())
-    # CPU seconds of this process (all its threads): the cost without other jobs' contention.
-    timing = {
-        "train_s": t1 - t0,
-        "evaluate_s": t2 - t1,
-        "train_cpu_s": c1 - c0,
-        "evaluate_cpu_s": c2 - c1,
-        "views": views,
-        "steps": summary.get("steps"),
-    }
-    atomic_write_json(d / "timing.json", timing)
-    last = summary.get("last") or {}
-    result = {
-        "cell": task.cell_id,
-        "key": task.key,
-        "metrics": metrics,
-        "train": {
-            "epochs": summary.get("epochs"),
-            "steps": summary.get("steps"),
-            "loss": last.get("loss"),
-            "objectness_acc": last.get("objectness_acc"),
-        },
-    }
-    atomic_write_json(d / RESULT, result)
-    return result
-
-
-def run_cell_safely(task: CellTask) -> dict[str, Any]:
-    """`run_cell`, with a failure returned as a record (the experiment reports it and goes on)."""
-    t0 = time.perf_counter()
-    try:
-        res = run_cell(task)
-        return {"status": "done", "cell": task.cell_id, "result": res, "wall_s": time.perf_counter() - t0}
-    except Exception as exc:  # noqa: BLE001 - one failing cell is reported and counted; the grid goes on
-        return {
-            "status": "failed",
-            "cell": task.cell_id,
-            "reason": f"{type(exc).__name__}: {exc}",
-            "traceback": traceback.format_exc(),
-            "wall_s": time.perf_counter() - t0,
-        }

@@ -6,8 +6,8 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
 wrap the package's own functions (`simgrasp.sensing.stage.run_scenes`, `simgrasp.labels.stage.run_labels`,
 `simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_dataset`,
-...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` is the demo
-as a composition of stages.
+...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` and
+`simgrasp.stages.experiment` are compositions of stages.
 
 Nothing heavy (torch, mujoco, open3d) is imported at module level of any stage: the command line imports
 the config dataclasses to parse, and `simgrasp --help` stays fast.
@@ -18,3 +18,8 @@ Field docs that span lines are parenthesised strings rather than docstrings: tyr
 Stages: scenes, labels, generate (scenes + labels), corrupt, train, evaluate, export, demo, and the thin
 ones: trial, render, stats, view, experiment, assets.
 """
+
+from simgrasp.stages.demo import run_demo
+from simgrasp.stages.experiment import run_experiment
+
+__all__ = ["run_demo", "run_experiment"]

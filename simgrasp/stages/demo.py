@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from tyro.conf import arg
+from tyro.conf import Suppress, arg
 
 from simgrasp.stages.base import ParallelOptions, StageReport
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
@@ -36,10 +36,12 @@ Say = Callable[[str], None]
 
 @dataclass(frozen=True)
 class DemoInputs:
-    """What the demo reads."""
+    """What the demo reads, and where it reports."""
 
     family: Path | None = None
     """scene family TOML of every scene (default: the repository's scenes/pile.toml)"""
+    progress: Suppress[Say | None] = None
+    """receives the progress lines; default: stderr"""
 
 
 @dataclass(frozen=True)
@@ -173,13 +175,13 @@ def _train(cfg: DemoConfig, train_ds: Path, overlay: str, out: Path, say: Say) -
     return runs
 
 
-def run_demo(config: DemoConfig, inputs: DemoInputs, out: Path, *, progress: Say | None = None) -> DemoReport:
+def run_demo(config: DemoConfig, inputs: DemoInputs, out: Path) -> DemoReport:
     """Run every stage of the demo into `out`; see the module docstring."""
     t_start = time.perf_counter()
 
     def say(msg: str) -> None:
         line = f"[demo {time.perf_counter() - t_start:6.0f} s] {msg}"
-        (progress or (lambda m: print(m, file=sys.stderr, flush=True)))(line)
+        (inputs.progress or (lambda m: print(m, file=sys.stderr, flush=True)))(line)
 
     from simgrasp.scenes.families import resolve_family
 

@@ -40,12 +40,14 @@ def tiny_run(tmp_path_factory, worker_id):
 def _build(root) -> None:
     import torch
 
-    from simgrasp.experiment import load_experiment, run_experiment
+    from simgrasp.experiment import load_experiment
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
 
     torch.set_num_threads(1)
     lib = make_split_library(root / "lib")
     (root / "tiny.toml").write_text(tiny_experiment_toml(lib, root / "cache"))
     lines: list[str] = []
-    rep = run_experiment(load_experiment(root / "tiny.toml"), root / "A", workers=1, progress=lines.append)
-    report = {"total": rep.total, "done": rep.done, "reused": rep.reused, "failed": rep.failed}
+    rep = run_experiment(load_experiment(root / "tiny.toml", workers=1), ExperimentInputs(progress=lines.append), root / "A")
+    report = {"total": rep.total, "done": rep.done, "reused": rep.reused, "failed": dict(rep.failed)}
     (root / "report.json").write_text(json.dumps({"report": report, "lines": lines}))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from simgrasp.experiment.cells import _start as _start_cell
+from simgrasp.experiment.cells import start_cell as _start_cell
 from simgrasp.experiment.stats import paired_difference, t_interval
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -122,13 +122,20 @@ def _config_on(tiny_run, data: Path, **kw):
     return experiment_from_dict(tomllib.loads(text), source="existing.toml")
 
 
+def _with_workers(cfg, workers):
+    import dataclasses
+
+    return dataclasses.replace(cfg, workers=workers)
+
+
 def test_rerun_reuses_every_finished_cell(tiny_run):
-    from simgrasp.experiment import run_experiment
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
 
     out = tiny_run.work / "rerun"
     shutil.copytree(tiny_run.out, out)  # copy2: the files keep their modification times
     stamp = {c: (out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
-    rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
+    rep = run_experiment(_with_workers(tiny_run.cfg, 1), ExperimentInputs(progress=lambda m: None), out)
     assert (rep.done, rep.reused) == (8, 8)
     assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
     assert stamp == {c: (out / "cells" / c / "result.json").stat().st_mtime_ns for c in CELLS}
@@ -139,8 +146,7 @@ def test_a_cell_is_keyed_by_its_inputs(tiny_run):
     changed evaluation keeps the finished training."""
     import dataclasses
 
-    from simgrasp.experiment.runner import build_tasks
-    from simgrasp.experiment.stages import prepare_data
+    from simgrasp.stages.experiment.grid import build_tasks, prepare_data
 
     cfg = _config_on(tiny_run, tiny_run.out / "data")  # existing data: read and hashed, never written
     data = prepare_data(cfg, tiny_run.work / "unused")
@@ -228,7 +234,8 @@ def _mid_cell(out: Path) -> list[str]:
 
 
 def test_killed_run_resumes_to_identical_results(tiny_run):
-    from simgrasp.experiment import run_experiment
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
 
     out = tiny_run.work / "killed"
     shutil.copytree(tiny_run.out / "data", out / "data")  # the data phase is done (and resumable) already
@@ -240,7 +247,7 @@ def test_killed_run_resumes_to_identical_results(tiny_run):
     _kill_when(proc, lambda: len(_mid_cell(out)) >= 1)  # mid-cell: trained, one split evaluated
     partial, n2 = _mid_cell(out), len(_finished(out))
     assert partial and n1 <= n2 < 8
-    rep = run_experiment(tiny_run.cfg, out, workers=1, progress=lambda m: None)
+    rep = run_experiment(_with_workers(tiny_run.cfg, 1), ExperimentInputs(progress=lambda m: None), out)
     assert (rep.done, rep.reused, rep.failed) == (8, n2, {})
     assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
 
@@ -251,14 +258,15 @@ def test_workers_and_backend_do_not_change_results(tiny_run, backend):
     """The same grid on 2 local worker processes, or as Ray tasks, gives the same results.json bytes."""
     import dataclasses
 
-    from simgrasp.experiment import run_experiment
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
 
     if backend == "ray":
         pytest.importorskip("ray")
     out = tiny_run.work / f"parallel-{backend}"
     shutil.copytree(tiny_run.out / "data", out / "data")
     cfg = dataclasses.replace(tiny_run.cfg, backend=backend)
-    rep = run_experiment(cfg, out, workers=2, progress=lambda m: None)
+    rep = run_experiment(_with_workers(cfg, 2), ExperimentInputs(progress=lambda m: None), out)
     assert (rep.done, rep.reused, rep.failed) == (8, 0, {})
     assert (out / "results.json").read_bytes() == (tiny_run.out / "results.json").read_bytes()
 
@@ -266,7 +274,8 @@ def test_workers_and_backend_do_not_change_results(tiny_run, backend):
 def test_noisy_table_on_existing_datasets(tiny_run):
     """Table II's layout (κ2 × ε) on an existing data folder (a copy of the tiny run's): a cell with the
     same inputs has the same key as there, whatever experiment file and output directory it belongs to."""
-    from simgrasp.experiment import run_experiment
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
 
     cfg = _config_on(
         tiny_run,
@@ -276,7 +285,7 @@ def test_noisy_table_on_existing_datasets(tiny_run):
         methods=("baseline", "robust-noisy"),
     )
     out = tiny_run.work / "noisy"
-    rep = run_experiment(cfg, out, workers=1, progress=lambda m: None)
+    rep = run_experiment(_with_workers(cfg, 1), ExperimentInputs(progress=lambda m: None), out)
     assert (rep.done, rep.failed) == (4, {}), rep.failed
     doc = _results(out)
     assert [(r["corruption"]["slug"], r["method"]) for r in doc["rows"]] == [

@@ -112,11 +112,11 @@ def test_a_tiny_demo_runs_every_stage_and_a_rerun_reuses_them(tmp_path):
     cfg = DemoConfig(train_scenes=1, test_scenes=1, n_objects=(2, 2), views=2, physics_budget=4, train_epochs=1,
                      losses=("baseline",), eval_views=(0,), top_k=1, clutter_rounds=1)
     lines: list[str] = []
-    rep = run_demo(cfg, DemoInputs(family), tmp_path / "demo", progress=lines.append)
+    rep = run_demo(cfg, DemoInputs(family, progress=lines.append), tmp_path / "demo")
     for name in ("network/baseline", "analytic", "random", "oracle"):
         assert name in rep.table
     assert set(rep.timings) == {"scenes_s", "labels_s", "train_s", "evaluate_s", "total_s"}
     summary = tmp_path / "demo" / "runs" / "baseline_missing_0.5" / "summary.json"
     stamp = summary.stat().st_mtime_ns
-    again = run_demo(cfg, DemoInputs(family), tmp_path / "demo", progress=lines.append)
+    again = run_demo(cfg, DemoInputs(family, progress=lines.append), tmp_path / "demo")
     assert summary.stat().st_mtime_ns == stamp and again.table == rep.table

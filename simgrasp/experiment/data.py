@@ -1,23 +1,20 @@
-"""The experiment's calls into the other stages, as plain calls with frozen configs.
+"""The experiment's data and numbers: the datasets it trains and tests on, what a cell's key records of
+them, and the figures of the tables.
 
-This module is the one place that knows the other stages' APIs; when one changes, only its adapter
-here changes (docs/experiments.md lists which adapter serves which stage):
-
-* `prepare_data`: the scenes stage (`simgrasp.sensing.stage.run_scenes`) and the labels stage
-  (`simgrasp.labels.stage.run_labels`) for the generated dataset, or the checks of existing ones;
-* `ensure_overlay`: `simgrasp.corrupt.corrupt_dataset`, one overlay per (corruption, seed), reused
-  while its config, seed and parent labels are the same;
-* `train_run`: `simgrasp.train.train` (resumed from its last epoch when a cell was interrupted);
-* `evaluate_run`: `simgrasp.evaluate.runner.evaluate_dataset` with the network planner;
+* `scenes_config`, `label_config`: the library configs of the generated splits ([dataset] and its
+  override tables), `generated_splits` their names, object splits, counts and seeds;
+* `existing_splits`, `check_data`: the paths of given datasets, and the checks and hashes of either kind;
+* `overlay_name`, `planner_record`, `versions`: what a cell's key holds besides the configs;
 * `cell_metrics`: the numbers of the tables, read from an evaluation document.
+
+Running the scenes, labels, corrupt, train and evaluate stages for the experiment is
+`simgrasp.stages.experiment`'s.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,8 +22,6 @@ from typing import Any
 from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.rng import derive_seed
 from simgrasp.experiment.config import ExperimentConfig, network_planner, planner_options, replace_fields
-
-log = logging.getLogger(__name__)
 
 # Metric columns of the tables: (key in `cell_metrics`, header, percent scale applied).
 AP_METRICS = (("AP", "AP"), ("AP_0.8", "AP0.8"), ("AP_0.4", "AP0.4"))
@@ -100,33 +95,26 @@ def label_config(cfg: ExperimentConfig) -> Any:
     return replace_fields(dataclasses.replace(base, candidates=cand), over, "[dataset.labels]")
 
 
-def _generate(cfg: ExperimentConfig, out: Path, workers: int,
-              say: Callable[[str], None]) -> tuple[Path, dict]:
-    """The scenes and labels stages into OUT/data, on the experiment's backend and worker count."""
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import run_scenes
-
+def generated_splits(cfg: ExperimentConfig) -> list[tuple[str, str, int, int]]:
+    """(folder under OUT/data, object split, scene count, seed) of every dataset the experiment generates:
+    the training set first, then one test set per split."""
     d = cfg.data
-    where = {"workers": workers, "progress": False, "backend": cfg.backend, "address": cfg.address}
-    train = out / "train"
-    say(f"data: {d.train_scenes} training scenes (seen objects) -> {train}")
-    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
-    meta = run_labels(train, label_config(cfg), **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
-    if meta.get("scenes_failed"):
-        say(f"data: {meta['scenes_failed']} training scene(s) failed to label: {meta.get('failed')}")
-    tests = {}
-    for k, split in enumerate(d.splits):
-        root = out / f"test_{split}"
-        say(f"data: {d.test_scenes} test scenes ({split} objects) -> {root}")
-        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
-        tests[split] = root
-    return train, tests
+    out = [("train", "seen", d.train_scenes, d.seed)]
+    out += [(f"test_{split}", split, d.test_scenes, derive_seed(d.seed, 1 + k)) for k, split in enumerate(d.splits)]
+    return out
 
 
-def prepare_data(
-    cfg: ExperimentConfig, out: Path, workers: int = 1, say: Callable[[str], None] = lambda m: None
-) -> Data:
-    """Generate (or resume) the experiment's datasets under `out`, or check the existing ones; hash them."""
+def existing_splits(cfg: ExperimentConfig) -> tuple[Path, dict[str, Path]]:
+    """The training set and the test set of each split of an experiment on existing datasets."""
+    d = cfg.data
+    base = Path(cfg.base_dir)
+    train = Path(d.train) if Path(d.train).is_absolute() else base / d.train  # type: ignore[arg-type, operator]  # out is set for experiments that write files (validated)
+    return train, {s: (Path(p) if Path(p).is_absolute() else base / p) for s, p in d.test}
+
+
+def check_data(cfg: ExperimentConfig, train: Path, tests: dict[str, Path]) -> Data:
+    """The datasets checked (scenes datasets, a labelled training set of seen objects, test sets that are
+    not the training set) and hashed."""
     from simgrasp.evaluate.runner import dataset_hash as scenes_hash
     from simgrasp.evaluate.runner import select_scenes
     from simgrasp.io.dataset import SceneDataset
@@ -134,12 +122,6 @@ def prepare_data(
     from simgrasp.train.checkpoint import dataset_hash
 
     d = cfg.data
-    if d.generated:
-        train, tests = _generate(cfg, out, workers, say)
-    else:
-        base = Path(cfg.base_dir)
-        train = Path(d.train) if Path(d.train).is_absolute() else base / d.train  # type: ignore[arg-type, operator]  # out is set for experiments that write files (validated)
-        tests = {s: (Path(p) if Path(p).is_absolute() else base / p) for s, p in d.test}
     for p in (train, *tests.values()):
         if not (p / "meta.json").is_file():
             raise DatasetError(
@@ -172,50 +154,6 @@ def overlay_name(slug: str, seed: int, digest: str) -> str:
     return f"exp-{slug}-s{seed}-{digest[:10]}"
 
 
-def ensure_overlay(
-    train: str | Path, model: str, params: dict[str, Any], seed: int, score_source: str, name: str
-) -> dict[str, Any]:
-    """Overlay `name` of the training set (written unless an identical one exists); returns its record:
-    config, seed, achieved ratios and the hash of its files."""
-    from simgrasp.corrupt import corrupt_dataset
-    from simgrasp.corrupt.dataset import CorruptionConfig
-    from simgrasp.io.meta import config_to_dict
-    from simgrasp.io.overlays import clean_labels_hash, list_overlays, read_overlay_meta
-    from simgrasp.train.checkpoint import overlay_hash
-
-    want = config_to_dict(CorruptionConfig(model=model, params=dict(params), score_source=score_source))
-    parent, _ = clean_labels_hash(train)
-    meta = read_overlay_meta(train, name) if name in list_overlays(train) else None
-    if (
-        meta is None
-        or meta.get("config") != want
-        or meta.get("seed") != seed
-        or meta.get("parent_hash") != parent
-    ):
-        meta = corrupt_dataset(
-            train, name, model, dict(params), seed=seed, score_source=score_source, overwrite=True
-        )
-    return {
-        "name": name,
-        "config": meta["config"],
-        "seed": int(seed),
-        "ratios": meta.get("ratios"),
-        "hash": overlay_hash(train, name),
-    }
-
-
-def train_run(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
-    """`simgrasp.train.train` into `run_dir`, continuing an interrupted run; returns its summary.json."""
-    import json
-
-    from simgrasp.train import train
-
-    summary = run_dir / "summary.json"
-    if not summary.is_file():
-        train(dataset, config, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
-    return json.loads(summary.read_text())
-
-
 # Arguments of the network planner that are not planning options: the checkpoint, the row name, where
 # it runs, and the seed (set per cell).
 def planner_record(planner: dict[str, Any]) -> dict[str, Any]:
@@ -239,17 +177,6 @@ def versions() -> dict[str, Any]:
         "overlays": OVERLAY_SCHEMA_VERSION,
         "artifacts": SCHEMA_VERSION,
     }
-
-
-def evaluate_run(
-    run_dir: Path, test: TestSet, config: Any, planner: dict[str, Any], name: str
-) -> dict[str, Any]:
-    """The network of `run_dir` evaluated on one test split (`evaluate_dataset`); the results document."""
-    from simgrasp.evaluate.runner import evaluate_dataset
-
-    net = network_planner()[0](run_dir, name=name, **planner)
-    ecfg = dataclasses.replace(config, split=test.split)
-    return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
 
 
 def cell_metrics(doc: dict[str, Any], split: str) -> dict[str, Any]:

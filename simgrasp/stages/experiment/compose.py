@@ -1,0 +1,126 @@
+"""The experiment's one adapter per stage: how it runs the scenes, labels, corrupt, train and evaluate
+stages with the settings of its file. When a stage's API changes, only its adapter here changes
+(docs/experiments.md lists which adapter serves which stage).
+
+* `scenes`, `labels`: the generated datasets (`generate_data`), on the experiment's backend and workers;
+* `corrupt`: one overlay per (corruption, seed), reused while its config, seed and parent labels are the
+  same (`ensure_overlay`);
+* `train`: a cell's training run, continued from its last epoch when a cell was interrupted;
+* `evaluate`: a cell's network on one test split with the network planner.
+
+Labels and corrupt go through `simgrasp.stages.run_labels` / `run_corrupt`. Scenes, train and evaluate
+take the experiment's full library configs (a scene family with [dataset.scene] / [dataset.camera]
+overrides, a `TrainConfig` with a custom network, an `EvalConfig` with per-worker trial threads), which the
+command-line configs of those stages cannot carry yet, so their adapters call the stage's mechanism.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, cast
+
+from simgrasp.experiment.config import ExperimentConfig
+from simgrasp.stages.base import ParallelOptions
+
+log = logging.getLogger(__name__)
+
+
+def scenes(config: Any, out: Path, parallel: ParallelOptions) -> None:
+    """Write (or resume) the scenes dataset `out` of a `ScenesStageConfig`."""
+    from simgrasp.sensing.stage import run_scenes as write_scenes
+
+    write_scenes(config, out, workers=parallel.worker_count(), progress=False,  # type: ignore[arg-type]  # process backend: an int
+                 backend=parallel.backend, address=parallel.address)
+
+
+def labels(label_config: Any, out: Path, parallel: ParallelOptions) -> Any:
+    """Label (or resume labelling) dataset `out` with a ready `LabelConfig`; the `LabelsReport`."""
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+
+    return run_labels(LabelsConfig(no_progress=True, parallel=parallel), LabelsInputs(), out,
+                      label_config=label_config)
+
+
+def corrupt(train: Path, name: str, model: str, params: dict[str, Any], seed: int, score: str) -> None:
+    """Write overlay `name` of `train` (replacing one of that name)."""
+    from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
+
+    cfg = CorruptConfig(model=model, param=tuple(f"{k}={v}" for k, v in params.items()), seed=seed,
+                        score=cast(Any, score))
+    run_corrupt(cfg, CorruptInputs(train), name, overwrite=True)
+
+
+def train(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
+    """Train a `TrainConfig` into `run_dir`, continuing an interrupted run; returns its summary.json."""
+    from simgrasp.train import train as train_loop
+
+    summary = run_dir / "summary.json"
+    if not summary.is_file():
+        train_loop(dataset, config, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
+    return cast(dict[str, Any], json.loads(summary.read_text()))
+
+
+def evaluate(run_dir: Path, test: Any, config: Any, planner: dict[str, Any], name: str) -> dict[str, Any]:
+    """The network of `run_dir` evaluated on one test split (a `TestSet`) with an `EvalConfig`; the
+    results document."""
+    import dataclasses
+
+    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.experiment.config import network_planner
+
+    net = network_planner()[0](run_dir, name=name, **planner)
+    ecfg = dataclasses.replace(config, split=test.split)
+    return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
+
+
+def generate_data(cfg: ExperimentConfig, out: Path, parallel: ParallelOptions,
+                  say: Callable[[str], None]) -> tuple[Path, dict[str, Path]]:
+    """The scenes and labels stages into `out` (OUT/data): the training set, labelled, and the test sets."""
+    from simgrasp.experiment.data import generated_splits, label_config, scenes_config
+
+    (name, split, count, seed), *test_sets = generated_splits(cfg)
+    train_ds = out / name
+    say(f"data: {count} training scenes (seen objects) -> {train_ds}")
+    scenes(scenes_config(cfg, split, count, seed), train_ds, parallel)
+    rep = labels(label_config(cfg), train_ds, parallel)
+    if rep.scenes_failed:
+        say(f"data: {rep.scenes_failed} training scene(s) failed to label: {rep.failed}")
+    tests = {}
+    for name, split, count, seed in test_sets:
+        root = out / name
+        say(f"data: {count} test scenes ({split} objects) -> {root}")
+        scenes(scenes_config(cfg, split, count, seed), root, parallel)
+        tests[split] = root
+    return train_ds, tests
+
+
+def ensure_overlay(train: str | Path, model: str, params: dict[str, Any], seed: int, score_source: str,
+                   name: str) -> dict[str, Any]:
+    """Overlay `name` of the training set (written unless an identical one exists); returns its record:
+    config, seed, achieved ratios and the hash of its files."""
+    from simgrasp.corrupt.dataset import CorruptionConfig
+    from simgrasp.io.meta import config_to_dict
+    from simgrasp.io.overlays import clean_labels_hash, list_overlays, read_overlay_meta
+    from simgrasp.train.checkpoint import overlay_hash
+
+    want = config_to_dict(CorruptionConfig(model=model, params=dict(params), score_source=score_source))
+    parent, _ = clean_labels_hash(train)
+    meta = read_overlay_meta(train, name) if name in list_overlays(train) else None
+    if (
+        meta is None
+        or meta.get("config") != want
+        or meta.get("seed") != seed
+        or meta.get("parent_hash") != parent
+    ):
+        corrupt(Path(train), name, model, params, seed, score_source)
+        meta = read_overlay_meta(train, name)
+    return {
+        "name": name,
+        "config": meta["config"],
+        "seed": int(seed),
+        "ratios": meta.get("ratios"),
+        "hash": overlay_hash(train, name),
+    }
