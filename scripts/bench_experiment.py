@@ -50,8 +50,7 @@ def pilot(cfg, epochs: int | None):
 
 def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
     """CPU and wall seconds per training step of `cell`'s run continued `epochs` more epochs (warm)."""
-    from simgrasp.experiment.runner import _init_worker
-    from simgrasp.experiment.stages import prepare_data
+    from simgrasp.stages.experiment.grid import _init_worker, prepare_data
     from simgrasp.train import train
 
     _init_worker()
@@ -101,9 +100,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="write the figures here too")
     args = ap.parse_args(argv)
 
-    from simgrasp.experiment import load_experiment, run_experiment
+    from simgrasp.experiment import load_experiment
     from simgrasp.experiment.cells import corruptions
-    from simgrasp.experiment.stages import prepare_data
+    from simgrasp.stages import run_experiment
+    from simgrasp.stages.experiment import ExperimentInputs
+    from simgrasp.stages.experiment.grid import prepare_data
 
     full = load_experiment(args.config)
     cfg = pilot(full, args.pilot_epochs)
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     prepare_data(full, args.out / "data", workers=args.workers, say=lambda m: print(m, file=sys.stderr))
     data_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    rep = run_experiment(cfg, args.out, workers=args.workers)
+    rep = run_experiment(dataclasses.replace(cfg, workers=args.workers), ExperimentInputs(), args.out)
     pilot_s = time.perf_counter() - t0
     # Each pilot cell's timing.json (also for cells an earlier run of this benchmark computed).
     timings = {
@@ -150,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         "test_views_per_cell": views,
         "train_steps_per_cell": steps,
         "per_cell": cells,
-        "failed": rep.failed,
+        "failed": dict(rep.failed),
     }
     cpu_step, fixed = out["train_cpu_s_per_step_pilot"], 0.0
     if args.steady_epochs > 0:

@@ -35,8 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     from simgrasp.evaluate.planners import make_planner
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.experiment.config import load_experiment
-    from simgrasp.experiment.stages import cell_metrics, prepare_data
+    from simgrasp.experiment.data import cell_metrics
     from simgrasp.io.atomic import atomic_write_json, atomic_write_text
+    from simgrasp.stages.experiment.grid import prepare_data
 
     cfg = load_experiment(args.config)
     data = prepare_data(cfg, args.out / "data", workers=1, say=lambda m: print(m, file=sys.stderr))

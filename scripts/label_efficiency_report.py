@@ -124,7 +124,7 @@ def reference(config: Path, out: Path, planner: str, seed: int = 0) -> dict[str,
     from simgrasp.evaluate.report import json_safe
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.experiment.config import load_experiment
-    from simgrasp.experiment.stages import prepare_data
+    from simgrasp.stages.experiment.grid import prepare_data
 
     cfg = load_experiment(config)
     data = prepare_data(cfg, out / "data", workers=1)

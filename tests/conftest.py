@@ -7,7 +7,7 @@ elsewhere (e.g. inside a subprocess test).
 
 `labelled_dataset_master` (session scope): a tiny, really generated, labelled dataset on disk: the
 scenes stage (2 settled piles of 3-4 objects from the small test library, 3 rendered views of 160x120)
-then the labels stage (`simgrasp.labels.stage`) on a small grid (48 points x 48 views x 6 angles x 4
+then the labels stage (`simgrasp.stages.run_scenes`, `run_labels`) on a small grid (48 points x 48 views x 6 angles x 4
 depths per object; about 1 000 and 2 000 valid label rows in the two scenes) with PHYSICS_BUDGET
 MuJoCo-verified candidates per scene. About 15 s. `labelled_dataset`: a private copy per test (tests
 write overlays into it). Corruption and target-invariant tests use them.
@@ -66,12 +66,12 @@ def small_library(small_library_dir):
 @pytest.fixture(scope="session")
 def synth_dataset(tmp_path_factory):
     """A small synthetic labeled dataset (real on-disk formats, boxes on a table) and two overlays of it."""
-    from simgrasp.corrupt.dataset import corrupt_dataset
     from simgrasp.data.synthetic import write_synthetic_dataset
+    from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
 
     root = write_synthetic_dataset(tmp_path_factory.mktemp("synth") / "ds", n_scenes=2, n_views=2, grasp_points=80)
-    corrupt_dataset(root, "missing-0.5", "missing", {"kappa": 0.5}, seed=0)
-    corrupt_dataset(root, "noisy-0.5", "noisy", {"kappa": 0.5}, seed=0)
+    run_corrupt(CorruptConfig(missing="0.5"), CorruptInputs(root), "missing-0.5")
+    run_corrupt(CorruptConfig(model="noisy", param=("kappa=0.5",)), CorruptInputs(root), "noisy-0.5")
     return root
 
 

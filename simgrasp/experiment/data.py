@@ -21,7 +21,7 @@ from typing import Any
 
 from simgrasp.core.errors import ConfigError, DatasetError
 from simgrasp.core.rng import derive_seed
-from simgrasp.experiment.config import ExperimentConfig, network_planner, planner_options, replace_fields
+from simgrasp.experiment.config import ExperimentConfig, planner_options, replace_fields
 
 # Metric columns of the tables: (key in `cell_metrics`, header, percent scale applied).
 AP_METRICS = (("AP", "AP"), ("AP_0.8", "AP0.8"), ("AP_0.4", "AP0.4"))

@@ -1,10 +1,10 @@
-"""End to end in about a minute: every stage a user chains, on really generated data, through the public
-stage functions and the files they write.
+"""End to end in about a minute: every stage a user chains, on really generated data, through the stage
+functions (`simgrasp.stages.run_*`) and the files they write.
 
 2 settled piles (the small test library, 3 rendered views of 160x120) -> labels (analytic on a small grid,
-8 MuJoCo trials per scene) -> a `missing` overlay with kappa 0.5 -> a tiny network trained for a few
-optimizer steps with the robust loss on that overlay -> analytic evaluation of the trained network on one
-view of one scene, written as results files. Each stage is checked on what the next one (or the user)
+8 MuJoCo trials per scene) -> a `missing` overlay with kappa 0.5 -> the `cpu-small` network trained for one
+epoch (3 optimizer steps) with the robust loss on that overlay -> analytic evaluation of the trained network
+on one view of one scene, written as results files. Each stage is checked on what the next one (or the user)
 reads from disk, not on its return value alone.
 """
 
@@ -19,23 +19,15 @@ import torch
 from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
 from simgrasp.core.vocabulary import FAIL, SUCCESS
-from simgrasp.corrupt import corrupt_dataset
-from simgrasp.evaluate import EvalConfig
-from simgrasp.evaluate.report import write_outputs
-from simgrasp.evaluate.runner import evaluate_dataset
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels, read_labels_meta
-from simgrasp.io.overlays import list_overlays, unit_masks
-from simgrasp.model import CPU, BinSpec
-from simgrasp.train import NetworkPlanner, TrainConfig, train
+from simgrasp.io.overlays import list_overlays, read_overlay_meta, unit_masks
+from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
+from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
+from simgrasp.stages.train import TrainInputs, TrainStageConfig, run_train
 
 torch.set_num_threads(1)
 
-# A small PointNet++ (the real GraspNet architecture, narrower), as in tests/unit/train/test_train.py.
-TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa_nsamples=(16, 16, 8, 8),
-                 sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
-                 num_view=12, crop_nsample=8, crop_mlp=(16, 32), approach_hidden=64, op_hidden=32,
-                 view_bins=BinSpec(0.0, 1.0, 4))
-N_SCENES, BUDGET, KAPPA, STEPS = 2, 8, 0.5, 4
+N_SCENES, BUDGET, KAPPA, STEPS = 2, 8, 0.5, 3  # 2 scenes x 3 views, batch 2: 3 steps an epoch
 
 
 @pytest.mark.xdist_group("e2e")
@@ -57,25 +49,26 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
     assert (outcomes == SUCCESS).any() and (outcomes == FAIL).any(), np.bincount(outcomes)
 
     # corrupt: the overlay hides about half of the (grasp point, view) units of every scene
-    cmeta = corrupt_dataset(root, "missing-0.5", "missing", {"kappa": KAPPA}, seed=0, score_source="analytic")
-    assert list_overlays(root) == ["missing-0.5"] and cmeta["ratios"]["kappa_check"]["ok"]
+    rep = run_corrupt(CorruptConfig(missing=str(KAPPA), score="analytic"), CorruptInputs(root), "missing-0.5")
+    assert list_overlays(root) == ["missing-0.5"] and rep.scenes == N_SCENES
+    assert read_overlay_meta(root, "missing-0.5")["ratios"]["kappa_check"]["ok"]
     hidden = np.concatenate([unit_masks(root, sid, "missing-0.5").hidden.reshape(-1) for sid in range(N_SCENES)])
     assert hidden.size > 1000 and abs(hidden.mean() - KAPPA) < 0.02, hidden.mean()
 
-    # train a few steps on the overlay: a finite loss and a checkpoint the planner loads
-    cfg = TrainConfig(net=TINY, loss="robust", corruption="missing-0.5", score="analytic", batch_size=2,
-                      threads=1, seed=0, epochs=2, views=(0, 1), lr_decay_steps=(), lr_decay_rates=())
-    summary = train(root, cfg, tmp_path / "run", progress=False)
-    assert summary["steps"] == STEPS and summary["epochs"] == 2
-    assert math.isfinite(summary["last"]["loss"]) and summary["last"]["loss"] > 0
+    # train one epoch on the overlay: a finite loss and a checkpoint the planner loads
+    cfg = TrainStageConfig(net="cpu-small", loss="robust", score="analytic", epochs=1, lr_schedule="late",
+                           threads=1, seed=0, bn_recalibrate_samples=2, loader_workers=0)
+    train = run_train(cfg, TrainInputs(root, corruption="missing-0.5"), tmp_path / "run", progress=False)
+    assert train.steps == STEPS and train.epochs == 1
+    assert train.final_loss is not None and math.isfinite(train.final_loss) and train.final_loss > 0
     assert (tmp_path / "run" / "checkpoint.pt").is_file()
 
     # evaluate one view of one scene: a results document with the network's AP in [0, 100]
-    planner = NetworkPlanner(tmp_path / "run", name="tiny-robust")
-    ecfg = EvalConfig(modes=("analytic",), max_scenes=1, views=(0,), plots=False)
-    files = write_outputs(tmp_path / "eval", [evaluate_dataset(root, planner, ecfg)], plots=False)
+    ev = run_evaluate(EvaluateConfig(mode="analytic", scenes=1, views="0", no_plots=True, passes=1),
+                      EvaluateInputs(datasets=(root,), planner=(str(tmp_path / "run"),), label=("tiny-robust",)),
+                      tmp_path / "eval")
     doc = json.loads((tmp_path / "eval" / "results.json").read_text())
-    assert files["results"].endswith("results.json") and doc["planner"]["name"] == "tiny-robust"
+    assert ev.files["results"].endswith("results.json") and doc["planner"]["label"] == "tiny-robust"
     assert len(doc["scenes"]) == 1 and [v["view"] for v in doc["scenes"][0]["views"]] == [0]
     ap = doc["aggregate"]["all"]["AP"]
     assert isinstance(ap, float) and 0.0 <= ap <= 100.0, ap

@@ -48,6 +48,7 @@ def _build(root) -> None:
     lib = make_split_library(root / "lib")
     (root / "tiny.toml").write_text(tiny_experiment_toml(lib, root / "cache"))
     lines: list[str] = []
-    rep = run_experiment(load_experiment(root / "tiny.toml", workers=1), ExperimentInputs(progress=lines.append), root / "A")
+    cfg = load_experiment(root / "tiny.toml", workers=1)
+    rep = run_experiment(cfg, ExperimentInputs(progress=lines.append), root / "A")
     report = {"total": rep.total, "done": rep.done, "reused": rep.reused, "failed": dict(rep.failed)}
     (root / "report.json").write_text(json.dumps({"report": report, "lines": lines}))
