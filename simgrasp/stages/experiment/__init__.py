@@ -11,14 +11,14 @@ reads one with the command line's overrides). The orchestration lives here: the 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal
 
 from tyro.conf import Suppress
 
-from simgrasp.stages.base import StageReport
+from simgrasp.stages.experiment.grid import ExperimentReport, run_grid
 
 if TYPE_CHECKING:
     from simgrasp.experiment.config import ExperimentConfig
@@ -57,27 +57,13 @@ class ExperimentRunOptions:
         return cfg
 
 
-@dataclass(frozen=True)
-class ExperimentReport(StageReport):
-    """What a run of an experiment did: cells done, reused and failed, and where the outputs are."""
-
-    out: str
-    total: int
-    done: int
-    reused: int
-    failed: Mapping[str, str] = field(default_factory=dict)
-    """cell id -> why it failed"""
-    files: Mapping[str, str] = field(default_factory=dict)
-    """results.json, table.md, table.csv, table.png"""
-    wall_s: float = 0.0
-
-
 def run_experiment(config: ExperimentConfig, inputs: ExperimentInputs, out: Path) -> ExperimentReport:
     """Run (or resume) experiment `config` into `out` (see `simgrasp.stages.experiment.grid`)."""
-    from simgrasp.stages.experiment.grid import run_grid
-
     say = inputs.progress or (lambda m: print(f"[experiment] {m}", file=sys.stderr, flush=True))
     return run_grid(config, Path(out), say)
+
+
+__all__ = ["ExperimentInputs", "ExperimentReport", "ExperimentRunOptions", "method_lines", "run_experiment"]
 
 
 def method_lines() -> list[str]:

@@ -21,8 +21,9 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +34,24 @@ from simgrasp.experiment.data import Data
 from simgrasp.experiment.methods import resolve_method, train_fields
 from simgrasp.io.atomic import atomic_write_json
 from simgrasp.io.meta import config_to_dict
-from simgrasp.stages.base import ParallelOptions
-from simgrasp.stages.experiment import ExperimentReport, compose
+from simgrasp.stages.base import ParallelOptions, StageReport
+from simgrasp.stages.experiment import compose
 from simgrasp.stages.experiment.cell_run import run_cell_safely
+
+
+@dataclass(frozen=True)
+class ExperimentReport(StageReport):
+    """What a run of an experiment did: cells done, reused and failed, and where the outputs are."""
+
+    out: str
+    total: int
+    done: int
+    reused: int
+    failed: Mapping[str, str] = field(default_factory=dict)
+    """cell id -> why it failed"""
+    files: Mapping[str, str] = field(default_factory=dict)
+    """results.json, table.md, table.csv, table.png"""
+    wall_s: float = 0.0
 
 
 def _init_worker() -> None:
