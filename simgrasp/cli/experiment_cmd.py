@@ -30,7 +30,7 @@ class ExperimentCommand:
     """experiment TOML file, e.g. experiments/table1_cpu.toml"""
     out: Path | None = None
     """output directory (created; rerun with the same one to resume)"""
-    options: Annotated[ExperimentRunOptions, OmitArgPrefixes] = field(default_factory=ExperimentRunOptions)
+    run: Annotated[ExperimentRunOptions, OmitArgPrefixes] = field(default_factory=ExperimentRunOptions)
     list_methods: bool = False
     """list the methods and their resolved parameters"""
 
@@ -48,7 +48,7 @@ def _run(c: ExperimentCommand) -> int:
         print("\n".join(method_lines()))
         return 0
     assert c.out is not None and c.experiment is not None  # ExperimentCommand.check
-    rep = run_experiment(c.options.load(c.experiment), ExperimentInputs(), c.out)
+    rep = run_experiment(c.run.load(c.experiment), ExperimentInputs(), c.out)
     print(f"{rep.done}/{rep.total} cells finished ({rep.reused} reused, {len(rep.failed)} failed); "
           f"table: {rep.files.get('table')}")
     for cell, reason in sorted(rep.failed.items()):
