@@ -39,7 +39,7 @@ def _run(c: DemoCommand) -> int:
 
     rep = run_demo(c.config, c.inputs, c.out)
     if c.json:
-        print(json.dumps({**rep.table_json, "files": rep.files, "timings_s": rep.timings}, indent=1))
+        print(json.dumps({**rep.table_json, "files": dict(rep.files), "timings_s": dict(rep.timings)}, indent=1))
         return 0
     for k, v in rep.files.items():
         print(f"{k}: {v}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,6 +86,17 @@ class DemoConfig:
     workers: int = 1
     """processes for scenes and labels"""
 
+    def scenes_config(self, count: int, seed: int, split: str) -> ScenesConfig:
+        return ScenesConfig(count=count, seed=seed, views=self.views, split=split, n_objects=self.n_objects,
+                            ply=False, no_progress=True, parallel=ParallelOptions(workers=self.workers))
+
+    def labels_config(self) -> LabelsConfig:
+        return LabelsConfig(physics_budget=str(self.physics_budget), no_progress=True,
+                            parallel=ParallelOptions(workers=self.workers))
+
+    def corrupt_config(self) -> CorruptConfig:
+        return CorruptConfig(missing=str(self.kappa), seed=self.seed, score=self.score)
+
     def evaluate_config(self) -> EvaluateConfig:
         return EvaluateConfig(mode="all", views=",".join(map(str, self.eval_views)), top_k=self.top_k,
                               rounds=self.clutter_rounds, clutter_seeds=",".join(map(str, self.clutter_seeds)),
@@ -104,8 +115,8 @@ class DemoReport(StageReport):
     out: str
     table: str = ""
     table_json: dict[str, Any] = field(default_factory=dict)
-    files: dict[str, str] = field(default_factory=dict)
-    timings: dict[str, float] = field(default_factory=dict)
+    files: Mapping[str, str] = field(default_factory=dict)
+    timings: Mapping[str, float] = field(default_factory=dict)
 
 
 class _EpochLines(logging.Handler):
@@ -141,21 +152,17 @@ def _data(cfg: DemoConfig, family: Path, out: Path, say: Say) -> tuple[Path, lis
             ("test_novel", "novel", cfg.test_scenes, cfg.seed + 2)]
     for name, split, count, seed in sets:
         say(f"scenes: {count} {split} piles of {cfg.n_objects[0]}-{cfg.n_objects[1]} objects -> {out / name}")
-        rep = run_scenes(ScenesConfig(count=count, seed=seed, views=cfg.views, split=split, n_objects=cfg.n_objects,
-                                      ply=False, no_progress=True, parallel=ParallelOptions(workers=cfg.workers)),
-                         ScenesInputs(family), out / name)
+        rep = run_scenes(cfg.scenes_config(count, seed, split), ScenesInputs(family), out / name)
         say(f"scenes: {rep.scenes_accepted} accepted, {rep.scenes_failed} failed")
     timings = {"scenes_s": time.perf_counter() - t0}
     t0 = time.perf_counter()
     train_ds = out / "train"
     say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
-    run_labels(LabelsConfig(physics_budget=str(cfg.physics_budget), no_progress=True,
-                            parallel=ParallelOptions(workers=cfg.workers)), LabelsInputs(), train_ds, seed=cfg.seed)
+    run_labels(cfg.labels_config(), LabelsInputs(), train_ds, seed=cfg.seed)
     say("labels: done")
     timings["labels_s"] = time.perf_counter() - t0
     overlay = f"missing_{cfg.kappa:g}"
-    c = run_corrupt(CorruptConfig(missing=str(cfg.kappa), seed=cfg.seed, score=cfg.score), CorruptInputs(train_ds),
-                    overlay, overwrite=True)
+    c = run_corrupt(cfg.corrupt_config(), CorruptInputs(train_ds), overlay, overwrite=True)
     say(f"corrupt: overlay {overlay} (achieved ratios {c.ratios})")
     return train_ds, [out / "test_seen", out / "test_novel"], overlay, timings
 
