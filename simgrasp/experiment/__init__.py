@@ -1,4 +1,4 @@
-"""Layer 6: experiments, the paper's Tables I and II re-measured with seeds, intervals and physics.
+"""Experiments: the paper's Tables I and II re-measured with seeds, intervals and physics.
 
 `load_experiment(TOML)` reads an experiment (`config`): a grid of corruption × method × seed, one
 resumable cell per directory, keyed by the hash of its inputs (`cells`), on datasets checked and hashed
