@@ -9,7 +9,7 @@ from tyro.conf import OmitArgPrefixes
 
 from simgrasp.cli.app import Command, ConfigFileOptions
 from simgrasp.cli.guard import Output
-from simgrasp.stages.trial import TrialInputs, TrialOutputs, TrialStageConfig
+from simgrasp.stages.trial import GraspTrialsConfig, TrialInputs, TrialOutputs
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class TrialCommand:
     """
 
     inputs: Annotated[TrialInputs, OmitArgPrefixes]
-    config: Annotated[TrialStageConfig, OmitArgPrefixes]
+    config: Annotated[GraspTrialsConfig, OmitArgPrefixes]
     outputs: Annotated[TrialOutputs, OmitArgPrefixes] = field(default_factory=TrialOutputs)
     files: Annotated[ConfigFileOptions, OmitArgPrefixes] = field(default_factory=ConfigFileOptions)
 

@@ -42,7 +42,7 @@ def _library(dset: Any, library: str | Path | None) -> Library:
 
 
 def dataset_hash(root: Path) -> str:
-    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.labels.scene_job import scenes_dataset_hash
 
     return scenes_dataset_hash(root)
 

@@ -3,8 +3,8 @@
 This module is the one place that knows the other stages' APIs; when one changes, only its adapter
 here changes (docs/experiments.md lists which adapter serves which stage):
 
-* `prepare_data`: the scenes stage (`simgrasp.sensing.stage.run_scenes`) and the labels stage
-  (`simgrasp.labels.stage.run_labels`) for the generated dataset, or the checks of existing ones;
+* `prepare_data`: the scenes stage (`simgrasp.stages.scenes`) and the labels stage
+  (`simgrasp.stages.labels`) for the generated dataset, or the checks of existing ones;
 * `ensure_overlay`: `simgrasp.corrupt.corrupt_dataset`, one overlay per (corruption, seed), reused
   while its config, seed and parent labels are the same;
 * `train_run`: `simgrasp.train.train` (resumed from its last epoch when a cell was interrupted);
@@ -76,14 +76,14 @@ def _scenes_toml(spec: str, base_dir: Path) -> Path:
         raise ConfigError(f"[dataset] scenes = {spec!r}: {exc}") from None
 
 
-def scenes_config(cfg: ExperimentConfig, split: str, count: int, seed: int) -> Any:
-    """The ScenesStageConfig of one generated split (the scene file plus the experiment's overrides)."""
-    from simgrasp.sensing.stage import load_stage_config
+def scene_family(cfg: ExperimentConfig, split: str) -> Any:
+    """The SceneFamily of one generated split (the scene file plus the experiment's overrides)."""
+    from simgrasp.sensing.scene_job import load_family
 
     d = cfg.data
-    base = load_stage_config(
-        _scenes_toml(d.scenes, Path(cfg.base_dir)), count=count, seed=seed, views=d.views, library=d.library
-    )
+    base = load_family(_scenes_toml(d.scenes, Path(cfg.base_dir)))
+    if d.views is not None:
+        base = dataclasses.replace(base, views=dataclasses.replace(base.views, count=int(d.views)))
     scene = replace_fields(base.scene, {**dict(d.scene), "split": split}, "[dataset.scene]")
     camera = replace_fields(base.camera, dict(d.camera), "[dataset.camera]")
     return dataclasses.replace(base, scene=scene, camera=camera, ply=False)
@@ -103,22 +103,26 @@ def label_config(cfg: ExperimentConfig) -> Any:
 def _generate(cfg: ExperimentConfig, out: Path, workers: int,
               say: Callable[[str], None]) -> tuple[Path, dict]:
     """The scenes and labels stages into OUT/data, on the experiment's backend and worker count."""
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import run_scenes
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, write_family_scenes
 
     d = cfg.data
-    where = {"workers": workers, "progress": False, "backend": cfg.backend, "address": cfg.address}
+    where = ParallelOptions(workers=workers, backend=cfg.backend, address=cfg.address)  # type: ignore[arg-type]  # backend validated by ExperimentConfig
+    lib = Path(d.library) if d.library is not None else None
     train = out / "train"
     say(f"data: {d.train_scenes} training scenes (seen objects) -> {train}")
-    run_scenes(scenes_config(cfg, "seen", d.train_scenes, d.seed), train, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
-    meta = run_labels(train, label_config(cfg), **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
-    if meta.get("scenes_failed"):
-        say(f"data: {meta['scenes_failed']} training scene(s) failed to label: {meta.get('failed')}")
+    write_family_scenes(scene_family(cfg, "seen"), ScenesConfig(count=d.train_scenes, seed=d.seed, no_progress=True,
+                                                                parallel=where), lib, train)
+    rep = run_labels(LabelsConfig(label_config(cfg), no_progress=True, parallel=where), LabelsInputs(), train)
+    if rep.scenes_failed:
+        say(f"data: {rep.scenes_failed} training scene(s) failed to label: {dict(rep.failed)}")
     tests = {}
     for k, split in enumerate(d.splits):
         root = out / f"test_{split}"
         say(f"data: {d.test_scenes} test scenes ({split} objects) -> {root}")
-        run_scenes(scenes_config(cfg, split, d.test_scenes, derive_seed(d.seed, 1 + k)), root, **where)  # type: ignore[arg-type]  # stage options as one dict of mixed types
+        write_family_scenes(scene_family(cfg, split), ScenesConfig(count=d.test_scenes, seed=derive_seed(d.seed, 1 + k),
+                                                                   no_progress=True, parallel=where), lib, root)
         tests[split] = root
     return train, tests
 

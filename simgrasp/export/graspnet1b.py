@@ -388,7 +388,7 @@ def export_graspnet1b(dataset: str | Path, out: str | Path, config: GraspNet1BCo
     several datasets, e.g. a train set and test sets, go into one directory). Returns the export record.
     `progress`: a bar of scenes on stderr."""
     from simgrasp.core.progress import stage_bar
-    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.labels.scene_job import scenes_dataset_hash
     from simgrasp.scenes.spec import SceneSpec
 
     root, out = Path(dataset), Path(out)

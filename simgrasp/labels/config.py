@@ -2,14 +2,18 @@
 
 It bundles the candidate grid and analytic settings (`CandidateConfig`), the trial protocol choice
 (`TrialConfig` preset by name), the physics friction list and per-scene budget, the sampling rule of
-the physics stage and the score source the label table exposes by default.
+the physics stage and the score source the label table exposes by default. Its fields are also the
+`simgrasp label` flags (the labels stage nests it); the fields no flag sets are hidden from the command
+line. `to_dict` is the record labels_meta.json stores and `config_hash` hashes.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from tyro.conf import Suppress, arg
 
 from simgrasp.candidates.config import GRASPNET_FRICTION, CandidateConfig
 from simgrasp.core.errors import ConfigError
@@ -29,16 +33,21 @@ PHYSICS_FRICTION = tuple(m for m in GRASPNET_FRICTION if m <= 1.0)
 
 @dataclass(frozen=True)
 class LabelConfig:
-    """Label-stage settings. `physics_budget=None` verifies every valid candidate; 0 turns physics off."""
+    """Label-stage settings. `physics_budget="all"` verifies every valid candidate; 0 turns physics off."""
 
-    candidates: CandidateConfig = field(default_factory=CandidateConfig)
-    grid: str = "default"  # name of the candidate grid preset ("default" | "graspnet"), informational
-    trials: str = "fast"  # TrialConfig preset: "fast" (outcome-preserving levers), "reference", "fastest"
-    physics_friction: tuple[float, ...] = PHYSICS_FRICTION  # mu list of the physical score, ascending
-    physics_budget: int | None = 300  # verified candidates per scene (None: all valid ones)
-    sampling: str = "stratified"  # "stratified" (object x analytic score, see sampling.py) or "all"
-    score_source: str = "physical"  # the score `label_table` and `export` use by default
-    seed: int = 0  # base seed: scene i samples with derive_seed(seed, i)
+    physics_budget: int | Literal["all"] = 300
+    """physics-verified candidates per scene (stratified sample; 'all' or 0 for none)"""
+    grid: Literal["default", "graspnet"] = "default"
+    """candidate grid: the small default or GraspNet-1Billion's full 300 x 12 x 4 grid"""
+    trials: Literal["fast", "reference", "fastest"] = "fast"
+    """trial protocol preset (TrialConfig.fast() keeps reference outcomes)"""
+    seed: Annotated[int | None, arg(name="label-seed")] = None
+    """base seed of the physics sample (default: the scenes' --seed, or 0)"""
+    # The grid and analytic settings; None: the preset of `grid`.
+    candidates: Suppress[CandidateConfig | None] = None
+    physics_friction: Suppress[tuple[float, ...]] = PHYSICS_FRICTION  # mu list of the physical score, ascending
+    sampling: Suppress[Literal["stratified", "all"]] = "stratified"  # object x analytic score (sampling.py), or all
+    score_source: Suppress[Literal["physical", "analytic"]] = "physical"  # what `label_table` and `export` use
 
     def __post_init__(self) -> None:
         if self.trials not in TRIAL_PRESETS:
@@ -48,25 +57,44 @@ class LabelConfig:
         if self.score_source not in SCORE_SOURCES:
             raise ConfigError(f"LabelConfig.score_source = {self.score_source!r}: use one of {SCORE_SOURCES}")
         if self.grid not in GRIDS:
-            raise ConfigError(f"LabelConfig.grid = {self.grid!r}: use one of {GRIDS}")
-        if self.physics_budget is not None and self.physics_budget < 0:
-            raise ConfigError(f"--physics-budget {self.physics_budget}: use a count >= 0 (0: no physics)")
-        if self.sampling == "all" and self.physics_budget is not None:
-            object.__setattr__(self, "physics_budget", None)
+            raise ConfigError(f"--grid {self.grid!r}: use one of {GRIDS}")
+        b = self.physics_budget
+        if b != "all" and (isinstance(b, bool) or not isinstance(b, int) or not 0 <= b <= 1_000_000):
+            raise ConfigError(f"--physics-budget {b!r}: use a count 0..1000000 (0: no physics) or 'all'")
+        if self.sampling == "all" or b == "all":
+            object.__setattr__(self, "physics_budget", "all")
+            object.__setattr__(self, "sampling", "all")
+        if self.candidates is None:
+            cand = CandidateConfig.graspnet() if self.grid == "graspnet" else CandidateConfig()
+            object.__setattr__(self, "candidates", cand)
         mus = tuple(float(m) for m in self.physics_friction)
         if not mus or any(m <= 0 for m in mus) or list(mus) != sorted(set(mus)):
             raise ConfigError(f"LabelConfig.physics_friction = {self.physics_friction}: use distinct ascending mu > 0")
         object.__setattr__(self, "physics_friction", mus)
-        if self.seed < 0:
-            raise ConfigError(f"LabelConfig.seed = {self.seed}: use a seed >= 0")
+        if self.seed is not None and self.seed < 0:
+            raise ConfigError(f"--label-seed {self.seed}: use a seed >= 0")
+
+    @property
+    def grid_candidates(self) -> CandidateConfig:
+        """The candidate grid and analytic settings (resolved from `grid` when not given)."""
+        assert self.candidates is not None  # set by __post_init__
+        return self.candidates
+
+    @property
+    def base_seed(self) -> int:
+        """The base seed: scene i samples with derive_seed(base_seed, i)."""
+        return 0 if self.seed is None else self.seed
+
+    def budget(self) -> int | None:
+        """Verified candidates per scene; None: every valid one."""
+        return None if self.physics_budget == "all" else int(self.physics_budget)
 
     @staticmethod
     def for_grid(grid: str = "default", **overrides: Any) -> LabelConfig:
         """A config on the named candidate grid ("default": CandidateConfig(), "graspnet": the full grid)."""
         if grid not in GRIDS:
             raise ConfigError(f"--grid {grid!r}: use one of {GRIDS}")
-        cand = CandidateConfig.graspnet() if grid == "graspnet" else CandidateConfig()
-        return LabelConfig(candidates=cand, grid=grid, **overrides)
+        return LabelConfig(grid=grid, **overrides)  # type: ignore[arg-type]  # checked against GRIDS above
 
     def replace(self, **changes: Any) -> LabelConfig:
         return dataclasses.replace(self, **changes)
@@ -80,6 +108,8 @@ class LabelConfig:
     def to_dict(self) -> dict[str, Any]:
         """The resolved config (with the trial protocol spelled out) as stored in labels_meta.json."""
         d: dict[str, Any] = config_to_dict(self)
+        d["physics_budget"] = self.budget()
+        d["seed"] = self.base_seed
         # Execution-only fields: they change where and how fast, never what is labeled.
         for k in ("cache", "cache_dir", "ray_engine"):
             d["candidates"].pop(k, None)

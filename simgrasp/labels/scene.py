@@ -39,7 +39,7 @@ def analytic_arrays(spec: SceneSpec, al: AnalyticLabels, config: LabelConfig) ->
     Its rows run object by object, each block ordered (point, view, angle, depth), so with the points
     of all objects numbered consecutively the row index is the flat cell index.
     """
-    cc = config.candidates
+    cc = config.grid_candidates
     V, A, D = cc.n_views, cc.n_angles, len(cc.depths)
     per_point = V * A * D
     n = len(al)
@@ -109,10 +109,10 @@ def physics_stage(spec: SceneSpec, library: Library, al: AnalyticLabels, cells: 
 def select_cells(al: AnalyticLabels, config: LabelConfig, scene_seed: int) -> tuple[np.ndarray, np.ndarray]:
     """The valid cells the physics stage verifies (ascending) and their sampling weights."""
     valid = np.flatnonzero(al.valid)
-    if config.physics_budget == 0:
+    if config.budget() == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.float32)
-    level = analytic_level(al.fc_score[valid], np.asarray(config.candidates.friction))
-    return stratified_sample(valid, al.object_id[valid], level, config.physics_budget,
+    level = analytic_level(al.fc_score[valid], np.asarray(config.grid_candidates.friction))
+    return stratified_sample(valid, al.object_id[valid], level, config.budget(),
                              make_rng(scene_seed, *SAMPLE_STREAM))
 
 
@@ -124,7 +124,7 @@ def label_scene(spec: SceneSpec, library: Library, config: LabelConfig, scene_se
     is each object's canonical cached grid. `threads` (trial threads) changes speed, not results.
     """
     t0 = time.perf_counter()
-    al = label_scene_analytic(spec, library, config.candidates, rng=None)
+    al = label_scene_analytic(spec, library, config.grid_candidates, rng=None)
     t1 = time.perf_counter()
     arrays = analytic_arrays(spec, al, config)
     cells, weights = select_cells(al, config, scene_seed)

@@ -1,4 +1,4 @@
-"""Depth cameras as plain data: intrinsics (`CameraConfig`), view poses on a spherical cap (`ViewConfig`),
+"""Depth cameras as plain data: intrinsics (`CameraConfig`), view poses on a spherical cap (`CameraViewsConfig`),
 projection helpers and the sensor noise model (`NoiseConfig`). No MuJoCo here (see `sensing.render`).
 
 Conventions: OpenCV camera frame (x right, y down, z forward) and pixel centres at integer
@@ -62,7 +62,7 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
-class ViewConfig:
+class CameraViewsConfig:
     """K camera views on a spherical cap around the workspace centre, looking at it."""
 
     count: int = 8
@@ -129,15 +129,15 @@ def camera_from_dict(data: Mapping[str, Any]) -> CameraConfig:
     return _dataclass_from(CameraConfig, data, "camera")
 
 
-def views_from_dict(data: Mapping[str, Any]) -> ViewConfig:
-    return _dataclass_from(ViewConfig, data, "views")
+def views_from_dict(data: Mapping[str, Any]) -> CameraViewsConfig:
+    return _dataclass_from(CameraViewsConfig, data, "views")
 
 
 def noise_from_dict(data: Mapping[str, Any]) -> NoiseConfig:
     return _dataclass_from(NoiseConfig, data, "noise")
 
 
-def view_poses(views: ViewConfig, workspace_xy: tuple[float, float, float, float], rng: np.random.Generator
+def view_poses(views: CameraViewsConfig, workspace_xy: tuple[float, float, float, float], rng: np.random.Generator
                ) -> np.ndarray:
     """(K, 4, 4) `T_world_camera` on the cap, each looking at the workspace centre (OpenCV frames)."""
     x0, x1, y0, y1 = workspace_xy

@@ -11,7 +11,6 @@ from typing import Annotated, Any, Literal
 
 from tyro.conf import OmitArgPrefixes, Positional
 
-from simgrasp.core.errors import InputError
 from simgrasp.runtime.ranges import check_range
 from simgrasp.stages.base import ParallelOptions, StageReport
 
@@ -50,7 +49,7 @@ class ImportStageConfig:
 
     split: str = "imported"
     """split name given to the imported objects"""
-    scale: str = "auto"
+    scale: float | Literal["auto"] = "auto"
     """'auto' (detect mm/cm/m) or a factor to metres, e.g. 0.001"""
     density: float = 500.0
     """kg/m^3 used for mass"""
@@ -75,15 +74,8 @@ class ImportStageConfig:
     def import_config(self) -> Any:
         from simgrasp.assets.import_config import ImportConfig
 
-        if self.scale == "auto":
-            scale = None
-        else:
-            try:
-                scale = float(self.scale)
-            except ValueError:
-                raise InputError(f"--scale {self.scale!r}: use 'auto' or a positive number (metres per file unit)"
-                                 ) from None
-            check_range("--scale", scale, 0.0, 1000.0, lo_open=True)
+        scale = None if self.scale == "auto" else float(self.scale)
+        check_range("--scale", scale, 0.0, 1000.0, lo_open=True)
         extra: dict[str, Any] = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
         return ImportConfig(split=self.split, scale=scale, density_kg_m3=self.density, max_hulls=self.max_hulls,
                             time_limit_s=self.time_limit if self.time_limit > 0 else None, repair=self.repair,

@@ -24,6 +24,7 @@ from typing import Annotated, Any, Literal
 
 from tyro.conf import arg
 
+from simgrasp.labels.config import LabelConfig
 from simgrasp.stages.base import ParallelOptions, StageReport
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
 from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
@@ -147,8 +148,8 @@ def _data(cfg: DemoConfig, family: Path, out: Path, say: Say) -> tuple[Path, lis
     t0 = time.perf_counter()
     train_ds = out / "train"
     say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
-    run_labels(LabelsConfig(physics_budget=str(cfg.physics_budget), no_progress=True,
-                            parallel=ParallelOptions(workers=cfg.workers)), LabelsInputs(), train_ds, seed=cfg.seed)
+    run_labels(LabelsConfig(LabelConfig(physics_budget=cfg.physics_budget, seed=cfg.seed), no_progress=True,
+                            parallel=ParallelOptions(workers=cfg.workers)), LabelsInputs(), train_ds)
     say("labels: done")
     timings["labels_s"] = time.perf_counter() - t0
     overlay = f"missing_{cfg.kappa:g}"

@@ -9,7 +9,7 @@ from typing import Annotated
 from tyro.conf import OmitArgPrefixes
 
 from simgrasp.stages.base import StageReport
-from simgrasp.stages.labels import LabelsConfig, LabelsInputs, LabelsReport, run_labels
+from simgrasp.stages.labels import LabelsConfig, LabelsInputs, LabelsReport, run_labels, with_seed
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, ScenesReport, run_scenes
 
 
@@ -42,5 +42,5 @@ class GenerateReport(StageReport):
 def run_generate(config: GenerateConfig, inputs: ScenesInputs, out: Path) -> GenerateReport:
     """Scenes into `out`, then labels of them (the library the scenes used)."""
     scenes = run_scenes(config.scenes_config(), inputs, out)
-    labels = run_labels(config.labels, LabelsInputs(), out, seed=config.seed)
+    labels = run_labels(with_seed(config.labels, config.seed), LabelsInputs(), out)
     return GenerateReport(scenes=scenes, labels=labels)

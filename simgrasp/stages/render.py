@@ -8,7 +8,6 @@ from pathlib import Path
 
 from tyro.conf import Positional
 
-from simgrasp.core.errors import InputError
 from simgrasp.runtime.ranges import LIMITS, check_range
 from simgrasp.stages.base import StageReport
 
@@ -39,16 +38,13 @@ class RenderConfig:
     """free viewpoint elevation, degrees"""
     distance: float = 0.75
     """free viewpoint distance to the workspace centre, m"""
-    size: str = "960x720"
-    """image size WxH for the free viewpoint"""
+    size: tuple[int, int] = (960, 720)
+    """image WIDTH HEIGHT for the free viewpoint"""
     top: int = 50
     """draw at most this many grasps (highest scores)"""
 
     def width_height(self) -> tuple[int, int]:
-        try:
-            w, h = (int(x) for x in self.size.lower().split("x"))
-        except ValueError:
-            raise InputError(f"--size {self.size!r}: use WIDTHxHEIGHT, e.g. 960x720") from None
+        w, h = self.size
         check_range("--size width", w, 1, LIMITS["pixels"], integer=True)
         check_range("--size height", h, 1, LIMITS["pixels"], integer=True)
         return w, h

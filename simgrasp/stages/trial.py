@@ -40,7 +40,7 @@ class TrialOutputs:
 
 
 @dataclass(frozen=True)
-class TrialStageConfig:
+class GraspTrialsConfig:
     """Which scene, the trial protocol and its levers."""
 
     scene: int
@@ -65,7 +65,7 @@ class TrialReport(StageReport):
     files: tuple[str, ...]
 
 
-def run_trial(config: TrialStageConfig, inputs: TrialInputs, out: TrialOutputs) -> TrialReport:
+def run_trial(config: GraspTrialsConfig, inputs: TrialInputs, out: TrialOutputs) -> TrialReport:
     """Run the trials and write what `out` asks for."""
     import dataclasses
 

@@ -7,7 +7,7 @@ from simgrasp.core.errors import ConfigError
 from simgrasp.sensing.camera import (
     CameraConfig,
     NoiseConfig,
-    ViewConfig,
+    CameraViewsConfig,
     apply_depth_noise,
     depth_to_world_points,
     view_poses,
@@ -23,7 +23,7 @@ def test_default_camera_is_d435_like():
 
 
 def test_views_look_at_workspace_centre_on_the_cap():
-    vc = ViewConfig(count=16, radius=(0.5, 0.6), elevation_deg=(30.0, 80.0))
+    vc = CameraViewsConfig(count=16, radius=(0.5, 0.6), elevation_deg=(30.0, 80.0))
     T = view_poses(vc, (-0.1, 0.2, -0.1, 0.1), np.random.default_rng(0))
     target = np.array([0.05, 0.0, 0.0])
     for Tv in T:

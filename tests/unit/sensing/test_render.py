@@ -7,7 +7,7 @@ import trimesh
 from simgrasp.assets.objects import load_mesh
 from simgrasp.scenes.config import SceneConfig
 from simgrasp.scenes.settle import make_scene
-from simgrasp.sensing.camera import CameraConfig, ViewConfig, depth_to_world_points, view_poses
+from simgrasp.sensing.camera import CameraConfig, CameraViewsConfig, depth_to_world_points, view_poses
 from simgrasp.sensing.render import SceneRenderer, render_model
 
 CAM = CameraConfig(width=240, height=180, fx=230.0, fy=230.0)
@@ -32,7 +32,7 @@ def _posed_surfaces(spec, lib):
 
 def test_points_lie_on_the_object_their_id_names(pile, small_library):
     model, data = render_model(pile, small_library, CAM)
-    T = view_poses(ViewConfig(count=2), pile.workspace_xy, np.random.default_rng(3))
+    T = view_poses(CameraViewsConfig(count=2), pile.workspace_xy, np.random.default_rng(3))
     meshes = _posed_surfaces(pile, small_library)
     seen = set()
     with SceneRenderer(model, data, CAM) as r:
