@@ -1,7 +1,7 @@
 """Benchmark of the labels stage (simgrasp.labels) on 10-object piles: time per scene split by stage.
 
 For each grid (default, GraspNet's full grid) on the same settled piles: the scenes stage (sample,
-settle, render, write; `simgrasp.sensing.stage.run_scenes`), the analytic stage cold (fresh candidate
+settle, render, write; `simgrasp.stages.scenes.run_scenes`), the analytic stage cold (fresh candidate
 cache) and warm, and the physics stage on a stratified budget (TrialConfig.fast(), bisection over the
 physics mu list). Reports analytic candidates/s per core (CPU time of one process), physics-verified
 labels/s and trials/s (wall, `--threads` trial threads), and extrapolates a 100-scene dataset.
@@ -12,7 +12,6 @@ labels/s and trials/s (wall, `--threads` trial threads), and extrapolates a 100-
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import platform
@@ -32,7 +31,7 @@ from simgrasp.io.dataset import SceneDataset
 from simgrasp.labels.config import LabelConfig
 from simgrasp.labels.scene import physics_stage, select_cells
 from simgrasp.scenes.spec import SceneSpec
-from simgrasp.sensing.stage import load_stage_config, run_scenes
+from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
 
 def main() -> int:
@@ -48,21 +47,20 @@ def main() -> int:
     args = ap.parse_args()
 
     work = Path(tempfile.mkdtemp(prefix="bench_labels_"))
-    cfg = load_stage_config(ROOT / "scenes" / "pile.toml", count=args.scenes, seed=args.seed)
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(args.objects, args.objects)))
+    cfg = ScenesConfig(count=args.scenes, seed=args.seed, n_objects=(args.objects, args.objects), no_progress=True)
     t0 = time.perf_counter()
-    smeta = run_scenes(cfg, work / "ds", workers=1, progress=False)
+    srep = run_scenes(cfg, ScenesInputs(ROOT / "scenes" / "pile.toml"), work / "ds")
     scenes_s = (time.perf_counter() - t0) / max(1, args.scenes)
-    scenes_cpu = float((smeta.get("run", {}).get("timings_mean_s") or {}).get("cpu_s", scenes_s))
+    scenes_cpu = float(srep.timings_mean_s.get("cpu_s", scenes_s))
     dset = SceneDataset(work / "ds")
-    library = Library.load(cfg.library)
+    library = Library.load(None)
     specs = [SceneSpec.from_json(dset.scene_json(i)) for i in dset.scene_ids]
     out: dict = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                              "python": platform.python_version(),
                              "load_avg_start": os.getloadavg()},
                  "scenes": len(specs), "objects": args.objects, "budget": args.budget, "threads": args.threads,
                  "scenes_stage_s_per_scene": scenes_s, "scenes_stage_cpu_s_per_scene": scenes_cpu,
-                 "scenes_stage_timings": smeta.get("run", {}).get("timings_mean_s"),
+                 "scenes_stage_timings": dict(srep.timings_mean_s),
                  "grids": {}}
     for grid in args.grids.split(","):
         cache = work / f"cache_{grid}"

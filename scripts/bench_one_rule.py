@@ -117,15 +117,15 @@ def ap_ordering(family: str, split: str, library_dir: str | None, args, work: Pa
     from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
     from simgrasp.evaluate.runner import evaluate_dataset
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     root = work / f"{family}_{split}"
-    cfg = load_stage_config(ROOT / "scenes" / f"{family}.toml", count=args.ap_scenes,
-                            seed=derive_seed(args.seed, 11), views=args.views, library=library_dir)
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, split=split), ply=False)
-    run_scenes(cfg, root, progress=False)
-    run_labels(root, LabelConfig(physics_budget=0), workers=1, threads=1, progress=False)
+    cfg = ScenesConfig(count=args.ap_scenes, seed=derive_seed(args.seed, 11), views=args.views, split=split, ply=False,
+                       no_progress=True)
+    run_scenes(cfg, ScenesInputs(ROOT / "scenes" / f"{family}.toml",
+                                 library=Path(library_dir) if library_dir else None), root)
+    run_labels(LabelsConfig(LabelConfig(physics_budget=0), threads=1, no_progress=True), LabelsInputs(), root)
     out = {}
     for p in (OraclePlanner(), AnalyticPlanner(), RandomPlanner()):
         doc = evaluate_dataset(root, p, EvalConfig(modes=("analytic",)))

@@ -37,17 +37,19 @@ def _digest(root: Path) -> str:
 
 
 def _one(backend: str, cfg, lcfg, out: Path, workers: int, threads: int) -> dict:
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import run_scenes
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesInputs, run_scenes
 
+    where = ParallelOptions(workers=workers, backend=backend)
     t0 = time.perf_counter()
-    meta = run_scenes(cfg, out, workers=workers, progress=False, backend=backend)
+    rep = run_scenes(dataclasses.replace(cfg, parallel=where), ScenesInputs(ROOT / "scenes" / "pile.toml"), out)
     t1 = time.perf_counter()
-    lmeta = run_labels(out, lcfg, workers=workers, threads=threads, progress=False, backend=backend)
+    lrep = run_labels(LabelsConfig(lcfg, threads=threads, no_progress=True, parallel=where), LabelsInputs(), out)
     t2 = time.perf_counter()
-    n = meta["scenes_accepted"]
+    n = rep.scenes_accepted
     return {"backend": backend, "scenes": n, "scenes_s": t1 - t0, "labels_s": t2 - t1,
-            "scenes_per_min": 60 * n / (t1 - t0), "labels_per_min": 60 * lmeta["scenes_labeled"] / (t2 - t1),
+            "scenes_per_min": 60 * n / (t1 - t0), "labels_per_min": 60 * lrep.scenes_labeled / (t2 - t1),
             "digest": _digest(out)}
 
 
@@ -63,10 +65,9 @@ def main() -> None:
 
     from simgrasp.labels.config import LabelConfig
     from simgrasp.runtime.parallel import ensure_ray
-    from simgrasp.sensing.stage import load_stage_config
+    from simgrasp.stages.scenes import ScenesConfig
 
-    cfg = load_stage_config(ROOT / "scenes" / "pile.toml", count=args.scenes, seed=0, views=8)
-    cfg = dataclasses.replace(cfg, scene=cfg.scene.replace(n_objects=(10, 10)))
+    cfg = ScenesConfig(count=args.scenes, seed=0, views=8, n_objects=(10, 10), no_progress=True)
     lcfg = LabelConfig.for_grid("default", physics_budget=args.budget, seed=0)
     t0 = time.perf_counter()
     ensure_ray(workers=args.workers)

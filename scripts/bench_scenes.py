@@ -9,7 +9,6 @@ Writes into a temporary directory (removed afterwards) and prints a Markdown tab
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import platform
 import shutil
@@ -22,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", type=Path, default=ROOT / "scenes" / "pile.toml")
+    ap.add_argument("--family", type=Path, default=ROOT / "scenes" / "pile.toml")
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--objects", type=int, default=10)
     ap.add_argument("--views", type=int, default=8)
@@ -32,29 +31,28 @@ def main() -> None:
     ap.add_argument("--library", type=Path, default=None)
     args = ap.parse_args()
 
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
-    cfg = load_stage_config(args.config, count=args.count, seed=args.seed, views=args.views,
-                            library=str(args.library) if args.library else None)
-    cfg = dataclasses.replace(cfg, scene=cfg.scene.replace(n_objects=(args.objects, args.objects)),
-                              ply=not args.no_ply)
+    cfg = ScenesConfig(count=args.count, seed=args.seed, views=args.views, n_objects=(args.objects, args.objects),
+                       ply=not args.no_ply, no_progress=True, parallel=ParallelOptions(workers=args.workers))
     out = Path(tempfile.mkdtemp(prefix="bench_scenes_"))
     try:
         load0 = os.getloadavg()[0]
         t0 = time.perf_counter()
-        meta = run_scenes(cfg, out / "ds", workers=args.workers, progress=False)
+        rep = run_scenes(cfg, ScenesInputs(args.family, library=args.library), out / "ds")
         wall = time.perf_counter() - t0
         load1 = os.getloadavg()[0]
         size = sum(p.stat().st_size for p in (out / "ds").rglob("*") if p.is_file())
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    t = meta["run"]["timings_mean_s"]
-    n = meta["scenes_accepted"]
+    t = rep.timings_mean_s
+    n = rep.scenes_accepted
     print(f"command: scripts/bench_scenes.py --count {args.count} --workers {args.workers} --views {args.views}"
           f" --objects {args.objects}{' --no-ply' if args.no_ply else ''}")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}, load average {load0:.1f} -> {load1:.1f}")
-    print(f"scenes: {n} accepted, {meta['attempts_rejected']} rejected attempts {meta['rejected_reasons']}")
+    print(f"scenes: {n} accepted, {rep.attempts_rejected} rejected attempts {dict(rep.rejected_reasons)}")
     print(f"wall {wall:.1f} s -> {60.0 * args.count / wall:.1f} scenes/min, {size / max(n, 1) / 1e6:.1f} MB/scene")
     print()
     print("| per scene (mean, one worker's time) | s |")

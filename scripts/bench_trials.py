@@ -1,6 +1,6 @@
 """Benchmark and fidelity check of the grasp-trial engine, per scene family, on library mesh objects.
 
-For each `--config scenes/<family>.toml` (pile, packed, bin: side by side from one run), on the same
+For each `--family scenes/<family>.toml` (pile, packed, bin: side by side from one run), on the same
 scenes and the same candidate grasps:
 
 * the raw `mj_step` rate of each trial model (scene + parked gripper, one thread): the engine's limit;
@@ -25,7 +25,7 @@ Rates are wall-clock (trials / s of `run_trials`, model compile excluded) and, b
 be shared, also per CPU-second of this process (`time.process_time`, all threads); ratios are taken
 inside one run. Agreement counts are deterministic (the script checks that reruns are bit-identical).
 
-    .venv/bin/python scripts/bench_trials.py --config scenes/pile.toml scenes/packed.toml scenes/bin.toml \\
+    .venv/bin/python scripts/bench_trials.py --family scenes/pile.toml scenes/packed.toml scenes/bin.toml \\
         --trials 500 --replicas 2 --out bench_trials.json
 
 Candidate grasps are sampled per object (approach within ~35 degrees of straight down, random closing
@@ -350,7 +350,7 @@ def bench_family(config_path: Path, lib: Library, args) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--config", type=Path, nargs="+", default=[ROOT / "scenes" / "pile.toml"],
+    ap.add_argument("--family", type=Path, nargs="+", default=[ROOT / "scenes" / "pile.toml"],
                     help="scene family configs (scenes/<family>.toml), benchmarked one after the other")
     ap.add_argument("--scenes", type=int, default=10, help="at least this many scenes per family")
     ap.add_argument("--trials", type=int, default=500, help="at least this many candidate grasps per family")
@@ -378,7 +378,7 @@ def main() -> int:
     lib = mesh_library(Library.load(args.library))
     report = {"command": "scripts/bench_trials.py " + " ".join(sys.argv[1:]), "machine": f"{os.cpu_count()} CPU cores",
               "load_average_at_start": list(os.getloadavg()), "families": {}}
-    for path in args.config:
+    for path in args.family:
         fam = bench_family(Path(path), lib, args)
         report["families"][fam["family"]] = fam
         if args.out:  # written after every family, so a long run leaves what it measured

@@ -69,7 +69,7 @@ def _record(
 def crash_scenes(tmp: Path, rows: list) -> None:
     cfg = tmp / "tiny.toml"
     cfg.write_text(TINY_TOML)
-    args = ("scenes", "--config", cfg, "--count", "3", "--no-progress", "--out")
+    args = ("scenes", "--family", cfg, "--count", "3", "--no-progress", "--out")
     ref_dir = tmp / "scenes-ref"
     assert run_cli(*args, ref_dir).returncode == 0
     ref = tree_bytes(ref_dir)
@@ -102,10 +102,8 @@ def crash_scenes(tmp: Path, rows: list) -> None:
 LABELS = textwrap.dedent("""
     import sys
     sys.path.insert(0, {helpers!r})
-    from label_helpers import tiny_config
-    from simgrasp.labels.stage import run_labels
-    run_labels({root!r}, tiny_config({cache!r}, budget={budget}), workers=1, threads=1, overwrite=True,
-               progress=False)
+    from label_helpers import label_dataset, tiny_config
+    label_dataset({root!r}, tiny_config({cache!r}, budget={budget}), overwrite=True)
 """)
 
 
@@ -313,7 +311,7 @@ def random_kills(tmp: Path, kills: int) -> list[dict]:
 
     cfg = tmp / "tiny.toml"
     cfg.write_text(TINY_TOML)
-    args = ("scenes", "--config", cfg, "--count", "8", "--workers", "2", "--no-progress", "--out")
+    args = ("scenes", "--family", cfg, "--count", "8", "--workers", "2", "--no-progress", "--out")
     assert run_cli(*args, tmp / "k-scenes-ref").returncode == 0
     one(
         "scenes (2 workers)",
@@ -361,7 +359,7 @@ def random_kills(tmp: Path, kills: int) -> list[dict]:
 def two_writers(tmp: Path, offsets=(0.5, 2.0, 5.0)) -> list[dict]:
     cfg = tmp / "tiny.toml"
     cfg.write_text(TINY_TOML)
-    args = ("scenes", "--config", cfg, "--count", "6", "--no-progress", "--out")
+    args = ("scenes", "--family", cfg, "--count", "6", "--no-progress", "--out")
     ref = tmp / "w-ref"
     assert run_cli(*args, ref).returncode == 0
     rows = []

@@ -73,13 +73,14 @@ def analytic_summary(scene_dataset: Path, work: Path) -> dict[str, Any]:
     from simgrasp.candidates import CandidateConfig
     from simgrasp.io.labels import load_scene_labels
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 
     root = Path(work) / "dataset"
     shutil.copytree(scene_dataset, root)
     cand = CandidateConfig(n_points=N_POINTS, n_views=N_VIEWS, n_angles=6, cache_dir=str(Path(work) / "cache"))
-    meta = run_labels(root, LabelConfig(candidates=cand, physics_budget=0), workers=1, threads=1, progress=False)
-    assert meta["status"] == "complete", meta
+    rep = run_labels(LabelsConfig(LabelConfig(candidates=cand, physics_budget=0), threads=1, no_progress=True),
+                     LabelsInputs(), root)
+    assert rep.status == "complete", rep
     lab = load_scene_labels(root, 0)
     return {"what": "analytic labels of tests/golden/pile_builtin; regenerate with scripts/make_golden_labels.py",
             "objects": lab.n_objects, "points": len(lab.point_object_id), **_analytic_part(lab)}
@@ -92,13 +93,13 @@ def make_golden_scene(out: Path, work: Path) -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     from dataset_helpers import tiny_scene_toml
 
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     Path(work).mkdir(parents=True, exist_ok=True)
     toml = Path(work) / "golden.toml"
     toml.write_text(tiny_scene_toml(views=1))
     tmp = Path(work) / "scenes"
-    run_scenes(load_stage_config(toml, count=1, seed=SCENE_SEED), tmp, workers=1, progress=False)
+    run_scenes(ScenesConfig(count=1, seed=SCENE_SEED, no_progress=True), ScenesInputs(toml), tmp)
     if out.exists():
         shutil.rmtree(out)
     shutil.copytree(tmp, out, ignore=shutil.ignore_patterns(".simgrasp.lock", ".tmp-*"))

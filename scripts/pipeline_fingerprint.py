@@ -113,7 +113,7 @@ def fingerprint_family(family: str, out: Path, env: dict[str, str], graspnet1b: 
         sys.exit(f"{work} exists; choose a new --out")
     work.mkdir(parents=True)
     data = work / "data"
-    _run(["scenes", "--config", str(ROOT / "scenes" / f"{family}.toml"), "--count", "1", "--seed", "7",
+    _run(["scenes", "--family", str(ROOT / "scenes" / f"{family}.toml"), "--count", "1", "--seed", "7",
           "--views", "2", "--n-objects", "4", "4", "--out", str(data), "--no-progress"], work, env)
     _run(["label", str(data), "--physics-budget", "6", "--workers", "1", "--no-progress"], work, env)
     _run(["corrupt", str(data), "--name", "miss50", "--missing", "0.5", "--seed", "0"], work, env)

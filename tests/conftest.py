@@ -7,7 +7,7 @@ elsewhere (e.g. inside a subprocess test).
 
 `labelled_dataset_master` (session scope): a tiny, really generated, labelled dataset on disk: the
 scenes stage (2 settled piles of 3-4 objects from the small test library, 3 rendered views of 160x120)
-then the labels stage (`simgrasp.labels.stage`) on a small grid (48 points x 48 views x 6 angles x 4
+then the labels stage (`simgrasp.stages.labels`) on a small grid (48 points x 48 views x 6 angles x 4
 depths per object; about 1 000 and 2 000 valid label rows in the two scenes) with PHYSICS_BUDGET
 MuJoCo-verified candidates per scene. About 15 s. `labelled_dataset`: a private copy per test (tests
 write overlays into it). Corruption and target-invariant tests use them.

@@ -21,16 +21,16 @@ def generate_tiny_dataset(work: Path, library_dir: Path, toml_text: str, count: 
     """The scenes stage then the labels stage (6 angles x 4 depths, one worker) into `work`/dataset."""
     from simgrasp.candidates import CandidateConfig
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     toml = Path(work) / "tiny.toml"
     toml.write_text(toml_text)
     root = Path(work) / "dataset"
-    run_scenes(load_stage_config(toml, count=count, seed=seed, library=str(library_dir)), root, workers=1,
-               progress=False)
+    run_scenes(ScenesConfig(count=count, seed=seed, no_progress=True), ScenesInputs(toml, library=Path(library_dir)),
+               root)
     cand = CandidateConfig(n_points=n_points, n_views=n_views, n_angles=6, cache_dir=str(Path(work) / "cand_cache"))
-    meta = run_labels(root, LabelConfig(candidates=cand, physics_budget=physics_budget), workers=1, threads=1,
-                      progress=False)
-    assert meta["status"] == "complete" and meta["scenes_labeled"] == count
+    rep = run_labels(LabelsConfig(LabelConfig(candidates=cand, physics_budget=physics_budget), threads=1,
+                                  no_progress=True), LabelsInputs(), root)
+    assert rep.status == "complete" and rep.scenes_labeled == count
     return root

@@ -145,7 +145,7 @@ def _check_graspnet_size(dset: SceneDataset, first: SceneLabels | None, specs: d
     want = GRASPNET_SIZE
     if (n_views, cam["width"], cam["height"]) != (want["views"], want["width"], want["height"]):
         raise InputError(f"--size graspnet: {root} has {n_views} images of {cam['width']} x {cam['height']} a scene; "
-                         "graspnet-baseline reads 256 of 1280 x 720: generate with --config graspnet")
+                         "graspnet-baseline reads 256 of 1280 x 720: generate with --family graspnet")
     if first is not None and (len(first.views), len(first.angles), len(first.depths)) != want["grid"]:
         raise InputError(f"--size graspnet: {root} is labelled on {len(first.views)} x {len(first.angles)} x "
                          f"{len(first.depths)}; graspnet-baseline hard-codes 300 x 12 x 4: label with --grid graspnet")

@@ -15,7 +15,7 @@ Layout (see docs and docs/design.md §5)::
         cloud_00.ply ...                # per view: xyz + colour by object + int property object_id
 
 This module owns the shard writer (`write_scene_shard`, `write_failed_shard`; the scenes stage in
-`simgrasp.sensing.stage` hands it the content) and the readers. A shard is written under a temporary
+`simgrasp.sensing.scene_job` hands it the content) and the readers. A shard is written under a temporary
 name and moved into place in one step (`simgrasp.io.atomic.atomic_directory`), so a directory named
 `scene_XXXXX` is complete when its files match the sha256 its shard.json records; leftovers of a killed
 run carry `.tmp-` in their name and are recovered or removed on resume (`clean_partial_shards`), and a

@@ -3,7 +3,8 @@ budgeted, stratified sample of the valid candidates, written into a scenes datas
 
 `simgrasp.labels.config.LabelConfig` (light), `simgrasp.labels.scene.label_scene` (one scene; imports
 candidates and physics, hence mujoco), `simgrasp.labels.sampling` (the physics sampling rule, numpy
-only) and `simgrasp.labels.stage.run_labels` (the resumable, parallel stage). The on-disk format is
+only) and `simgrasp.labels.scene_job` (one scene's label files and the dataset's labels_meta.json; the
+resumable, parallel run over all scenes is `simgrasp.stages.labels`). The on-disk format is
 `simgrasp.io.labels`. Never imports torch.
 """
 

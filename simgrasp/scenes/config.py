@@ -2,7 +2,7 @@
 
 A scene-family file holds the `SceneConfig` fields at top level and an optional `[settle]` table
 (`SettleConfig`). Tables named in `STAGE_SECTIONS` (`[views]`, `[camera]`, `[noise]`, `[output]`) belong to
-the scenes stage (`simgrasp.sensing.stage`) and are ignored here. Unknown keys are errors that name the
+the scenes stage (`simgrasp.stages.scenes`) and are ignored here. Unknown keys are errors that name the
 key, so a typo never silently falls back to a default.
 """
 

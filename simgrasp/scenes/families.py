@@ -1,5 +1,5 @@
 """The scene families that ship with the package (`simgrasp/scenes/families/*.toml`) and the one rule that
-turns a `--config` / `--family` value into a file: `resolve_family`.
+turns a `--family` value into a file: `resolve_family`.
 
 A value that names an existing file is that file. Otherwise a family name (`pile`), the name with its
 suffix (`pile.toml`) or the repository path (`scenes/pile.toml`, which is a link to the packaged file in

@@ -4,8 +4,8 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 `config` is the stage's frozen config dataclass (its fields are the command's flags, their docstrings its
 `--help`, and the keys of its TOML config file), `inputs` the paths it reads, `out` where it writes, and
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
-wrap the package's own functions (`simgrasp.sensing.stage.run_scenes`, `simgrasp.labels.stage.run_labels`,
-`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_dataset`,
+own their orchestration (`scenes`, `labels`: resume, locks, the parallel map over scenes, the meta files)
+or wrap the package's own functions (`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_dataset`,
 ...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` is the demo
 as a composition of stages.
 

@@ -37,7 +37,7 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     (tmp_path / "tiny.toml").write_text(tiny_scene_toml(split="seen", views=2))
     data = tmp_path / "data"
 
-    _run("generate", "--config", "tiny.toml", "--library", str(small_library_dir), "--count", "1", "--seed",
+    _run("generate", "--family", "tiny.toml", "--library", str(small_library_dir), "--count", "1", "--seed",
          "0", "--out", str(data), "--physics-budget", "8", "--workers", "1", "--no-progress", cwd=tmp_path)
     assert (data / "labels_meta.json").is_file() and (data / "scenes" / "scene_00000" / "labels.npz").is_file()
     stats = json.loads(_run("stats", str(data), "--json", "-", "--no-targets", cwd=tmp_path).stdout)

@@ -112,7 +112,7 @@ class Sandbox:
         if not (self.root / path / "labels_meta.json").is_file():
             if (self.root / path).exists():
                 shutil.rmtree(self.root / path)
-            self.run(["generate", "--config", "scenes/pile.toml", "--count", "1", "--seed", "0", "--views",
+            self.run(["generate", "--family", "scenes/pile.toml", "--count", "1", "--seed", "0", "--views",
                       "2", "--physics-budget", "4", "--out", path, "--no-progress"])
 
     def overlay(self, dataset: str, name: str) -> None:
@@ -163,7 +163,7 @@ def shrink(argv: list[str], exists: Callable[[Path], bool] = Path.is_file) -> li
         out.append(_placeholder(tok))
         k += 1
     if cmd in ("scenes", "generate"):
-        family = _flag(out, "--config") or _flag(out, "--family")
+        family = _flag(out, "--family")
         if family is not None and not exists(Path(family)):
             out[out.index(family)] = "scenes/pile.toml"
         if cmd == "scenes" and "--n-objects" not in out:
@@ -269,9 +269,9 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
      "train tmp/r13/train --loss baseline --config cpu-small --epochs 2 --dense-crop-epochs 1 --out work/r"),
     ("evaluate R/test_$S --planner $P --split $S --out E --views 0,1 --top-k 5",
      "evaluate R/test_seen --planner analytic --split seen --out E --views 0 --top-k 2"),
-    ("generate --config R/pile_novel.toml --count 100 --seed 0 --grid graspnet --out d",
-     "generate --config scenes/pile.toml --count 1 --seed 0 --out d --views 1 --physics-budget 4"),
-    ("generate --config scenes/pile.toml --count 10000 --out /shared/ds --backend ray --address auto", None),
+    ("generate --family R/pile_novel.toml --count 100 --seed 0 --grid graspnet --out d",
+     "generate --family scenes/pile.toml --count 1 --seed 0 --out d --views 1 --physics-budget 4"),
+    ("generate --family scenes/pile.toml --count 10000 --out /shared/ds --backend ray --address auto", None),
     ("view data/train --scene 0", "view data/train --scene 0 --save view.rrd"),
 ])
 def test_the_rewriting_keeps_what_the_line_says(line, expected):

@@ -84,7 +84,7 @@ def prepare(tmp: Path) -> dict[str, str]:
     cfg = tmp / "tiny.toml"
     cfg.write_text(TINY_TOML)
     scenes = tmp / "scenes"
-    r = run_cli("scenes", "--config", cfg, "--count", "1", "--out", scenes, "--no-progress")
+    r = run_cli("scenes", "--family", cfg, "--count", "1", "--out", scenes, "--no-progress")
     assert r.returncode == 0, r.stderr[-3000:]
     synth = write_synthetic_dataset(tmp / "synth", n_scenes=2, n_views=2, grasp_points=40)
     corrupt_dataset(synth, "missing-0.5", "missing", {"kappa": 0.5}, seed=0)
@@ -116,7 +116,7 @@ def prepare(tmp: Path) -> dict[str, str]:
     lib = tmp / "lib"
     moved = tmp / "moved"
     shutil.copytree(REPO_LIBRARY, lib)
-    r = run_cli("scenes", "--config", cfg, "--count", "1", "--out", tmp / "with-lib", "--library", lib,
+    r = run_cli("scenes", "--family", cfg, "--count", "1", "--out", tmp / "with-lib", "--library", lib,
                 "--no-progress")
     assert r.returncode == 0, r.stderr[-3000:]
     shutil.copytree(tmp / "with-lib", moved / "deeper" / "ds")
@@ -143,11 +143,11 @@ _T = ("trial", "{scenes}", "--scene", "0", "--grasps")
 _DUMP = ("export", "--format", "graspnet1b-dump", "--dump", "{dump}", "--out", "{tmp}/dumped")
 # Trust boundaries: paths out of a folder, files that differ from their manifest, config files, ranges.
 TRUST_CASES: tuple[Case, ...] = (
-    Case("scenes: library names /etc/passwd", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+    Case("scenes: library names /etc/passwd", ("scenes", "--family", "{cfg}", "--count", "1", "--library",
                                                "{lib_abs}", "--out", "{tmp}/p1"), ("{abs_target}", "absolute")),
-    Case("scenes: library names ../outside", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+    Case("scenes: library names ../outside", ("scenes", "--family", "{cfg}", "--count", "1", "--library",
                                               "{lib_up}", "--out", "{tmp}/p2"), ("../outside/secret.txt", "leaves")),
-    Case("scenes: library mesh is a symlink out", ("scenes", "--config", "{cfg}", "--count", "1", "--library",
+    Case("scenes: library mesh is a symlink out", ("scenes", "--family", "{cfg}", "--count", "1", "--library",
                                                    "{lib_link}", "--out", "{tmp}/p3"), ("{abs_target}", "outside")),
     Case("label: shipped library names /etc/passwd", ("label", "{shipped}", "--physics-budget", "0",
                                                       "--overwrite"), ("{abs_target}", "absolute")),
@@ -162,21 +162,21 @@ TRUST_CASES: tuple[Case, ...] = (
     Case("stats: garbage labels.json", ("stats", "{garbage_labels}"), ("labels.json", "damaged", "simgrasp label")),
     Case("train: garbage labels.json", ("train", "{garbage_labels}", "--loss", "baseline", "--out", "{tmp}/g1"),
          ("labels.json", "damaged")),
-    Case("scenes: --config-file not UTF-8", ("scenes", "--config", "{cfg}", "--config-file", "{binary}",
+    Case("scenes: --config-file not UTF-8", ("scenes", "--family", "{cfg}", "--config-file", "{binary}",
                                             "--out", "{tmp}/c1"), ("binary.toml", "UTF-8")),
-    Case("scenes: --config-file nested 50000 deep", ("scenes", "--config", "{cfg}", "--config-file", "{deep}",
+    Case("scenes: --config-file nested 50000 deep", ("scenes", "--family", "{cfg}", "--config-file", "{deep}",
                                                     "--out", "{tmp}/c2"), ("deep.toml", "nested")),
     Case("train: --config-file not UTF-8", ("train", "{synth}", "--config-file", "{binary}", "--out", "{tmp}/c3"),
          ("binary.toml", "UTF-8")),
-    Case("scenes: binary scene-family file", ("scenes", "--config", "{binary}", "--count", "1", "--out", "{tmp}/c4"),
+    Case("scenes: binary scene-family file", ("scenes", "--family", "{binary}", "--count", "1", "--out", "{tmp}/c4"),
          ("binary.toml", "UTF-8")),
-    Case("scenes: count 2^63-1 in a config file", ("scenes", "--config", "{cfg}", "--config-file", "{huge_count}",
+    Case("scenes: count 2^63-1 in a config file", ("scenes", "--family", "{cfg}", "--config-file", "{huge_count}",
                                                   "--out", "{tmp}/c5"), ("count", "100000")),
-    Case("scenes: --views 1e8", ("scenes", "--config", "{cfg}", "--count", "1", "--views", "100000000",
+    Case("scenes: --views 1e8", ("scenes", "--family", "{cfg}", "--count", "1", "--views", "100000000",
                                  "--out", "{tmp}/c6"), ("count", "256")),
-    Case("scenes: --n-objects 1000 1000", ("scenes", "--config", "{cfg}", "--count", "1", "--n-objects", "1000",
+    Case("scenes: --n-objects 1000 1000", ("scenes", "--family", "{cfg}", "--count", "1", "--n-objects", "1000",
                                            "1000", "--out", "{tmp}/c7"), ("n_objects", "64")),
-    Case("scenes: --workers 100000", ("scenes", "--config", "{cfg}", "--count", "1", "--workers", "100000",
+    Case("scenes: --workers 100000", ("scenes", "--family", "{cfg}", "--count", "1", "--workers", "100000",
                                       "--out", "{tmp}/c8"), ("--workers",)),
     Case("train: --lr inf", ("train", "{synth}", "--loss", "baseline", "--lr", "inf", "--out", "{tmp}/c9"),
          ("--lr", "finite")),
@@ -194,8 +194,8 @@ TRUST_CASES: tuple[Case, ...] = (
     Case("stats: --views 99", ("stats", "{synth}", "--corruption", "missing-0.5", "--views", "99"),
          ("--views 99", "views")),
     Case("stats: --views without an overlay", ("stats", "{synth}", "--views", "0"), ("--views", "--corruption")),
-    Case("render: --size 100000x100000", ("render", "{scenes}", "--scene", "0", "--size", "100000x100000",
-                                          "--out", "{tmp}/r2.png"), ("--size", "4096")),
+    Case("render: --size 100000 100000", ("render", "{scenes}", "--scene", "0", "--size", "100000", "100000",
+                                           "--out", "{tmp}/r2.png"), ("--size", "4096")),
     Case("render: --distance nan", ("render", "{scenes}", "--scene", "0", "--distance", "nan",
                                     "--out", "{tmp}/r3.png"), ("--distance", "finite")),
     Case("trial: structured-dtype grasps", (*_T, "{g_struct}"), ("structured.npy", "real-valued")),
@@ -256,26 +256,26 @@ CASES: tuple[Case, ...] = (
                                            "--out", "{tmp}/ev1", "--no-plots"), ("--views 99", "views")),
     Case("evaluate: --views not integers", ("evaluate", "{scenes}", "--planner", "random", "--views", "a,b",
                                            "--out", "{tmp}/ev2"), ("--views",)),
-    Case("scenes: split the library lacks", ("scenes", "--config", "{tmp}/nosplit.toml", "--count", "1",
+    Case("scenes: split the library lacks", ("scenes", "--family", "{tmp}/nosplit.toml", "--count", "1",
                                             "--out", "{tmp}/s1"), ("split", "no objects")),
-    Case("scenes: negative count", ("scenes", "--config", "{cfg}", "--count", "-1", "--out", "{tmp}/s2"),
+    Case("scenes: negative count", ("scenes", "--family", "{cfg}", "--count", "-1", "--out", "{tmp}/s2"),
          ("count",)),
-    Case("scenes: zero workers", ("scenes", "--config", "{cfg}", "--count", "1", "--workers", "0",
+    Case("scenes: zero workers", ("scenes", "--family", "{cfg}", "--count", "1", "--workers", "0",
                                  "--out", "{tmp}/s3"), ("--workers",)),
-    Case("scenes: missing config file", ("scenes", "--config", "{tmp}/none.toml", "--count", "1",
+    Case("scenes: missing config file", ("scenes", "--family", "{tmp}/none.toml", "--count", "1",
                                         "--out", "{tmp}/s4"), ("none.toml",)),
     Case("corrupt: kappa out of range", ("corrupt", "{synth}", "--name", "bad", "--missing", "2.0"),
          ("kappa",)),
     Case("render: bad --size", ("render", "{scenes}", "--scene", "0", "--size", "big",
                                 "--out", "{tmp}/r.png"),
          ("--size",)),
-    Case("cli: unknown option", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{tmp}/s5",
+    Case("cli: unknown option", ("scenes", "--family", "{cfg}", "--count", "1", "--out", "{tmp}/s5",
                                  "--bogus"),
          ("--bogus",)),
     # outputs that are not folders, moved datasets
     Case("assets import: --out is a file", ("assets", "import", "{g_ok}", "--out", "{a_file}"),
          ("is a file",)),
-    Case("scenes: --out is a file", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{a_file}"),
+    Case("scenes: --out is a file", ("scenes", "--family", "{cfg}", "--count", "1", "--out", "{a_file}"),
          ("is a file",)),
     Case("train: --out is a file", ("train", "{synth}", "--loss", "baseline", "--out", "{a_file}"),
          ("is a file",)),
@@ -315,14 +315,14 @@ CASES: tuple[Case, ...] = (
     Case("render: --out under /proc", ("render", "{scenes}", "--scene", "0", "--out", "/proc/simgrasp/x.png"),
          ("/proc",)),
     Case("trial: --out under /proc", (*_T, "{g_ok}", "--out", "/proc/simgrasp/t.npz"), ("/proc",)),
-    Case("scenes: --out under /proc", ("scenes", "--config", "{cfg}", "--count", "1",
+    Case("scenes: --out under /proc", ("scenes", "--family", "{cfg}", "--count", "1",
                                        "--out", "/proc/simgrasp"),
          ("/proc",)),
     Case("render: read-only --out", ("render", "{scenes}", "--scene", "0", "--out", "{ro}/x.png"),
          ("Read-only",), needs="ro"),
     Case("trial: read-only --png-strip", (*_T, "{g_ok}", "--png-strip", "{ro}/s.png"),
          ("Read-only",), needs="ro"),
-    Case("scenes: read-only --out", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{ro}/ds"),
+    Case("scenes: read-only --out", ("scenes", "--family", "{cfg}", "--count", "1", "--out", "{ro}/ds"),
          ("Read-only",), needs="ro"),
     Case("train: read-only --out", ("train", "{synth}", "--loss", "baseline", "--out", "{ro}/run"),
          ("Read-only",), needs="ro"),
@@ -334,7 +334,7 @@ CASES: tuple[Case, ...] = (
          ("Read-only",), needs="ro"),
     Case("assets import: read-only --out", ("assets", "import", "{tmp}/box.obj", "--out", "{ro}/lib"),
          ("Read-only",), needs="ro"),
-    Case("scenes: full disk", ("scenes", "--config", "{cfg}", "--count", "1", "--out", "{full}/ds"),
+    Case("scenes: full disk", ("scenes", "--family", "{cfg}", "--count", "1", "--out", "{full}/ds"),
          ("No space left",), needs="full"),
     Case("train: full disk", ("train", "{synth}", "--loss", "baseline", "--out", "{full}/run"),
          ("No space left",), needs="full"),
@@ -387,7 +387,7 @@ def trust_inputs(p: dict[str, str], absolute: str = "/etc/passwd") -> None:
     # export must not read (or copy) /etc/passwd.
     ship = tmp / "shipped"
     shutil.copytree(REPO_LIBRARY, ship / "lib")
-    r = run_cli("scenes", "--config", p["cfg"], "--count", "1", "--out", ship / "ds", "--library", ship / "lib",
+    r = run_cli("scenes", "--family", p["cfg"], "--count", "1", "--out", ship / "ds", "--library", ship / "lib",
                 "--no-progress")
     assert r.returncode == 0, r.stderr[-3000:]
     r = run_cli("label", ship / "ds", "--physics-budget", "0", "--no-progress")

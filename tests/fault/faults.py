@@ -232,7 +232,7 @@ def kill_ray_driver_mid_run(tmp_path: Path, wait_s: float = 8.0) -> dict:
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY_TOML)
     out = tmp_path / "ds"
-    proc = subprocess.Popen(cli_argv("scenes", "--config", cfg, "--count", "40", "--out", out, "--backend", "ray",
+    proc = subprocess.Popen(cli_argv("scenes", "--family", cfg, "--count", "40", "--out", out, "--backend", "ray",
                                      "--workers", "2", "--no-progress"),
                             env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:

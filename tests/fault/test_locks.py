@@ -116,7 +116,7 @@ def test_two_scenes_runs_on_one_folder(tmp_path):
     cfg.write_text(TINY_TOML)
     out = tmp_path / "ds"
     first = subprocess.Popen(
-        cli_argv("scenes", "--config", cfg, "--count", "6", "--out", out, "--no-progress"),
+        cli_argv("scenes", "--family", cfg, "--count", "6", "--out", out, "--no-progress"),
         env=env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -125,13 +125,13 @@ def test_two_scenes_runs_on_one_folder(tmp_path):
     t0 = time.time()
     while not (out / LOCK_NAME).exists() and time.time() - t0 < 120:
         time.sleep(0.05)
-    second = run_cli("scenes", "--config", cfg, "--count", "6", "--out", out, "--no-progress", timeout=120)
+    second = run_cli("scenes", "--family", cfg, "--count", "6", "--out", out, "--no-progress", timeout=120)
     _, e = first.communicate(timeout=600)
     assert first.returncode == 0, e[-3000:]
     assert second.returncode == 2 and "Traceback" not in second.stderr
     assert f"PID {first.pid}" in second.stderr and "being written by another process" in second.stderr
     ref = tmp_path / "ref"
-    assert run_cli("scenes", "--config", cfg, "--count", "6", "--out", ref, "--no-progress").returncode == 0
+    assert run_cli("scenes", "--family", cfg, "--count", "6", "--out", ref, "--no-progress").returncode == 0
     assert tree_bytes(out) == tree_bytes(ref)
 
 

@@ -21,7 +21,7 @@ LABEL_HELPERS = REPO / "tests" / "unit" / "labels"
 def test_scenes_random_kills(tmp_path):
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY_TOML)
-    args = ("scenes", "--config", cfg, "--count", "8", "--no-progress", "--workers", "2", "--out")
+    args = ("scenes", "--family", cfg, "--count", "8", "--no-progress", "--workers", "2", "--out")
     ref = tmp_path / "ref"
     t0 = time.monotonic()
     assert run_cli(*args, ref).returncode == 0
@@ -42,9 +42,8 @@ def test_labels_random_kills(tmp_path):
     code = textwrap.dedent("""
         import sys
         sys.path.insert(0, {helpers!r})
-        from label_helpers import tiny_config
-        from simgrasp.labels.stage import run_labels
-        run_labels({root!r}, tiny_config({cache!r}), workers=1, threads=1, progress=False)
+        from label_helpers import label_dataset, tiny_config
+        label_dataset({root!r}, tiny_config({cache!r}))
     """)
     ref = make_scenes_dataset(tmp_path / "ref", lib, 4)
     r = run_py(code.format(helpers=str(LABEL_HELPERS), root=str(ref), cache=str(cache)), timeout=900)

@@ -30,10 +30,8 @@ def _labels_script(root: Path, cache: Path, budget: int, overwrite: bool) -> str
     return textwrap.dedent(f"""
         import sys
         sys.path.insert(0, {str(LABEL_HELPERS)!r})
-        from label_helpers import tiny_config
-        from simgrasp.labels.stage import run_labels
-        run_labels({str(root)!r}, tiny_config({str(cache)!r}, budget={budget}), workers=1, threads=1,
-                   overwrite={overwrite}, progress=False)
+        from label_helpers import label_dataset, tiny_config
+        label_dataset({str(root)!r}, tiny_config({str(cache)!r}, budget={budget}), overwrite={overwrite})
     """)
 
 
@@ -50,14 +48,12 @@ def labelled(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("labels-crash")
     lib = make_cube_library(tmp / "lib")
     cache = tmp / "cache"
-    from label_helpers import tiny_config
-
-    from simgrasp.labels.stage import run_labels
+    from label_helpers import label_dataset, tiny_config
 
     out = {}
     for budget in (10, 4):  # references in this process; only the crash runs in a child
         root = make_scenes_dataset(tmp / f"b{budget}", lib, N_SCENES)
-        run_labels(root, tiny_config(cache, budget=budget), workers=1, threads=1, progress=False)
+        label_dataset(root, tiny_config(cache, budget=budget))
         out[budget] = root
     return out[10], out[4], cache
 
@@ -73,11 +69,9 @@ def test_label_overwrite_killed_between_json_and_npz(labelled, tmp_path):
     assert not fmt.scene_labels_complete(shard, verify=True)
     with pytest.raises(DamagedFileError, match="labels.npz"):
         fmt.load_scene_labels(root, 1)
-    from label_helpers import tiny_config
+    from label_helpers import label_dataset, tiny_config
 
-    from simgrasp.labels.stage import run_labels
-
-    run_labels(root, tiny_config(cache, budget=4), workers=1, threads=1, progress=False)
+    label_dataset(root, tiny_config(cache, budget=4))
     assert _label_files(root) == _label_files(b)
     meta = json.loads((root / fmt.LABELS_META).read_text())
     assert (
@@ -169,7 +163,7 @@ def tiny_cfg(tmp_path_factory):
 
 @pytest.mark.slow
 def test_scenes_killed_before_a_shard_is_in_place_and_damage_redone(tmp_path, tiny_cfg):
-    args = ("scenes", "--config", tiny_cfg, "--count", "3", "--no-progress", "--out")
+    args = ("scenes", "--family", tiny_cfg, "--count", "3", "--no-progress", "--out")
     ref = tmp_path / "ref"
     assert run_cli(*args, ref).returncode == 0
     out = tmp_path / "ds"

@@ -71,21 +71,20 @@ def test_partly_labelled_dataset_warns_with_counts(tmp_path, caplog):
 
 
 def test_empty_split_is_refused(tmp_path, small_library_dir):
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     cfg = tmp_path / "c.toml"
     cfg.write_text('family = "pile"\nsplit = "similar"\nn_objects = [1, 2]\n')
     with pytest.raises(ConfigError, match="split 'similar' has no objects.*novel, seen"):
-        run_scenes(
-            load_stage_config(cfg, count=2, library=str(small_library_dir)), tmp_path / "out", progress=False
-        )
+        run_scenes(ScenesConfig(count=2, no_progress=True), ScenesInputs(cfg, library=small_library_dir),
+                   tmp_path / "out")
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
 
 
 def test_meta_is_the_same_in_two_checkouts(tmp_path, small_library_dir):
     """The library is named relative to the dataset: a moved pair (or a second checkout) hashes the same."""
     from simgrasp.io import dataset as ds
-    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.labels.scene_job import scenes_dataset_hash
 
     for k in (1, 2):
         base = tmp_path / f"checkout{k}" / "work"
@@ -107,7 +106,7 @@ def test_hashes_cover_content_not_where_the_library_lies(tmp_path):
     """A dataset re-written at another depth from its library (another `library_ref`, `config.library`)
     keeps its scenes and training hashes; another library (`library_hash`) changes them."""
     from simgrasp.io import dataset as ds
-    from simgrasp.labels.stage import scenes_dataset_hash
+    from simgrasp.labels.scene_job import scenes_dataset_hash
     from simgrasp.train.checkpoint import dataset_hash
 
     def write(root, ref, library_hash="abc"):

@@ -46,7 +46,7 @@ def test_documented_flags_parse_into_the_stage_config():
     assert c.inputs.dataset == Path("data/gen") and c.inputs.corruption == "miss50" and c.out == Path("runs/robust")
     assert c.config.net == "cpu" and c.config.loss == "robust" and not c.config.augment and c.config.epochs == 4
     assert c.config.loss_param == ("gamma=0.9", "target=hard")  # repeated, none lost
-    g = _parse("generate", "--config", "scenes/pile.toml", "--count", "5", "--out", "d", "--workers", "2",
+    g = _parse("generate", "--family", "scenes/pile.toml", "--count", "5", "--out", "d", "--workers", "2",
                "--physics-budget", "all", "--backend", "ray")
     assert g.inputs.family == Path("scenes/pile.toml") and g.config.count == 5
     assert g.config.labels.parallel.workers == 2 and g.config.labels.parallel.backend == "ray"
@@ -56,7 +56,7 @@ def test_invalid_arguments_are_one_line(capsys):
     assert main(["train", "ds", "--loss", "robus", "--out", "r"]) == 2
     line = _one_line(capsys.readouterr().err)
     assert line.startswith("simgrasp train: error:") and "'robus'" in line and "robust-hard" in line
-    assert main(["scenes", "--config", "x.toml", "--count", "1", "--out", "o", "--bogus"]) == 2
+    assert main(["scenes", "--family", "x.toml", "--count", "1", "--out", "o", "--bogus"]) == 2
     assert "--bogus" in _one_line(capsys.readouterr().err)
     assert main(["nope"]) == 2
     assert "unknown command 'nope'" in _one_line(capsys.readouterr().err)
@@ -141,10 +141,10 @@ def test_config_file_values_are_typed(tmp_path):
 def test_scenes_config_file_may_hold_the_required_count(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text("count = 3\nworkers = 2\n")
-    c = _parse("scenes", "--config", "scenes/pile.toml", "--out", "o", "--config-file", str(f))
+    c = _parse("scenes", "--family", "scenes/pile.toml", "--out", "o", "--config-file", str(f))
     assert c.config.count == 3 and c.config.parallel.workers == 2
     with pytest.raises(UsageError, match="--count"):
-        _parse("scenes", "--config", "scenes/pile.toml", "--out", "o")
+        _parse("scenes", "--family", "scenes/pile.toml", "--out", "o")
 
 
 def test_print_config_is_the_parsed_config(capsys):

@@ -19,17 +19,16 @@ from simgrasp.evaluate.runner import evaluate_dataset
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
-    """`simgrasp generate --config scenes/pile.toml --count 2 --views 2` with 3 objects and a small physics budget."""
+    """`simgrasp generate --family scenes/pile.toml --count 2 --views 2` with 3 objects and a small physics budget."""
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     root = tmp_path_factory.mktemp("generated") / "ds"
     repo = Path(__file__).resolve().parents[3]
-    cfg = load_stage_config(repo / "scenes" / "pile.toml", count=2, seed=11, views=2)
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(3, 3)), ply=False)
-    run_scenes(cfg, root, progress=False)
-    run_labels(root, LabelConfig(physics_budget=4, seed=0), progress=False)
+    cfg = ScenesConfig(count=2, seed=11, views=2, n_objects=(3, 3), ply=False, no_progress=True)
+    run_scenes(cfg, ScenesInputs(repo / "scenes" / "pile.toml"), root)
+    run_labels(LabelsConfig(LabelConfig(physics_budget=4, seed=0), no_progress=True), LabelsInputs(), root)
     return root
 
 

@@ -3,7 +3,6 @@ its AP is at least every other planner's, in every view, and none of its grasps 
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -19,14 +18,14 @@ REPO = Path(__file__).resolve().parents[3]
 def _labelled(root: Path, family: str) -> Path:
     from simgrasp.candidates import CandidateConfig
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
-    cfg = load_stage_config(REPO / "scenes" / f"{family}.toml", count=1, seed=41, views=2)
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(5, 5)), ply=False)
-    run_scenes(cfg, root, progress=False)
+    cfg = ScenesConfig(count=1, seed=41, views=2, n_objects=(5, 5), ply=False, no_progress=True)
+    run_scenes(cfg, ScenesInputs(REPO / "scenes" / f"{family}.toml"), root)
     cand = CandidateConfig(n_points=24, n_views=24, n_angles=6, cache_dir=str(root.parent / "cand"))
-    run_labels(root, LabelConfig(candidates=cand, physics_budget=0), workers=1, threads=1, progress=False)
+    run_labels(LabelsConfig(LabelConfig(candidates=cand, physics_budget=0), threads=1, no_progress=True),
+               LabelsInputs(), root)
     return root
 
 

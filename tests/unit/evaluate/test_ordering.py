@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
@@ -16,12 +15,11 @@ from simgrasp.evaluate.runner import evaluate_dataset
 def _dataset(root, count: int):
     from pathlib import Path
 
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     repo = Path(__file__).resolve().parents[3]
-    cfg = load_stage_config(repo / "scenes" / "pile.toml", count=count, seed=3, views=1)
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(4, 4)), ply=False)
-    run_scenes(cfg, root, progress=False)
+    cfg = ScenesConfig(count=count, seed=3, views=1, n_objects=(4, 4), ply=False, no_progress=True)
+    run_scenes(cfg, ScenesInputs(repo / "scenes" / "pile.toml"), root)
     return root
 
 

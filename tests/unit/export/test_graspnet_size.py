@@ -2,7 +2,7 @@
 the 300 x 12 x 4 grid, scene blocks 0..99 / 100..129 / 130..159 / 160..189, label files 000..087 but 018).
 
 The fast tests check the refusals and the id rule; the slow one generates a real scene at GraspNet's size
-(`--config graspnet`, `--grid graspnet` with few label points) and reads the export the way
+(`--family graspnet`, `--grid graspnet` with few label points) and reads the export the way
 graspnet-baseline's `load_grasp_labels` (every id of range(88) but 18) and `get_data_label`
 (`CameraInfo(1280.0, 720.0, ...)`, `range(256)` images) do.
 """
@@ -50,26 +50,24 @@ def test_a_small_dataset_is_refused_with_the_fix(gn_dataset, tmp_path):
                           "--size", "graspnet", "--out", str(tmp_path / "gn"), "--no-rgb"], capture_output=True,
                          text=True, cwd=ROOT, timeout=300, check=False)
     assert res.returncode == 2
-    assert "graspnet-baseline reads 256 of 1280 x 720: generate with --config graspnet" in res.stderr
+    assert "graspnet-baseline reads 256 of 1280 x 720: generate with --family graspnet" in res.stderr
     assert not (tmp_path / "gn").exists()
 
 
 @pytest.mark.slow
 def test_graspnet_size_export_reads_with_graspnet_baselines_sizes(tmp_path):
-    import dataclasses
-
     from simgrasp.candidates import CandidateConfig
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
     from simgrasp.scenes.families import resolve_family
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     root = tmp_path / "ds"
-    cfg = load_stage_config(resolve_family("graspnet"), count=1, seed=3)  # the built-in library: ids fit 0..87
-    cfg = dataclasses.replace(cfg, scene=dataclasses.replace(cfg.scene, n_objects=(2, 3)))
-    run_scenes(cfg, root, workers=1, progress=False)
+    cfg = ScenesConfig(count=1, seed=3, n_objects=(2, 3), no_progress=True)  # the built-in library: ids fit 0..87
+    run_scenes(cfg, ScenesInputs(resolve_family("graspnet")), root)
     cand = CandidateConfig.graspnet(n_points=8, cache_dir=str(tmp_path / "cand"))
-    run_labels(root, LabelConfig(candidates=cand, physics_budget=0), workers=1, threads=1, progress=False)
+    run_labels(LabelsConfig(LabelConfig(candidates=cand, physics_budget=0), threads=1, no_progress=True),
+               LabelsInputs(), root)
     out = tmp_path / "graspnet"
     res = subprocess.run([sys.executable, "-m", "simgrasp", "export", str(root), "--format", "graspnet1b",
                           "--size", "graspnet", "--out", str(out), "--no-rgb", "--no-progress"],

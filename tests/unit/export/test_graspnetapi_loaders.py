@@ -49,16 +49,17 @@ def graspnet_grid_export(small_library_dir, tmp_path_factory) -> tuple[Path, Pat
     from simgrasp.candidates import CandidateConfig
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     d = tmp_path_factory.mktemp("gn_full")
     (d / "tiny.toml").write_text(tiny_scene_toml(split="seen", unique_objects=True))
     root = d / "dataset"
-    run_scenes(load_stage_config(d / "tiny.toml", count=2, seed=5, library=str(small_library_dir)), root,
-               workers=1, progress=False)
+    run_scenes(ScenesConfig(count=2, seed=5, no_progress=True),
+               ScenesInputs(d / "tiny.toml", library=small_library_dir), root)
     cand = CandidateConfig.graspnet(n_points=12, cache_dir=str(d / "cand_cache"))
-    run_labels(root, LabelConfig(candidates=cand, physics_budget=0), workers=1, threads=1, progress=False)
+    run_labels(LabelsConfig(LabelConfig(candidates=cand, physics_budget=0), threads=1, no_progress=True),
+               LabelsInputs(), root)
     out = d / "graspnet"
     export_graspnet1b(root, out, GraspNet1BConfig())
     return root, out

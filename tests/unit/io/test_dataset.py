@@ -28,19 +28,19 @@ def tiny_toml(tmp_path_factory):
     return p
 
 
-def _cfg(tiny_toml, lib_dir, count=3, seed=0):
-    from simgrasp.sensing.stage import load_stage_config
+def _scenes(tiny_toml, lib_dir, out, count=3, seed=0, workers=1):
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
-    return load_stage_config(tiny_toml, count=count, seed=seed, library=str(lib_dir))
+    return run_scenes(ScenesConfig(count=count, seed=seed, no_progress=True, parallel=ParallelOptions(workers=workers)),
+                      ScenesInputs(tiny_toml, library=Path(lib_dir)), out)
 
 
 @pytest.fixture(scope="module")
 def dataset(tiny_toml, small_library_dir, tmp_path_factory):
-    from simgrasp.sensing.stage import run_scenes
-
     out = tmp_path_factory.mktemp("ds") / "a"
-    meta = run_scenes(_cfg(tiny_toml, small_library_dir), out, workers=1, progress=False)
-    return out, meta
+    _scenes(tiny_toml, small_library_dir, out)
+    return out, ds.read_meta(out)
 
 
 def test_layout_and_reader(dataset, small_library):
@@ -94,30 +94,26 @@ def _shard_bytes(out: Path, i: int) -> dict[str, bytes]:
 
 
 def test_same_seed_identical_bytes_any_worker_count(dataset, tiny_toml, small_library_dir, tmp_path):
-    from simgrasp.sensing.stage import run_scenes
-
     out, _ = dataset
     b = tmp_path / "b"
-    run_scenes(_cfg(tiny_toml, small_library_dir), b, workers=2, progress=False)
+    _scenes(tiny_toml, small_library_dir, b, workers=2)
     for i in range(3):
         assert _shard_bytes(out, i) == _shard_bytes(b, i)
     c = tmp_path / "c"
-    run_scenes(_cfg(tiny_toml, small_library_dir, count=1, seed=1), c, workers=1, progress=False)
+    _scenes(tiny_toml, small_library_dir, c, count=1, seed=1)
     assert _shard_bytes(out, 0)["scene.json"] != _shard_bytes(c, 0)["scene.json"]
 
 
 def test_resume_refuses_another_config(dataset, tiny_toml, small_library_dir):
-    from simgrasp.sensing.stage import run_scenes
-
     out, _ = dataset
     with pytest.raises(DatasetError, match="another config"):
-        run_scenes(_cfg(tiny_toml, small_library_dir, seed=5), out, workers=1, progress=False)
+        _scenes(tiny_toml, small_library_dir, out, seed=5)
 
 
 def test_sigkill_then_resume(tiny_toml, small_library_dir, tmp_path):
     out = tmp_path / "killed"
     count = 16
-    cmd = [sys.executable, "-m", "simgrasp", "scenes", "--config", str(tiny_toml), "--count", str(count),
+    cmd = [sys.executable, "-m", "simgrasp", "scenes", "--family", str(tiny_toml), "--count", str(count),
            "--seed", "3", "--out", str(out), "--library", str(small_library_dir), "--no-progress"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -163,7 +159,7 @@ def test_render_cli_writes_png(dataset, small_library, tmp_path):
     assert main(["render", str(out), "--scene", "0", "--view", "1", "--out", str(png)]) == 0
     assert iio.imread(png).shape == (90, 120, 3)
     free = tmp_path / "free.png"
-    assert main(["render", str(out), "--scene", "0", "--grasps", str(tmp_path / "g.npy"), "--size", "200x150",
+    assert main(["render", str(out), "--scene", "0", "--grasps", str(tmp_path / "g.npy"), "--size", "200", "150",
                  "--out", str(free)]) == 0
     assert iio.imread(free).shape == (150, 200, 3)
     assert main(["render", str(out), "--scene", "7", "--out", str(free)]) == 2  # not in the dataset: clear error

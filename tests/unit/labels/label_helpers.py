@@ -1,5 +1,5 @@
 """Helpers of the label tests: a one-cube library, lone-box scenes datasets written without rendering,
-and a tiny label config."""
+a tiny label config, and the labels stage run on one worker and one thread."""
 
 from __future__ import annotations
 
@@ -58,9 +58,19 @@ def make_scenes_dataset(root: Path, library, n_scenes: int = 2) -> Path:
     return root
 
 
-def tiny_config(cache_dir: Path, budget: int | None = 10, **kw):
+def tiny_config(cache_dir: Path, budget: int | str = 10, **kw):
     from simgrasp.candidates import CandidateConfig
     from simgrasp.labels.config import LabelConfig
 
     cand = CandidateConfig(n_points=12, n_views=16, n_angles=4, cache_dir=str(cache_dir))
     return LabelConfig(candidates=cand, physics_budget=budget, **kw)
+
+
+def label_dataset(root: Path, config, overwrite: bool = False, workers: int = 1, threads: int | None = 1):
+    """`simgrasp.stages.labels.run_labels` of `config` (a LabelConfig), by default on one worker and one trial
+    thread (`threads=None`: the stage's default split of the cores)."""
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
+
+    return run_labels(LabelsConfig(config, threads=threads, overwrite=overwrite, no_progress=True,
+                                   parallel=ParallelOptions(workers=workers)), LabelsInputs(), Path(root))

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import mujoco
 import pytest
-from label_helpers import lone_box_spec, make_scenes_dataset, tiny_config
+from label_helpers import label_dataset, lone_box_spec, make_scenes_dataset, tiny_config
 
 from simgrasp.core.errors import DatasetError, SimulationError
 from simgrasp.io import labels as fmt
@@ -52,11 +52,8 @@ def test_trial_models_carry_the_recorded_options_and_refuse_another_release(monk
 
 @pytest.fixture(scope="module")
 def labelled(tmp_path_factory, cube_library):
-    from simgrasp.labels.stage import run_labels
-
     root = make_scenes_dataset(tmp_path_factory.mktemp("sem") / "ds", cube_library, 1)
-    run_labels(root, tiny_config(tmp_path_factory.mktemp("sem_cache"), budget=2), workers=1, threads=1,
-               progress=False)
+    label_dataset(root, tiny_config(tmp_path_factory.mktemp("sem_cache"), budget=2))
     return root
 
 

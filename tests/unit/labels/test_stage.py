@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from label_helpers import make_scenes_dataset, tiny_config
+from label_helpers import label_dataset, make_scenes_dataset, tiny_config
 
 from simgrasp.core.vocabulary import SUCCESS
 from simgrasp.io import labels as fmt
@@ -34,16 +34,14 @@ def _npz_bytes(root: Path) -> dict[tuple[int, str], bytes]:
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory, cube_library, label_cache):
     """A dataset labeled once, in one process (the reference bytes of the other tests)."""
-    from simgrasp.labels.stage import run_labels
-
     root = make_scenes_dataset(tmp_path_factory.mktemp("ref") / "ds", cube_library, N_SCENES)
-    meta = run_labels(root, tiny_config(label_cache), workers=1, threads=1, progress=False)
+    meta = label_dataset(root, tiny_config(label_cache))
     return root, meta
 
 
 def test_meta_and_counts(reference):
     root, meta = reference
-    assert meta["status"] == "complete" and meta["scenes_labeled"] == N_SCENES and meta["scenes_failed"] == 0
+    assert meta.status == "complete" and meta.scenes_labeled == N_SCENES and meta.scenes_failed == 0
     doc = json.loads((root / fmt.LABELS_META).read_text())
     for key in ("schema_version", "config", "versions", "seed", "parent_hash", "config_hash", "reasons"):
         assert key in doc
@@ -61,25 +59,22 @@ def test_meta_and_counts(reference):
 
 
 def test_same_seed_byte_identical_and_independent_of_workers(reference, tmp_path, cube_library, label_cache):
-    from simgrasp.labels.stage import run_labels
-
     root, _ = reference
     other = make_scenes_dataset(tmp_path / "ds", cube_library, N_SCENES)
-    run_labels(other, tiny_config(label_cache), workers=2, threads=1, progress=False)
+    label_dataset(other, tiny_config(label_cache), workers=2)
     assert _npz_bytes(other) == _npz_bytes(root)
     # A rerun with everything complete does nothing and changes nothing.
-    meta = run_labels(other, tiny_config(label_cache), workers=1, progress=False)
-    assert meta["run"]["scenes_labeled_now"] == 0 and _npz_bytes(other) == _npz_bytes(root)
+    meta = label_dataset(other, tiny_config(label_cache), threads=None)
+    assert meta.scenes_labeled_now == 0 and _npz_bytes(other) == _npz_bytes(root)
 
 
 def test_other_config_needs_overwrite(reference, tmp_path, cube_library, label_cache):
     from simgrasp.core.errors import DatasetError
-    from simgrasp.labels.stage import run_labels
 
     root = tmp_path / "ds"
     shutil.copytree(reference[0], root)
     with pytest.raises(DatasetError, match="--overwrite"):
-        run_labels(root, tiny_config(label_cache, budget=3), progress=False)
+        label_dataset(root, tiny_config(label_cache, budget=3), threads=None)
 
 
 def test_sigkill_then_rerun_loses_nothing(reference, tmp_path, cube_library, label_cache):
@@ -87,17 +82,15 @@ def test_sigkill_then_rerun_loses_nothing(reference, tmp_path, cube_library, lab
     script = textwrap.dedent(f"""
         import sys, time
         sys.path.insert(0, {str(HERE)!r})
-        from label_helpers import tiny_config
+        from label_helpers import label_dataset, tiny_config
         import simgrasp.labels.scene as sc
-        from simgrasp.labels.stage import run_labels
         orig = sc.label_scene
         def slow(*a, **k):  # give the parent time to kill us between scenes
             out = orig(*a, **k)
             time.sleep(1.0)
             return out
-        import simgrasp.labels.stage as st
         sc.label_scene = slow
-        run_labels({str(root)!r}, tiny_config({str(label_cache)!r}), workers=1, threads=1, progress=False)
+        label_dataset({str(root)!r}, tiny_config({str(label_cache)!r}))
     """)
     proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     first = root / "scenes" / "scene_00000" / fmt.LABELS_NPZ
@@ -109,31 +102,25 @@ def test_sigkill_then_rerun_loses_nothing(reference, tmp_path, cube_library, lab
     proc.wait()
     done = fmt.labeled_scene_ids(root)
     assert 0 in done and len(done) < N_SCENES
-    from simgrasp.labels.stage import run_labels
-
-    meta = run_labels(root, tiny_config(label_cache), workers=1, threads=1, progress=False)
-    assert meta["status"] == "complete" and meta["run"]["scenes_labeled_now"] == N_SCENES - len(done)
+    meta = label_dataset(root, tiny_config(label_cache))
+    assert meta.status == "complete" and meta.scenes_labeled_now == N_SCENES - len(done)
     assert _npz_bytes(root) == _npz_bytes(reference[0])
     assert not [p for p in root.rglob("*") if ".tmp-" in p.name]
 
 
 def test_partial_scene_is_redone(reference, tmp_path, label_cache):
-    from simgrasp.labels.stage import run_labels
-
     root = tmp_path / "ds"
     shutil.copytree(reference[0], root)
     shard = root / "scenes" / "scene_00002"
     (shard / fmt.LABELS_NPZ).unlink()  # as if killed between labels.json and labels.npz
     (shard / (fmt.LABELS_NPZ + ".tmp-abc")).write_bytes(b"partial")
     assert 2 not in fmt.labeled_scene_ids(root)
-    meta = run_labels(root, tiny_config(label_cache), progress=False)
-    assert meta["run"]["scenes_labeled_now"] == 1
+    meta = label_dataset(root, tiny_config(label_cache), threads=None)
+    assert meta.scenes_labeled_now == 1
     assert _npz_bytes(root) == _npz_bytes(reference[0])
 
 
 def test_bad_scene_is_counted_and_the_batch_goes_on(reference, tmp_path, label_cache):
-    from simgrasp.labels.stage import run_labels
-
     root = tmp_path / "ds"
     shutil.copytree(reference[0], root)
     for i in range(N_SCENES):
@@ -151,9 +138,9 @@ def test_bad_scene_is_counted_and_the_batch_goes_on(reference, tmp_path, label_c
     rec["files"]["scene.json"] = hashlib.sha256(bad.read_bytes()).hexdigest()
     rec_path.chmod(0o644)
     rec_path.write_text(json.dumps(rec))
-    meta = run_labels(root, tiny_config(label_cache), progress=False)
-    assert meta["status"] == "incomplete" and meta["scenes_failed"] == 1
-    assert "no_such_object" in meta["failed"]["1"]
+    meta = label_dataset(root, tiny_config(label_cache), threads=None)
+    assert meta.status == "incomplete" and meta.scenes_failed == 1
+    assert "no_such_object" in meta.failed["1"]
     assert fmt.labeled_scene_ids(root) == [0, 2]
 
 
@@ -203,14 +190,13 @@ def test_old_label_sets_are_refused_and_relabeled_with_overwrite(reference, tmp_
     """Every label reader refuses labels of the old engine with one line naming the command; `label
     --overwrite` redoes every scene (the engine version is in the resolved config) and gives today's bytes."""
     from simgrasp.core.errors import DatasetError
-    from simgrasp.labels.stage import run_labels
 
     root = tmp_path / "ds"
     shutil.copytree(reference[0], root)
     _make_old(root)
     readers = [lambda: fmt.read_labels_meta(root), lambda: fmt.labeled_scene_ids(root),
                lambda: fmt.load_scene_labels(root, 0), lambda: fmt.label_table(root, 1),
-               lambda: fmt.LabelDataset(root), lambda: run_labels(root, tiny_config(label_cache), progress=False)]
+               lambda: fmt.LabelDataset(root), lambda: label_dataset(root, tiny_config(label_cache), threads=None)]
     for read in readers:
         with pytest.raises(DatasetError) as e:
             read()
@@ -222,5 +208,5 @@ def test_old_label_sets_are_refused_and_relabeled_with_overwrite(reference, tmp_
     with pytest.raises(DatasetError, match="physics engine 1"):
         _ = fmt.LabelDataset(root).scene_ids
     assert meta["config"]["label_semantics"] == fmt.LABEL_SEMANTICS  # in the resolved config: a new engine relabels
-    out = run_labels(root, tiny_config(label_cache), overwrite=True, progress=False)
-    assert out["run"]["scenes_labeled_now"] == N_SCENES and _npz_bytes(root) == _npz_bytes(reference[0])
+    out = label_dataset(root, tiny_config(label_cache), overwrite=True, threads=None)
+    assert out.scenes_labeled_now == N_SCENES and _npz_bytes(root) == _npz_bytes(reference[0])

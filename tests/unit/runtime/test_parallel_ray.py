@@ -53,25 +53,30 @@ def test_local_instance_listens_on_loopback_only(local_ray):
 
 @pytest.mark.slow
 def test_scenes_and_labels_write_the_same_bytes_as_the_process_pool(local_ray, tmp_path, small_library_dir):
-    from simgrasp.sensing.stage import load_stage_config, run_scenes
+    from simgrasp.stages.base import ParallelOptions
+    from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 
     toml = tmp_path / "tiny.toml"
     toml.write_text(TINY)
-    cfg = load_stage_config(toml, count=3, seed=5, library=str(small_library_dir))
-    pool = run_scenes(cfg, tmp_path / "pool", workers=2, progress=False)
-    via_ray = run_scenes(cfg, tmp_path / "ray", workers=2, progress=False, backend="ray")
-    assert pool["status"] == via_ray["status"] == "complete"
+    inputs = ScenesInputs(toml, library=small_library_dir)
+    pool = run_scenes(ScenesConfig(count=3, seed=5, no_progress=True, parallel=ParallelOptions(workers=2)), inputs,
+                      tmp_path / "pool")
+    via_ray = run_scenes(ScenesConfig(count=3, seed=5, no_progress=True,
+                                      parallel=ParallelOptions(workers=2, backend="ray")), inputs, tmp_path / "ray")
+    assert pool.status == via_ray.status == "complete"
     a, b = _tree(tmp_path / "pool"), _tree(tmp_path / "ray")
     assert len(a) > 10 and a.keys() == b.keys()
     assert [k for k in a if a[k] != b[k]] == []  # meta.json included: no timings or hosts in it
     from simgrasp.candidates import CandidateConfig
     from simgrasp.labels.config import LabelConfig
-    from simgrasp.labels.stage import run_labels
+    from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 
     lcfg = LabelConfig(candidates=CandidateConfig(n_points=12, n_views=16, n_angles=4,
                                                   cache_dir=str(tmp_path / "cand")), physics_budget=6)
-    run_labels(tmp_path / "pool", lcfg, workers=2, threads=1, progress=False)
-    run_labels(tmp_path / "ray", lcfg, workers=2, threads=1, progress=False, backend="ray")
+    run_labels(LabelsConfig(lcfg, threads=1, no_progress=True, parallel=ParallelOptions(workers=2)), LabelsInputs(),
+               tmp_path / "pool")
+    run_labels(LabelsConfig(lcfg, threads=1, no_progress=True, parallel=ParallelOptions(workers=2, backend="ray")),
+               LabelsInputs(), tmp_path / "ray")
     a, b = _tree(tmp_path / "pool"), _tree(tmp_path / "ray")
     assert any("labels.npz" in k for k in a) and a.keys() == b.keys()
     assert [k for k in a if a[k] != b[k]] == []

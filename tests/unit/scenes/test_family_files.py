@@ -1,4 +1,4 @@
-"""Scene families ship with the package: `--config pile`, `--config scenes/pile.toml` and a path work from any
+"""Scene families ship with the package: `--family pile`, `--family scenes/pile.toml` and a path work from any
 folder, and a bad value's error lists the valid ones (the CLI, run outside the repository)."""
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ def test_a_name_resolves_anywhere(spec, tmp_path, monkeypatch):
 
 def test_scenes_command_outside_the_repository(tmp_path):
     for k, spec in enumerate(("pile", "scenes/pile.toml", FAMILY_DIR / "bin.toml")):
-        r = _cli("scenes", "--config", spec, "--count", "1", "--views", "1", "--out", tmp_path / f"d{k}",
+        r = _cli("scenes", "--family", spec, "--count", "1", "--views", "1", "--out", tmp_path / f"d{k}",
                  "--no-progress", cwd=tmp_path)
         assert r.returncode == 0, r.stderr
         assert json.loads((tmp_path / f"d{k}" / "meta.json").read_text())["status"] == "complete"
-    r = _cli("scenes", "--config", "scenes/heap.toml", "--count", "1", "--out", tmp_path / "bad", cwd=tmp_path)
+    r = _cli("scenes", "--family", "scenes/heap.toml", "--count", "1", "--out", tmp_path / "bad", cwd=tmp_path)
     assert r.returncode == 2
     assert "'scenes/heap.toml'" in r.stderr and "bin, graspnet, packed, pile or a path" in r.stderr
     assert "scenes/pile.toml, packed.toml" not in r.stderr

@@ -6,8 +6,8 @@ import pytest
 from simgrasp.core.errors import ConfigError
 from simgrasp.sensing.camera import (
     CameraConfig,
-    NoiseConfig,
     CameraViewsConfig,
+    NoiseConfig,
     apply_depth_noise,
     depth_to_world_points,
     view_poses,
