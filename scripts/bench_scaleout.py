@@ -68,7 +68,7 @@ def main() -> None:
     from simgrasp.stages.scenes import ScenesConfig
 
     cfg = ScenesConfig(count=args.scenes, seed=0, views=8, n_objects=(10, 10), no_progress=True)
-    lcfg = LabelConfig.for_grid("default", physics_budget=args.budget, seed=0)
+    lcfg = LabelConfig.for_grid("default", physics_budget=args.budget, label_seed=0)
     t0 = time.perf_counter()
     ensure_ray(workers=args.workers)
     ray_start = time.perf_counter() - t0

@@ -36,11 +36,20 @@ def _is_dataclass_type(tp: Any) -> bool:
     return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
 
+def _suppressed(hint: Any) -> bool:
+    """A field hidden from the command line (tyro's Suppress) is no setting of a config file either."""
+    from tyro.conf import Suppress
+
+    return typing.get_origin(hint) is typing.Annotated and any(m is Suppress for m in typing.get_args(hint)[1:])
+
+
 def leaf_names(cls: type) -> list[str]:
     """Every key a config file of `cls` may hold (nested dataclasses flattened)."""
     names: list[str] = []
     hints = _hints(cls)
     for f in dataclasses.fields(cls):
+        if _suppressed(hints[f.name]):
+            continue
         tp = _strip(hints[f.name])
         names += leaf_names(tp) if _is_dataclass_type(tp) else [f.name]
     return names
@@ -92,6 +101,8 @@ def _build(cls: type, flat: dict[str, Any], source: str, missing: Any) -> Any:
     hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
+        if _suppressed(hints[f.name]):
+            continue
         tp = _strip(hints[f.name])
         if _is_dataclass_type(tp):
             kwargs[f.name] = _build(tp, flat, source, missing)
@@ -138,7 +149,10 @@ def load_config(cls: type, path: Path, missing: Any = _UNSET) -> Any:
 def config_to_dict(obj: Any) -> dict[str, Any]:
     """The flat keys of config dataclass instance `obj` (None values left out: TOML has no null)."""
     out: dict[str, Any] = {}
+    hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
+        if _suppressed(hints[f.name]):
+            continue
         value = getattr(obj, f.name)
         if dataclasses.is_dataclass(value) and not isinstance(value, type):
             out.update(config_to_dict(value))

@@ -95,7 +95,7 @@ def label_config(cfg: ExperimentConfig) -> Any:
 
     over = dict(cfg.data.labels)
     grid = str(over.pop("grid", "default"))
-    base = LabelConfig.for_grid(grid, seed=cfg.data.seed)
+    base = LabelConfig.for_grid(grid, label_seed=cfg.data.seed)
     cand = replace_fields(base.candidates, dict(cfg.data.candidates), "[dataset.candidates]")
     return replace_fields(dataclasses.replace(base, candidates=cand), over, "[dataset.labels]")
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
-from tyro.conf import Suppress, arg
+from tyro.conf import Suppress
 
 from simgrasp.candidates.config import GRASPNET_FRICTION, CandidateConfig
 from simgrasp.core.errors import ConfigError
@@ -41,7 +41,7 @@ class LabelConfig:
     """candidate grid: the small default or GraspNet-1Billion's full 300 x 12 x 4 grid"""
     trials: Literal["fast", "reference", "fastest"] = "fast"
     """trial protocol preset (TrialConfig.fast() keeps reference outcomes)"""
-    seed: Annotated[int | None, arg(name="label-seed")] = None
+    label_seed: int | None = None
     """base seed of the physics sample (default: the scenes' --seed, or 0)"""
     # The grid and analytic settings; None: the preset of `grid`.
     candidates: Suppress[CandidateConfig | None] = None
@@ -71,8 +71,8 @@ class LabelConfig:
         if not mus or any(m <= 0 for m in mus) or list(mus) != sorted(set(mus)):
             raise ConfigError(f"LabelConfig.physics_friction = {self.physics_friction}: use distinct ascending mu > 0")
         object.__setattr__(self, "physics_friction", mus)
-        if self.seed is not None and self.seed < 0:
-            raise ConfigError(f"--label-seed {self.seed}: use a seed >= 0")
+        if self.label_seed is not None and self.label_seed < 0:
+            raise ConfigError(f"--label-seed {self.label_seed}: use a seed >= 0")
 
     @property
     def grid_candidates(self) -> CandidateConfig:
@@ -83,7 +83,7 @@ class LabelConfig:
     @property
     def base_seed(self) -> int:
         """The base seed: scene i samples with derive_seed(base_seed, i)."""
-        return 0 if self.seed is None else self.seed
+        return 0 if self.label_seed is None else self.label_seed
 
     def budget(self) -> int | None:
         """Verified candidates per scene; None: every valid one."""
@@ -109,6 +109,7 @@ class LabelConfig:
         """The resolved config (with the trial protocol spelled out) as stored in labels_meta.json."""
         d: dict[str, Any] = config_to_dict(self)
         d["physics_budget"] = self.budget()
+        del d["label_seed"]
         d["seed"] = self.base_seed
         # Execution-only fields: they change where and how fast, never what is labeled.
         for k in ("cache", "cache_dir", "ray_engine"):

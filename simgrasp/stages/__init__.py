@@ -5,8 +5,9 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 `--help`, and the keys of its TOML config file), `inputs` the paths it reads, `out` where it writes, and
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
 own their orchestration (`scenes`, `labels`: resume, locks, the parallel map over scenes, the meta files)
-or wrap the package's own functions (`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_dataset`,
-...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` is the demo
+or wrap the package's own functions (`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`,
+`simgrasp.evaluate.runner.evaluate_dataset`, ...) and hold no logic of their own beyond turning a config
+into theirs; `simgrasp.stages.demo` is the demo
 as a composition of stages.
 
 Nothing heavy (torch, mujoco, open3d) is imported at module level of any stage: the command line imports

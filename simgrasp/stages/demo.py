@@ -148,7 +148,7 @@ def _data(cfg: DemoConfig, family: Path, out: Path, say: Say) -> tuple[Path, lis
     t0 = time.perf_counter()
     train_ds = out / "train"
     say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
-    run_labels(LabelsConfig(LabelConfig(physics_budget=cfg.physics_budget, seed=cfg.seed), no_progress=True,
+    run_labels(LabelsConfig(LabelConfig(physics_budget=cfg.physics_budget, label_seed=cfg.seed), no_progress=True,
                             parallel=ParallelOptions(workers=cfg.workers)), LabelsInputs(), train_ds)
     say("labels: done")
     timings["labels_s"] = time.perf_counter() - t0

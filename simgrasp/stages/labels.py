@@ -83,7 +83,7 @@ class LabelsReport(StageReport):
 
 def run_labels(config: LabelsConfig, inputs: LabelsInputs, out: Path) -> LabelsReport:
     """Label (or resume labelling) dataset `out` (written in place). The physics sample's seed is
-    `config.label.seed` (None: 0; `run_generate` sets it to the scenes' seed)."""
+    `config.label.label_seed` (None: 0; `run_generate` sets it to the scenes' seed)."""
     from simgrasp.io import dataset as ds
     from simgrasp.io.lock import output_lock
     from simgrasp.runtime.parallel import check_backend
@@ -102,9 +102,9 @@ def run_labels(config: LabelsConfig, inputs: LabelsInputs, out: Path) -> LabelsR
 
 def with_seed(config: LabelsConfig, seed: int) -> LabelsConfig:
     """`config` with label seed `seed` where it has none."""
-    if config.label.seed is not None:
+    if config.label.label_seed is not None:
         return config
-    return dataclasses.replace(config, label=dataclasses.replace(config.label, seed=seed))
+    return dataclasses.replace(config, label=dataclasses.replace(config.label, label_seed=seed))
 
 
 _WORKER: dict[str, Any] = {}

@@ -28,7 +28,7 @@ def generated(tmp_path_factory):
     repo = Path(__file__).resolve().parents[3]
     cfg = ScenesConfig(count=2, seed=11, views=2, n_objects=(3, 3), ply=False, no_progress=True)
     run_scenes(cfg, ScenesInputs(repo / "scenes" / "pile.toml"), root)
-    run_labels(LabelsConfig(LabelConfig(physics_budget=4, seed=0), no_progress=True), LabelsInputs(), root)
+    run_labels(LabelsConfig(LabelConfig(physics_budget=4, label_seed=0), no_progress=True), LabelsInputs(), root)
     return root
 
 
