@@ -54,7 +54,7 @@ def _library_out(c: Any) -> Path:
 def _build(c: BuildCommand) -> int:
     from simgrasp.stages.assets import run_assets_build
 
-    print(json.dumps(run_assets_build(c.config, None, c.out).summary, indent=2))
+    print(json.dumps(run_assets_build(c.config, None, c.out).to_json(), indent=2))
     return 0
 
 
@@ -71,14 +71,13 @@ def _list(c: ListCommand) -> int:
 
     rep = run_assets_list(c.config, c.inputs)
     if c.json:
-        json.dump(rep.objects, sys.stdout, indent=1)
+        json.dump(rep.to_json()["objects"], sys.stdout, indent=1)
         sys.stdout.write("\n")
         return 0
     print(f"{'name':28s} {'family':14s} {'split':8s} {'extents (cm)':20s} {'mass (g)':>9s} {'hulls':>5s}")
     for o in rep.objects:
-        ext = " x ".join(f"{100 * x:.1f}" for x in o["extents_m"])
-        print(f"{o['name']:28s} {o['family']:14s} {o['split']:8s} {ext:20s} {1000 * o['mass_kg']:9.1f} "
-              f"{o['n_hulls']:5d}")
+        ext = " x ".join(f"{100 * x:.1f}" for x in o.extents_m)
+        print(f"{o.name:28s} {o.family:14s} {o.split:8s} {ext:20s} {1000 * o.mass_kg:9.1f} {o.n_hulls:5d}")
     print(f"{len(rep.objects)} objects ({', '.join(f'{s}: {n}' for s, n in rep.splits.items())}) in {rep.root}")
     return 0
 

@@ -5,6 +5,7 @@ STL, PLY, GLB/GLTF, OFF, URDF) into a library (`simgrasp.assets.importer.import_
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -25,14 +26,25 @@ class BuildStageConfig:
 
 @dataclass(frozen=True)
 class BuildReport(StageReport):
-    summary: dict[str, Any] = field(default_factory=dict)
+    """The library built: where, its hash and size, counts per split and family, timings."""
+
+    library: str
+    hash: str
+    size_bytes: int
+    n_objects: int
+    splits: Mapping[str, int]
+    families: Mapping[str, Mapping[str, int]]
+    n_hulls: int
+    timings: Mapping[str, float]
 
 
 def run_assets_build(config: BuildStageConfig, inputs: None = None, out: Path | None = None) -> BuildReport:
     """Rebuild the built-in library into `out` (None: the shipped assets/library)."""
     from simgrasp.assets.build import BuildConfig, build_library
 
-    return BuildReport(summary=dict(build_library(BuildConfig(), out=out, workers=config.workers)))
+    s = build_library(BuildConfig(), out=out, workers=config.workers)
+    return BuildReport(library=s["library"], hash=s["hash"], size_bytes=s["size_bytes"], n_objects=s["n_objects"],
+                       splits=s["splits"], families=s["families"], n_hulls=s["n_hulls"], timings=s["timings"])
 
 
 @dataclass(frozen=True)
@@ -126,9 +138,24 @@ class ListConfig:
 
 
 @dataclass(frozen=True)
+class LibraryObjectRow:
+    """One object of a library listing."""
+
+    name: str
+    family: str
+    split: str
+    extents_m: tuple[float, float, float]
+    mass_kg: float
+    n_hulls: int
+    primitive: str | None
+    """the exact primitive type (box, cylinder, ...), None for a mesh"""
+    friction: float
+
+
+@dataclass(frozen=True)
 class ListReport(StageReport):
-    objects: list[dict[str, Any]]
-    splits: dict[str, int]
+    objects: tuple[LibraryObjectRow, ...]
+    splits: Mapping[str, int]
     root: str
 
 
@@ -137,7 +164,9 @@ def run_assets_list(config: ListConfig, inputs: ListInputs, out: None = None) ->
     from simgrasp.assets.library import Library
 
     lib = Library.load(inputs.library)
-    rows = [{"name": o.name, "family": o.family, "split": o.split, "extents_m": [float(x) for x in o.extents_m],
-             "mass_kg": o.mass_kg, "n_hulls": o.n_hulls, "primitive": o.primitive["type"] if o.primitive else None,
-             "friction": o.friction} for o in lib.by_split(config.split)]
+    rows = tuple(LibraryObjectRow(name=o.name, family=o.family, split=o.split,
+                                  extents_m=(float(o.extents_m[0]), float(o.extents_m[1]), float(o.extents_m[2])),
+                                  mass_kg=o.mass_kg, n_hulls=o.n_hulls,
+                                  primitive=o.primitive["type"] if o.primitive else None, friction=o.friction)
+                 for o in lib.by_split(config.split))
     return ListReport(objects=rows, splits={s: len(lib.by_split(s)) for s in lib.splits}, root=str(lib.root))
