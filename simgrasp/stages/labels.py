@@ -28,6 +28,7 @@ from simgrasp.stages.base import ParallelOptions, StageReport, elapsed
 
 if TYPE_CHECKING:
     from simgrasp.assets.library import Library
+    from simgrasp.io.dataset import SceneDataset
 
 
 @dataclass(frozen=True)
@@ -146,7 +147,7 @@ def _label_scenes(root: Path, todo: list[int], n_scenes: int, config: LabelsConf
     return results, failed
 
 
-def _run_locked(dset: Any, config: LabelsConfig, inputs: LabelsInputs, t0: float) -> LabelsReport:
+def _run_locked(dset: SceneDataset, config: LabelsConfig, inputs: LabelsInputs, t0: float) -> LabelsReport:
     import numpy as np
 
     from simgrasp.io import dataset as ds
