@@ -51,11 +51,20 @@ def choices(tp: Any) -> dict[str, type] | None:
     return {o.kind: o for o in options}
 
 
+def _suppressed(hint: Any) -> bool:
+    """A field hidden from the command line (tyro's Suppress) is no setting of a config file either."""
+    from tyro.conf import Suppress
+
+    return typing.get_origin(hint) is typing.Annotated and any(m is Suppress for m in typing.get_args(hint)[1:])
+
+
 def leaf_names(cls: type) -> list[str]:
     """Every key a config file of `cls` may hold (nested dataclasses flattened; a typed choice is a table)."""
     names: list[str] = []
     hints = _hints(cls)
     for f in dataclasses.fields(cls):
+        if _suppressed(hints[f.name]):
+            continue
         tp = _strip(hints[f.name])
         names += leaf_names(tp) if _is_dataclass_type(tp) else [f"[{f.name}]" if choices(tp) else f.name]
     return names
@@ -123,6 +132,8 @@ def _build(cls: type, flat: dict[str, Any], source: str, missing: Any) -> Any:
     hints = _hints(cls)
     kwargs: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
+        if _suppressed(hints[f.name]):
+            continue
         tp = _strip(hints[f.name])
         options = choices(tp)
         if _is_dataclass_type(tp):
@@ -175,6 +186,8 @@ def config_to_dict(obj: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
+        if _suppressed(hints[f.name]):
+            continue
         value = getattr(obj, f.name)
         if choices(hints[f.name]) is not None:
             out[f.name] = {"kind": value.kind, **config_to_dict(value)}

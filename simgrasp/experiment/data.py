@@ -1,7 +1,7 @@
 """The experiment's data and numbers: the datasets it trains and tests on, what a cell's key records of
 them, and the figures of the tables.
 
-* `scenes_config`, `label_config`: the library configs of the generated splits ([dataset] and its
+* `scene_family`, `label_config`: the library configs of the generated splits ([dataset] and its
   override tables), `generated_splits` their names, object splits, counts and seeds;
 * `existing_splits`, `check_data`: the paths of given datasets, and the checks and hashes of either kind;
 * `overlay_name`, `planner_record`, `versions`: what a cell's key holds besides the configs;
@@ -71,14 +71,14 @@ def _scenes_toml(spec: str, base_dir: Path) -> Path:
         raise ConfigError(f"[dataset] scenes = {spec!r}: {exc}") from None
 
 
-def scenes_config(cfg: ExperimentConfig, split: str, count: int, seed: int) -> Any:
-    """The ScenesStageConfig of one generated split (the scene file plus the experiment's overrides)."""
-    from simgrasp.sensing.stage import load_stage_config
+def scene_family(cfg: ExperimentConfig, split: str) -> Any:
+    """The SceneFamily of one generated split (the scene file plus the experiment's overrides)."""
+    from simgrasp.sensing.scene_job import load_family
 
     d = cfg.data
-    base = load_stage_config(
-        _scenes_toml(d.scenes, Path(cfg.base_dir)), count=count, seed=seed, views=d.views, library=d.library
-    )
+    base = load_family(_scenes_toml(d.scenes, Path(cfg.base_dir)))
+    if d.views is not None:
+        base = dataclasses.replace(base, views=dataclasses.replace(base.views, count=int(d.views)))
     scene = replace_fields(base.scene, {**dict(d.scene), "split": split}, "[dataset.scene]")
     camera = replace_fields(base.camera, dict(d.camera), "[dataset.camera]")
     return dataclasses.replace(base, scene=scene, camera=camera, ply=False)
@@ -90,7 +90,7 @@ def label_config(cfg: ExperimentConfig) -> Any:
 
     over = dict(cfg.data.labels)
     grid = str(over.pop("grid", "default"))
-    base = LabelConfig.for_grid(grid, seed=cfg.data.seed)
+    base = LabelConfig.for_grid(grid, label_seed=cfg.data.seed)
     cand = replace_fields(base.candidates, dict(cfg.data.candidates), "[dataset.candidates]")
     return replace_fields(dataclasses.replace(base, candidates=cand), over, "[dataset.labels]")
 

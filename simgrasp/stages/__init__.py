@@ -4,10 +4,10 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 `config` is the stage's frozen config dataclass (its fields are the command's flags, their docstrings its
 `--help`, and the keys of its TOML config file), `inputs` the paths it reads, `out` where it writes, and
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
-wrap the package's own functions (`simgrasp.sensing.stage.run_scenes`, `simgrasp.labels.stage.run_labels`,
-`simgrasp.corrupt.dataset.write_overlay`, `simgrasp.train.fit`, `simgrasp.evaluate.runner.evaluate_dataset`,
-...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` and
-`simgrasp.stages.experiment` are compositions of stages.
+own their orchestration (`scenes`, `labels`: resume, locks, the parallel map over scenes, the meta files)
+or call the package's own mechanism (`simgrasp.corrupt.dataset.write_overlay`, `simgrasp.train.fit`,
+`simgrasp.evaluate.runner.evaluate_dataset`, ...); `simgrasp.stages.demo` and `simgrasp.stages.experiment`
+are compositions of stages.
 
 Nothing heavy (torch, mujoco, open3d) is imported at module level of any stage: the command line imports
 the config dataclasses to parse, and `simgrasp --help` stays fast.

@@ -24,6 +24,7 @@ from typing import Annotated, Any, Literal
 
 from tyro.conf import Suppress, arg
 
+from simgrasp.labels.config import LabelConfig
 from simgrasp.losses.spec import loss_from_name
 from simgrasp.stages.base import ParallelOptions, StageReport
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
@@ -92,7 +93,7 @@ class DemoConfig:
                             ply=False, no_progress=True, parallel=ParallelOptions(workers=self.workers))
 
     def labels_config(self) -> LabelsConfig:
-        return LabelsConfig(physics_budget=str(self.physics_budget), no_progress=True,
+        return LabelsConfig(LabelConfig(physics_budget=self.physics_budget, label_seed=self.seed), no_progress=True,
                             parallel=ParallelOptions(workers=self.workers))
 
     def corrupt_config(self) -> CorruptConfig:
@@ -160,7 +161,7 @@ def _data(cfg: DemoConfig, family: Path, out: Path, say: Say) -> tuple[Path, lis
     t0 = time.perf_counter()
     train_ds = out / "train"
     say(f"labels: analytic + physics (budget {cfg.physics_budget} trials/scene) on {cfg.train_scenes} scenes")
-    run_labels(cfg.labels_config(), LabelsInputs(), train_ds, seed=cfg.seed)
+    run_labels(cfg.labels_config(), LabelsInputs(), train_ds)
     say("labels: done")
     timings["labels_s"] = time.perf_counter() - t0
     overlay = f"missing_{cfg.kappa:g}"

@@ -8,10 +8,11 @@ stages with the settings of its file. When a stage's API changes, only its adapt
 * `train`: a cell's training run, continued from its last epoch when a cell was interrupted;
 * `evaluate`: a cell's network on one test split with the network planner.
 
-Labels and corrupt go through `simgrasp.stages.run_labels` / `run_corrupt`. Scenes, train and evaluate
-take the experiment's full library configs (a scene family with [dataset.scene] / [dataset.camera]
-overrides, a `TrainConfig` with a custom network, an `EvalConfig` with per-worker trial threads), which the
-command-line configs of those stages cannot carry yet, so their adapters call the stage's mechanism.
+Scenes, labels and corrupt go through `simgrasp.stages` (`write_family_scenes`: the scenes stage on a
+loaded family with the [dataset.scene] / [dataset.camera] overrides; `run_labels`; `run_corrupt`). Train
+and evaluate take the experiment's full library configs (a `TrainConfig` with a custom network, an
+`EvalConfig` with per-worker trial threads), which the command-line configs of those stages cannot carry
+yet, so their adapters call the stage's mechanism.
 """
 
 from __future__ import annotations
@@ -28,20 +29,18 @@ from simgrasp.stages.base import ParallelOptions
 log = logging.getLogger(__name__)
 
 
-def scenes(config: Any, out: Path, parallel: ParallelOptions) -> None:
-    """Write (or resume) the scenes dataset `out` of a `ScenesStageConfig`."""
-    from simgrasp.sensing.stage import run_scenes as write_scenes
+def scenes(family: Any, count: int, seed: int, library: Path | None, out: Path, parallel: ParallelOptions) -> None:
+    """Write (or resume) the scenes dataset `out` of a loaded `SceneFamily` (the experiment's overrides applied)."""
+    from simgrasp.stages.scenes import ScenesConfig, write_family_scenes
 
-    write_scenes(config, out, workers=parallel.worker_count(), progress=False,  # type: ignore[arg-type]  # process backend: an int
-                 backend=parallel.backend, address=parallel.address)
+    write_family_scenes(family, ScenesConfig(count=count, seed=seed, no_progress=True, parallel=parallel), library, out)
 
 
 def labels(label_config: Any, out: Path, parallel: ParallelOptions) -> Any:
     """Label (or resume labelling) dataset `out` with a ready `LabelConfig`; the `LabelsReport`."""
     from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 
-    return run_labels(LabelsConfig(no_progress=True, parallel=parallel), LabelsInputs(), out,
-                      label_config=label_config)
+    return run_labels(LabelsConfig(label_config, no_progress=True, parallel=parallel), LabelsInputs(), out)
 
 
 def corrupt(train: Path, name: str, model: str, params: dict[str, Any], seed: int, score: str) -> None:
@@ -85,20 +84,21 @@ def evaluate(run_dir: Path, test: Any, config: Any, planner: dict[str, Any], nam
 def generate_data(cfg: ExperimentConfig, out: Path, parallel: ParallelOptions,
                   say: Callable[[str], None]) -> tuple[Path, dict[str, Path]]:
     """The scenes and labels stages into `out` (OUT/data): the training set, labelled, and the test sets."""
-    from simgrasp.experiment.data import generated_splits, label_config, scenes_config
+    from simgrasp.experiment.data import generated_splits, label_config, scene_family
 
+    lib = Path(cfg.data.library) if cfg.data.library is not None else None
     (name, split, count, seed), *test_sets = generated_splits(cfg)
     train_ds = out / name
     say(f"data: {count} training scenes (seen objects) -> {train_ds}")
-    scenes(scenes_config(cfg, split, count, seed), train_ds, parallel)
+    scenes(scene_family(cfg, split), count, seed, lib, train_ds, parallel)
     rep = labels(label_config(cfg), train_ds, parallel)
     if rep.scenes_failed:
-        say(f"data: {rep.scenes_failed} training scene(s) failed to label: {rep.failed}")
+        say(f"data: {rep.scenes_failed} training scene(s) failed to label: {dict(rep.failed)}")
     tests = {}
     for name, split, count, seed in test_sets:
         root = out / name
         say(f"data: {count} test scenes ({split} objects) -> {root}")
-        scenes(scenes_config(cfg, split, count, seed), root, parallel)
+        scenes(scene_family(cfg, split), count, seed, lib, root, parallel)
         tests[split] = root
     return train_ds, tests
 
