@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 from simgrasp.core.errors import InputError
 
 ROBUST_VARIANTS = {"robust-paper": "paper", "robust-hard": "hard", "robust-teacher": "teacher"}
-# Chosen from measurements (docs/benchmarks.md, "Robust-loss variant"); `--loss robust` resolves to it.
+# Chosen from measurements (docs/benchmarks.md, "Robust-loss variant"); `simgrasp train ... robust` resolves to it.
 DEFAULT_ROBUST = "robust-hard"
 
 

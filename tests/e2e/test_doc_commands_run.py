@@ -265,8 +265,8 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
 
 
 @pytest.mark.parametrize("line,expected", [
-    ("train /tmp/r13/train --loss baseline --config cpu --epochs 20 --dense-crop-epochs 9 --out /work/r",
-     "train tmp/r13/train --loss baseline --config cpu-small --epochs 2 --dense-crop-epochs 1 --out work/r"),
+    ("train /tmp/r13/train baseline --net cpu --epochs 20 --dense-crop-epochs 9 --out /work/r",
+     "train tmp/r13/train baseline --net cpu-small --epochs 2 --dense-crop-epochs 1 --out work/r"),
     ("evaluate R/test_$S --planner $P --split $S --out E --views 0,1 --top-k 5",
      "evaluate R/test_seen --planner analytic --split seen --out E --views 0 --top-k 2"),
     ("generate --family R/pile_novel.toml --count 100 --seed 0 --grid graspnet --out d",
