@@ -1,7 +1,7 @@
 """How the network planner's decoding settings change its analytic AP: width scale and passes.
 
 Evaluates each RUN_DIR (a `simgrasp train` run) on a dataset of test scenes, views 0 and 1, in analytic
-mode (the graspnetAPI protocol after the cloud collision filter, `simgrasp.evaluate.evaluate_dataset`),
+mode (the graspnetAPI protocol after the cloud collision filter, `simgrasp.evaluate.runner.evaluate_planner`),
 once per `--variant` `WIDTH_SCALE:PASSES:FLAGS`, FLAGS a subset of `t` (score x predicted tolerance),
 `c` (the observed-cloud gripper check), `v` (score x the chosen view's predicted view score): `1.0:1:t`
 is the decoding before the recipe (graspnet-baseline's, widths as decoded, one point subset), `1.2:8:tcv`
@@ -25,8 +25,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simgrasp.evaluate.config import EvalConfig
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
+from simgrasp.evaluate.settings import EvaluateConfig
 from simgrasp.train.planner import NetworkPlanner
 
 COUNTS = ("n_input", "n_after_nms", "n_collision", "n_force_closure")
@@ -37,7 +37,8 @@ def measure(run: str, data: str, width_scale: float, passes: int, flags: str, sp
     planner = NetworkPlanner(run, width_scale=width_scale, passes=passes, threads=1, use_tolerance="t" in flags,
                              cloud_check="c" in flags, view_weight="v" in flags)
     t0 = time.perf_counter()
-    doc = evaluate_dataset(data, planner, EvalConfig(modes=("analytic",), split=split, views=(0, 1), plots=False))
+    cfg = EvaluateConfig(mode="analytic", split=split, views=(0, 1), plots=False)  # type: ignore[arg-type]
+    doc = evaluate_planner(data, planner, cfg).document
     views = [v for s in doc["scenes"] for v in s["views"]]
     agg = doc["aggregate"]["all"]
     row = {"run": run, "width_scale": width_scale, "passes": passes, "flags": flags, "views": len(views),

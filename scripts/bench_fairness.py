@@ -1,7 +1,7 @@
 """What the cloud collision filter and tolerance decoding do to each planner's AP and physics success.
 
 Every planner (`analytic`, `random`, and network RUN_DIRs) is evaluated on the same test datasets in
-analytic + physics modes (`simgrasp.evaluate.evaluate_dataset`, `TrialConfig.fast()`), with the
+analytic + physics modes (`simgrasp.evaluate.runner.evaluate_planner`, `TrialConfig.fast()`), with the
 graspnet-baseline collision filter on and off; network planners also with the score ranked with and
 without the predicted tolerance. Prints one row per (planner, variant): AP per split, success@1,
 top-k success, physics AP over k = 1..top-k, the grasps planned and removed by the filter per view.
@@ -26,11 +26,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
-from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
-from simgrasp.evaluate.demo import merge_docs
 from simgrasp.evaluate.planners import make_planner
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner, pool_results
+from simgrasp.evaluate.settings import EvaluateConfig
 
 
 def variants(spec: str):
@@ -76,11 +74,10 @@ def main() -> int:
     rows = []
     for spec in args.planner:
         for tag, planner, filt in variants(spec):
-            cfg = EvalConfig(modes=("analytic", "physics"), views=views, physics=PhysicsEvalConfig(top_k=args.top_k),
-                             collision_filter=CollisionFilterConfig(enabled=filt))
+            cfg = EvaluateConfig(mode="physics", views=views, top_k=args.top_k, collision_filter=filt)
             t0 = time.perf_counter()
-            docs = [evaluate_dataset(ds, planner, cfg) for ds in args.test]
-            doc = merge_docs(docs, cfg) if len(docs) > 1 else docs[0]
+            res = [evaluate_planner(ds, planner, cfg) for ds in args.test]
+            doc = (pool_results(res, cfg) if len(res) > 1 else res[0]).document
             row = {"planner": Path(spec).name if spec not in ("analytic", "random") else spec, "variant": tag,
                    **summary(doc), "wall_s": time.perf_counter() - t0}
             rows.append(row)

@@ -13,7 +13,7 @@ A valid cell should pass both: the table reports the share that fails each.
 
 Part 2 (`--ap`): per family and split (`--splits`: seen, similar, novel), `--ap-scenes` generated scenes
 (rendered clouds, `--views` views, labels on the default grid without physics), evaluated by the oracle, the analytic
-baseline and the random planner (`evaluate_dataset`, analytic AP): the oracle must be the ceiling and the
+baseline and the random planner (`evaluate_planner`, analytic AP): the oracle must be the ceiling and the
 baseline above random.
 
 The script runs against older checkouts too (the "before" column: `git archive <commit> | tar -x -C DIR`
@@ -113,9 +113,9 @@ def agreement(family: str, library: Library, args) -> dict:
 
 
 def ap_ordering(family: str, split: str, library_dir: str | None, args, work: Path) -> dict:
-    from simgrasp.evaluate.config import EvalConfig
     from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
+    from simgrasp.evaluate.settings import EvaluateConfig
     from simgrasp.labels.config import LabelConfig
     from simgrasp.labels.stage import run_labels
     from simgrasp.sensing.stage import load_stage_config, run_scenes
@@ -128,7 +128,7 @@ def ap_ordering(family: str, split: str, library_dir: str | None, args, work: Pa
     run_labels(root, LabelConfig(physics_budget=0), workers=1, threads=1, progress=False)
     out = {}
     for p in (OraclePlanner(), AnalyticPlanner(), RandomPlanner()):
-        doc = evaluate_dataset(root, p, EvalConfig(modes=("analytic",)))
+        doc = evaluate_planner(root, p, EvaluateConfig(mode="analytic")).document
         views = [v for s in doc["scenes"] for v in s["views"]]
         out[p.name] = {"AP": doc["aggregate"]["all"]["AP"],
                        "collisions_in_selected": int(sum(v["ap"]["n_collision"] for v in views)),

@@ -255,8 +255,8 @@ def child_threads(dataset: str, threads: int, workers: int, steps: int, scenes: 
 # -- learning after a CPU budget ----------------------------------------------------------------------------------
 def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[str, Any]], tmp: Path) -> list[dict]:
     from simgrasp.data import GraspDataset, collate, label_view_index, seed_targets
-    from simgrasp.evaluate.config import EvalConfig
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
+    from simgrasp.evaluate.settings import EvaluateConfig
     from simgrasp.train import TrainConfig, data_config, train
     from simgrasp.train.loss import graspnet_loss
     from simgrasp.train.planner import NetworkPlanner
@@ -291,8 +291,8 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
                 b = collate([held[j] for j in range(i, min(i + 2, len(held)))])
                 o = model(b["points"], view_fn=lambda o, b=b: label_view_index(b, o, 0.0))
                 losses.append(float(graspnet_loss(o, seed_targets(b, o), cfg)[0]))
-        doc = evaluate_dataset(dataset, NetworkPlanner(out), EvalConfig(
-            modes=("analytic",), views=tuple(args.eval_views), max_scenes=len(args.eval_scenes), plots=False))
+        doc = evaluate_planner(dataset, NetworkPlanner(out), EvaluateConfig(
+            mode="analytic", views=tuple(args.eval_views), scenes=len(args.eval_scenes), plots=False)).document
         aps = [v["AP"] for s in doc["scenes"] for v in s["views"]]
         res = {"variant": label, "config": net, "point_subsets": k, "steps": cfg.epochs * per_epoch,
                "epochs": cfg.epochs,
@@ -307,8 +307,8 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
     """Each supervision trains `--ft-epochs` more epochs from the same weights (`--init`, a RUN_DIR), at a
     constant `--ft-lr`, one loader-less process; then the analytic AP on `--val` (views 0-1) with the
     planner's decoding before the recipe (widths x 1.0, one point subset, no cloud check, no view weight)."""
-    from simgrasp.evaluate.config import EvalConfig
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
+    from simgrasp.evaluate.settings import EvaluateConfig
     from simgrasp.train import TrainConfig, train
     from simgrasp.train.planner import NetworkPlanner
 
@@ -321,7 +321,8 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
             c0 = cpu_now()
             s = train(dataset, cfg, out, progress=False)
             planner = NetworkPlanner(out, width_scale=1.0, passes=1, cloud_check=False, view_weight=False)
-            doc = evaluate_dataset(args.val, planner, EvalConfig(modes=("analytic",), views=(0, 1), plots=False))
+            ecfg = EvaluateConfig(mode="analytic", views=(0, 1), plots=False)
+            doc = evaluate_planner(args.val, planner, ecfg).document
             res = {"supervision": sup, "steps": s["steps"], "train_cpu_s": cpu_now() - c0,
                    "AP": doc["aggregate"]["all"]["AP"], "loss": s["last"]["loss"],
                    "angle_acc": s["last"]["angle_acc"], "score_acc": s["last"]["score_acc"]}
@@ -333,8 +334,8 @@ def bench_supervision(dataset: Path, args: argparse.Namespace, tmp: Path) -> lis
 def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]:
     """Each crop count trains `--ft-epochs` more epochs from `--init` at `--ft-lr`, then AP and top-5
     physics success of the default planner on `--val` (views 0-1)."""
-    from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
+    from simgrasp.evaluate.settings import EvaluateConfig
     from simgrasp.model import get_config
     from simgrasp.train import TrainConfig, train
     from simgrasp.train.planner import NetworkPlanner
@@ -348,9 +349,8 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
             c0, t0 = cpu_now(), time.perf_counter()
             s = train(dataset, cfg, out, progress=False)
             cpu_s, wall_s = cpu_now() - c0, time.perf_counter() - t0
-            doc = evaluate_dataset(args.val, NetworkPlanner(out, threads=1), EvalConfig(
-                modes=("analytic", "physics"), views=(0, 1), plots=False,
-                physics=PhysicsEvalConfig(top_k=5, physics_ap=False, threads=1)))
+            doc = evaluate_planner(args.val, NetworkPlanner(out, threads=1), EvaluateConfig(
+                mode="physics", views=(0, 1), plots=False, top_k=5, physics_ap=False, threads=1)).document
             agg = doc["aggregate"]["all"]
             res = {"crop_nsample": k, "steps": s["steps"], "steps_s": s["steps"] / wall_s,
                    "cpu_s_per_step": cpu_s / s["steps"], "AP": agg["AP"],

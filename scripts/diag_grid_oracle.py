@@ -35,8 +35,8 @@ from simgrasp.core.grasp import GraspSet
 from simgrasp.core.planner import Observation
 from simgrasp.data import DataConfig, GraspDataset, collate, seed_targets
 from simgrasp.data.assign import label_view_index
-from simgrasp.evaluate.config import EvalConfig
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
+from simgrasp.evaluate.settings import EvaluateConfig
 from simgrasp.gripper.cloud_check import cloud_collides, voxel_mean
 from simgrasp.model import decode_grasps
 from simgrasp.train.planner import NetworkPlanner
@@ -95,8 +95,8 @@ def run_mode(dataset: Path, planner: NetworkPlanner, ds: GraspDataset, mode: str
     for sd in sorted(Path(dataset, "scenes").iterdir()):
         d = json.loads((sd / "scene.json").read_text())
         friction[d["scene_id"]] = [o["friction"] for o in d["objects"]]
-    doc = evaluate_dataset(dataset, TargetPlanner(planner, ds, mode),
-                           EvalConfig(modes=("analytic",), split="all", max_scenes=scenes, views=views, plots=False))
+    cfg = EvaluateConfig(mode="analytic", split="all", scenes=scenes, views=views, plots=False)
+    doc = evaluate_planner(dataset, TargetPlanner(planner, ds, mode), cfg).document
     top: dict[int, list[float]] = {1: [], 5: []}
     score, quality = [], []
     for s in doc["scenes"]:

@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     import dataclasses
 
     from simgrasp.evaluate.planners import make_planner
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
     from simgrasp.experiment.config import load_experiment
     from simgrasp.experiment.stages import cell_metrics, prepare_data
     from simgrasp.io.atomic import atomic_write_json, atomic_write_text
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         rows[name] = {}
         for test in data.tests:
             ecfg = dataclasses.replace(cfg.evaluate, split=test.split)
-            doc = evaluate_dataset(test.path, make_planner(name, seed=args.seed), ecfg, library=test.library)
+            doc = evaluate_planner(test.path, make_planner(name, seed=args.seed), ecfg, library=test.library).document
             rows[name][test.split] = cell_metrics(doc, test.split)
             print(f"{name} {test.split}: {rows[name][test.split]}", file=sys.stderr, flush=True)
     atomic_write_json(args.out / "references.json", {"seed": args.seed, "planners": rows})

@@ -122,7 +122,7 @@ def reference(config: Path, out: Path, planner: str, seed: int = 0) -> dict[str,
 
     from simgrasp.evaluate.planners import make_planner
     from simgrasp.evaluate.report import json_safe
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
     from simgrasp.experiment.config import load_experiment
     from simgrasp.experiment.stages import prepare_data
 
@@ -133,7 +133,7 @@ def reference(config: Path, out: Path, planner: str, seed: int = 0) -> dict[str,
         p = out / f"reference_{planner}_{test.split}.json"
         if not p.is_file():
             ecfg = dataclasses.replace(cfg.evaluate, split=test.split)
-            doc = evaluate_dataset(test.path, make_planner(planner, seed=seed), ecfg, library=test.library)
+            doc = evaluate_planner(test.path, make_planner(planner, seed=seed), ecfg, library=test.library).document
             atomic_write_json(p, json_safe(doc))
         ap, succ = per_view(json.loads(p.read_text()))
         res[test.split] = {"views": len(ap), "AP": float(np.mean(ap)), "AP_se": bootstrap_se(ap),

@@ -39,12 +39,12 @@ def _run(c: EvaluateCommand) -> int:
 
     rep = run_evaluate(c.config, c.inputs, c.out)
     if c.json:
-        print(json.dumps({**rep.table_json, "files": rep.files}, indent=1))
+        print(json.dumps({**rep.table.to_json(), "files": dict(rep.files)}, indent=1))
         return 0
     for k, v in rep.files.items():
         print(f"{k}: {v}")
     print()
-    print(rep.table, end="")
+    print(rep.markdown, end="")
     return 0
 
 

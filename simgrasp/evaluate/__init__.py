@@ -8,6 +8,6 @@ demo stage. Importing this package is light: mujoco, torch and open3d are import
 functions that need them (torch only on the network planner's path).
 """
 
-from simgrasp.evaluate.config import APConfig, ClutterConfig, EvalConfig, PhysicsEvalConfig
+from simgrasp.evaluate.settings import EvaluateConfig
 
-__all__ = ["APConfig", "ClutterConfig", "EvalConfig", "PhysicsEvalConfig"]
+__all__ = ["EvaluateConfig"]

@@ -1,4 +1,5 @@
-"""Frozen configs of the evaluation: analytic AP, physics evaluation, clutter removal, and the whole run.
+"""Frozen configs of the parts of an evaluation (`simgrasp.evaluate.settings.EvaluateConfig` holds a run's
+settings and makes them): analytic AP, physics evaluation, clutter removal.
 
 Defaults are graspnetAPI's protocol (docs/design.md §10): NMS at 3 cm / 30 degrees, 10 grasps per object,
 50 per scene, friction list 0.2 ... 1.2, "empty" below 10 points in the closing region, force closure
@@ -16,12 +17,8 @@ import numpy as np
 
 from simgrasp.candidates.config import CONTACT_RULES, GRASPNET_FRICTION
 from simgrasp.core.errors import ConfigError
-from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.physics.config import TrialConfig
-from simgrasp.runtime.ranges import LIMITS, check_range
-
-MODES = ("analytic", "physics", "clutter")
 
 
 @dataclass(frozen=True)
@@ -104,28 +101,3 @@ class ClutterConfig:
             raise ConfigError("ClutterConfig: rounds and n_objects must be >= 1 and seeds non-empty")
         if self.family not in ("pile", "packed"):
             raise ConfigError(f'ClutterConfig.family = {self.family!r}: use "pile" or "packed"')
-
-
-@dataclass(frozen=True)
-class EvalConfig:
-    """One evaluation run of one planner on a dataset."""
-
-    modes: tuple[str, ...] = ("analytic",)
-    split: str = "all"  # only scenes of this split ("all": every split, reported per split)
-    max_scenes: int | None = None  # first N accepted scenes of the split
-    views: tuple[int, ...] | None = (0,)  # dataset views evaluated per scene (None: all)
-    ap: APConfig = field(default_factory=APConfig)
-    physics: PhysicsEvalConfig = field(default_factory=PhysicsEvalConfig)
-    clutter: ClutterConfig = field(default_factory=ClutterConfig)
-    # graspnet-baseline's test-time collision check on the observed cloud, for every planner but the
-    # oracle (simgrasp.evaluate.cloud_filter); CollisionFilterConfig(enabled=False) turns it off.
-    collision_filter: CollisionFilterConfig = field(default_factory=CollisionFilterConfig)
-    plots: bool = True
-
-    def __post_init__(self) -> None:
-        check_range("--scenes", self.max_scenes, 1, LIMITS["scenes"], integer=True)
-        if self.views is not None and (not self.views or min(self.views) < 0):
-            raise ConfigError(f"--views {list(self.views)}: give one or more view numbers >= 0")
-        bad = [m for m in self.modes if m not in MODES]
-        if bad or not self.modes:
-            raise ConfigError(f"EvalConfig.modes = {self.modes}: use a subset of {MODES} (or 'all')")

@@ -1,29 +1,11 @@
-"""What the demo (`simgrasp.stages.demo`) needs from evaluation beyond one planner on one dataset:
-`merge_docs` (one results document of a planner evaluated on several datasets, scenes pooled per split)
-and `render_executed` (each planner's executed grasps in one test scene, side by side, colour = outcome).
+"""What the demo (`simgrasp.stages.demo`) needs from evaluation beyond the evaluate stage:
+`render_executed` (each planner's executed grasps in one test scene, side by side, colour = outcome).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
-
-from simgrasp.evaluate.config import EvalConfig
-
-
-def merge_docs(docs: list[dict[str, Any]], config: EvalConfig) -> dict[str, Any]:
-    """One results document of one planner evaluated on several datasets (scenes pooled per split)."""
-    from simgrasp.evaluate.runner import aggregate
-
-    out = dict(docs[0])
-    out["scenes"] = [s for d in docs for s in d["scenes"]]
-    out["dataset"] = [d["dataset"] for d in docs]
-    out["parent_hash"] = [d["parent_hash"] for d in docs]
-    out["aggregate"] = aggregate(out["scenes"], config)
-    clutter = [d["clutter"] for d in docs if "clutter" in d]
-    if clutter:
-        out["clutter"] = clutter[0]
-    return out
 
 
 def render_executed(dataset: Path, docs: list[dict[str, Any]], planners: list[tuple[str, Any]], path: Path,

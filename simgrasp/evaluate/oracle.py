@@ -76,7 +76,7 @@ class OraclePlanner:
 
     def plan(self, observation: Observation) -> GraspSet:
         if self._truth is None:
-            raise InputError("the oracle planner holds no scene truth: evaluate it with evaluate_dataset or "
+            raise InputError("the oracle planner holds no scene truth: evaluate it with evaluate_planner or "
                              "clutter_removal, or call set_truth(SceneTruth(spec, library)) before plan")
         if observation.scene_id is not None and int(observation.scene_id) != int(self._truth.spec.scene_id):
             raise InputError(f"the oracle holds scene {self._truth.spec.scene_id} but was asked to plan scene "

@@ -1,6 +1,7 @@
-"""`evaluate_dataset`: one planner on a dataset's scenes in the chosen modes, as one results document.
+"""`evaluate_planner`: one planner on a dataset's scenes in the chosen modes, as one results document
+(`PlannerResults`); `pool_results`: one planner's documents on several datasets as one, scenes pooled per split.
 
-Scenes of the chosen split (or every split, reported per split), views `EvalConfig.views` of each: the
+Scenes of the chosen split (or every split, reported per split), views `EvaluateConfig.views` of each: the
 observation is that view's stored cloud (world frame) and camera pose, nothing else (an oracle is told
 the scene through `GroundTruthPlanner.set_truth`); the planner's grasps, less those the cloud collision
 filter removes (`simgrasp.evaluate.cloud_filter`, every planner but the oracle), go through the analytic AP
@@ -14,7 +15,8 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +25,9 @@ import numpy as np
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError, InputError
 from simgrasp.core.planner import Observation, Planner
-from simgrasp.evaluate.config import EvalConfig
 from simgrasp.evaluate.oracle import SceneTruth
 from simgrasp.evaluate.planners import describe, plan_view
+from simgrasp.evaluate.settings import EvaluateConfig
 from simgrasp.io.meta import artifact_meta
 
 log = logging.getLogger(__name__)
@@ -65,16 +67,16 @@ def select_scenes(dset: Any, split: str, max_scenes: int | None) -> list[tuple[i
     return out
 
 
-def _scene_view_ids(views: dict[str, Any], config: EvalConfig, sid: int, root: Path) -> list[int]:
+def _scene_view_ids(views: dict[str, Any], config: EvaluateConfig, sid: int, root: Path) -> list[int]:
     n_views = len(views["T_world_camera"])
-    vids = list(range(n_views)) if config.views is None else list(config.views)
+    vids = list(range(n_views)) if config.view_ids is None else list(config.view_ids)
     if any(not 0 <= v < n_views for v in vids):
-        raise InputError(f"--views {','.join(map(str, vids))}: scene {sid} of {root} has {n_views} "
+        raise InputError(f"--views {' '.join(map(str, vids))}: scene {sid} of {root} has {n_views} "
                          f"views (0..{n_views - 1}); pass view ids in that range or 'all'")
     return vids
 
 
-def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Planner, config: EvalConfig,
+def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Planner, config: EvaluateConfig,
                     root: Path) -> dict[str, Any]:
     """One scene's record: per view the planned grasps, their analytic AP and (physics mode) trials."""
     from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
@@ -93,7 +95,7 @@ def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Plann
         pts, _ = dset.cloud(sid, v)  # the per-point object ids stay here: planners see no segmentation
         obs = Observation(pts, views["T_world_camera"][v], scene_id=sid, view=v)
         t0 = time.perf_counter()
-        planned = plan_view(planner, obs, truth, config.collision_filter)
+        planned = plan_view(planner, obs, truth, config.collision_filter_config)
         t1 = time.perf_counter()
         va = evaluate_view_ap(planned.grasps, geom, config.ap)
         t2 = time.perf_counter()
@@ -115,16 +117,15 @@ def _evaluate_scene(dset: Any, sid: int, spec: Any, lib: Library, planner: Plann
     return rec
 
 
-def _clutter(planner: Planner, lib: Library, config: EvalConfig, say: Callable[[str], None],
+def _clutter(planner: Planner, lib: Library, config: EvaluateConfig, say: Callable[[str], None],
              timing: dict[str, list[float]]) -> dict[str, Any]:
     """Clutter mode's document (rounds sampled from the library); its time per round goes to `timing`."""
     from simgrasp.evaluate.clutter import clutter_removal
     from simgrasp.evaluate.report import mean_spread
 
-    clib = Library.load(config.clutter.library) if config.clutter.library else lib
     t0 = time.perf_counter()
-    c = clutter_removal(planner, clib, config.clutter, config.physics, progress=say,
-                        collision_filter=config.collision_filter)
+    c = clutter_removal(planner, lib, config.clutter, config.physics, progress=say,
+                        collision_filter=config.collision_filter_config)
     n_rounds = config.clutter.rounds * len(config.clutter.seeds)
     timing["clutter_s_per_round"] = [(time.perf_counter() - t0) / n_rounds]
     say(f"[{planner.name}] clutter removal: GSR {mean_spread(c['GSR'], c['GSR_std'], len(c['per_seed']))}, "
@@ -132,12 +133,26 @@ def _clutter(planner: Planner, lib: Library, config: EvalConfig, say: Callable[[
     return c
 
 
-def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig | None = None,
+@dataclass(frozen=True)
+class PlannerResults:
+    """One planner's results document (JSON-ready, as results.json holds it) and the planner's name in
+    the table."""
+
+    name: str
+    document: dict[str, Any] = field(repr=False)
+
+    def labelled(self, label: str) -> PlannerResults:
+        """The same results under `label` (the document's planner block records it)."""
+        doc = dict(self.document)
+        doc["planner"] = {**doc["planner"], "label": label}
+        return PlannerResults(label, doc)
+
+
+def evaluate_planner(dataset: str | Path, planner: Planner, config: EvaluateConfig | None = None,
                      library: str | Path | None = None,
-                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Evaluate `planner` on `dataset` in `config.modes` (default `EvalConfig()`); returns the results
-    document (JSON-ready)."""
-    config = EvalConfig() if config is None else config
+                     progress: Callable[[str], None] | None = None) -> PlannerResults:
+    """Evaluate `planner` on `dataset` in `config.modes` (default `EvaluateConfig()`)."""
+    config = EvaluateConfig() if config is None else config
     from simgrasp.io.dataset import SceneDataset
 
     say = progress or (lambda msg: log.info(msg))
@@ -148,7 +163,7 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
     scenes_out: list[dict[str, Any]] = []
     timing: dict[str, list[float]] = {"plan_s": [], "analytic_s": [], "physics_s": []}
     if scene_modes:
-        chosen = select_scenes(dset, config.split, config.max_scenes)
+        chosen = select_scenes(dset, config.split, config.scenes)
         for n, (sid, spec) in enumerate(chosen):
             rec = _evaluate_scene(dset, sid, spec, lib, planner, config, root)
             for k, val in rec["timing"].items():
@@ -159,17 +174,32 @@ def evaluate_dataset(dataset: str | Path, planner: Planner, config: EvalConfig |
                 + (f", success@1 {[vr['physics']['success'][:1] for vr in rec['views']]}"
                    if "physics" in config.modes else "")
                 + f" ({sum(rec['timing'].values()):.1f} s)")
-    doc = artifact_meta(RESULTS_KIND, config, None, dataset_hash(root) if scene_modes else None,
+    doc = artifact_meta(RESULTS_KIND, config.record(library), None, dataset_hash(root) if scene_modes else None,
                         planner=describe(planner), dataset=str(root.resolve()), library_hash=lib.hash)
     doc["scenes"] = scenes_out
     doc["aggregate"] = aggregate(scenes_out, config)
     if "clutter" in config.modes:
         doc["clutter"] = _clutter(planner, lib, config, say, timing)
     doc["timing"] = {k: {"mean_s": float(np.mean(v)), "n": len(v)} for k, v in timing.items() if v}
-    return doc
+    return PlannerResults(planner.name, doc)
 
 
-def aggregate(scenes: list[dict[str, Any]], config: EvalConfig) -> dict[str, Any]:
+def pool_results(results: Sequence[PlannerResults], config: EvaluateConfig) -> PlannerResults:
+    """One planner's results on several datasets as one document (scenes pooled per split; the first
+    clutter removal, which does not depend on the dataset)."""
+    docs = [r.document for r in results]
+    out = dict(docs[0])
+    out["scenes"] = [s for d in docs for s in d["scenes"]]
+    out["dataset"] = [d["dataset"] for d in docs]
+    out["parent_hash"] = [d["parent_hash"] for d in docs]
+    out["aggregate"] = aggregate(out["scenes"], config)
+    clutter = [d["clutter"] for d in docs if "clutter" in d]
+    if clutter:
+        out["clutter"] = clutter[0]
+    return PlannerResults(results[0].name, out)
+
+
+def aggregate(scenes: list[dict[str, Any]], config: EvaluateConfig) -> dict[str, Any]:
     """AP columns (and physics columns) per split and over all scenes."""
     from simgrasp.evaluate.ap import ap_summary
     from simgrasp.evaluate.physics_eval import summarize_physics

@@ -114,7 +114,7 @@ def aggregate_results(
         "data": data.to_json(),
         "test_views": views,
         "evaluation": {
-            "views": None if ev.views is None else list(ev.views),
+            "views": None if ev.view_ids is None else list(ev.view_ids),
             "physics_top_k": ev.physics.top_k,
             "physics_ap": ev.physics.physics_ap,
             "trial": ev.physics.trial,

@@ -80,7 +80,7 @@ class CellTask:
     inputs: dict[str, Any]  # the resolved inputs the key hashes (written to cell.json)
     train_dataset: str
     train_config: Any  # TrainConfig
-    eval_config: Any  # EvalConfig
+    eval_config: Any  # EvaluateConfig
     planner: dict[str, Any]
     tests: tuple[Any, ...]  # TestSet per split
 

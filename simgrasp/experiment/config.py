@@ -16,7 +16,7 @@ Owns the experiment file format (docs/experiments.md). Sections:
   scenes dataset per split;
 * `[train]`: `TrainConfig` fields (`net`, `epochs`, `lr_schedule`, `batch_size`, `score`, ...) and
   `[train.net]`, NetConfig field overrides on top of `net` (tests use a tiny network);
-* `[evaluate]`: `EvalConfig` fields (`modes`, `views`, `max_scenes`) with `[evaluate.ap]`,
+* `[evaluate]`: `EvaluateConfig` settings (`modes`, `views`, `max_scenes`) with `[evaluate.ap]`,
   `[evaluate.physics]`, and `[evaluate.planner]` (the network planner's options);
 * `[run]`: `workers`, `backend` (the command line's --workers overrides).
 
@@ -188,7 +188,7 @@ class ExperimentConfig:
     grid: GridSpec
     data: DataSpec
     train: Any  # TrainConfig: the base every cell's config is made from (loss, seed, overlay set per cell)
-    evaluate: Any  # EvalConfig
+    evaluate: Any  # EvaluateConfig
     planner: tuple[tuple[str, Any], ...] = ()  # network planner options (simgrasp.train.planner.NetworkPlanner)
     lr_schedule: str = "late"
     workers: int = 1
@@ -313,7 +313,7 @@ def planner_options() -> dict[str, Any]:
 
 
 def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, Any], ...]]:
-    from simgrasp.evaluate.config import EvalConfig
+    from simgrasp.evaluate.settings import EvaluateConfig
 
     d = dict(doc)
     planner = _take(d, "planner", f"{src} [evaluate]")
@@ -328,9 +328,14 @@ def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, A
         )
     if "split" in d:
         raise ConfigError(f"{src}: evaluate.split is set per test dataset by the experiment; remove it")
-    if d.get("views") == "all":
-        d["views"] = None  # every rendered view of each test scene (TOML has no null)
-    base = EvalConfig(modes=("analytic", "physics"), views=(0,), plots=False)
+    # the file's [evaluate.physics] / [evaluate.ap] tables and max_scenes / modes keys are EvaluateConfig's
+    # flat fields; clutter removal is not run, so its split stays the default's
+    d.update({**d.pop("physics", {}), **d.pop("ap", {})})
+    if "max_scenes" in d:
+        d["scenes"] = d.pop("max_scenes")
+    if "modes" in d:
+        d["mode"] = "physics" if "physics" in d.pop("modes") else "analytic"
+    base = EvaluateConfig(mode="physics", views=(0,), plots=False, clutter_split="seen")
     return replace_fields(base, d, f"{src} [evaluate]"), _pairs(planner)
 
 

@@ -120,7 +120,7 @@ def _output_lock(out: Path) -> Iterator[None]:
 
 
 def _eval_inputs(evaluate: Any) -> dict[str, Any]:
-    d = config_to_dict(evaluate)
+    d = evaluate.record()
     d.pop("plots", None)
     d.get("physics", {}).pop("threads", None)  # where trials run, not what they give
     d.pop("clutter", None)  # not run by the experiment
@@ -129,7 +129,7 @@ def _eval_inputs(evaluate: Any) -> dict[str, Any]:
 
 def _physics_threads(evaluate: Any, workers: int) -> Any:
     threads = max(1, (os.cpu_count() or 1) // workers)
-    return dataclasses.replace(evaluate, physics=dataclasses.replace(evaluate.physics, threads=threads))
+    return dataclasses.replace(evaluate, threads=threads)
 
 
 def build_tasks(
@@ -255,7 +255,7 @@ def _prepare(cfg: ExperimentConfig, out: Path, workers: int, say: Callable[[str]
         out / "experiment.json",
         {
             "kind": "experiment",
-            "config": config_to_dict(dataclasses.replace(cfg, extra={})),
+            "config": {**config_to_dict(dataclasses.replace(cfg, extra={})), "evaluate": cfg.evaluate.record()},
             "methods": methods,
             "data": data.to_json(),
             "overlays": {f"{k[0]}/s{k[1]}": v for k, v in sorted(overlays.items())},

@@ -8,7 +8,7 @@ here changes (docs/experiments.md lists which adapter serves which stage):
 * `ensure_overlay`: `simgrasp.corrupt.corrupt_dataset`, one overlay per (corruption, seed), reused
   while its config, seed and parent labels are the same;
 * `train_run`: `simgrasp.train.train` (resumed from its last epoch when a cell was interrupted);
-* `evaluate_run`: `simgrasp.evaluate.runner.evaluate_dataset` with the network planner;
+* `evaluate_run`: `simgrasp.evaluate.runner.evaluate_planner` with the network planner;
 * `cell_metrics`: the numbers of the tables, read from an evaluation document.
 """
 
@@ -163,7 +163,7 @@ def prepare_data(
             raise ConfigError(
                 f"[dataset.test] {split} = {root} is the training dataset; test on other scenes"
             )
-        n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.max_scenes))
+        n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.scenes))
         sets.append(TestSet(split, str(root), scenes_hash(root), n, d.library))
     return Data(str(train), t_hash, len(ids), tuple(sets))
 
@@ -244,12 +244,12 @@ def versions() -> dict[str, Any]:
 def evaluate_run(
     run_dir: Path, test: TestSet, config: Any, planner: dict[str, Any], name: str
 ) -> dict[str, Any]:
-    """The network of `run_dir` evaluated on one test split (`evaluate_dataset`); the results document."""
-    from simgrasp.evaluate.runner import evaluate_dataset
+    """The network of `run_dir` evaluated on one test split (`evaluate_planner`); the results document."""
+    from simgrasp.evaluate.runner import evaluate_planner
 
     net = network_planner()[0](run_dir, name=name, **planner)
     ecfg = dataclasses.replace(config, split=test.split)
-    return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
+    return evaluate_planner(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m)).document
 
 
 def cell_metrics(doc: dict[str, Any], split: str) -> dict[str, Any]:

@@ -5,7 +5,7 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 `--help`, and the keys of its TOML config file), `inputs` the paths it reads, `out` where it writes, and
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
 wrap the package's own functions (`simgrasp.sensing.stage.run_scenes`, `simgrasp.labels.stage.run_labels`,
-`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_dataset`,
+`simgrasp.corrupt.corrupt_dataset`, `simgrasp.train.train`, `simgrasp.evaluate.runner.evaluate_planner`,
 ...) and hold no logic of their own beyond turning a config into theirs; `simgrasp.stages.demo` is the demo
 as a composition of stages.
 

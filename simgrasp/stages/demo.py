@@ -26,7 +26,7 @@ from tyro.conf import arg
 
 from simgrasp.stages.base import ParallelOptions, StageReport
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, run_corrupt
-from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
+from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, PlannerOptions, run_evaluate
 from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 from simgrasp.stages.train import LossName, TrainInputs, TrainStageConfig, run_train
@@ -85,9 +85,8 @@ class DemoConfig:
     """processes for scenes and labels"""
 
     def evaluate_config(self) -> EvaluateConfig:
-        return EvaluateConfig(mode="all", views=",".join(map(str, self.eval_views)), top_k=self.top_k,
-                              rounds=self.clutter_rounds, clutter_seeds=",".join(map(str, self.clutter_seeds)),
-                              seed=self.seed)
+        return EvaluateConfig(mode="all", views=self.eval_views, top_k=self.top_k, rounds=self.clutter_rounds,
+                              clutter_seeds=self.clutter_seeds)
 
     def train_config(self, loss: str) -> TrainStageConfig:
         return TrainStageConfig(loss=loss, seed=self.seed, score=self.score, epochs=self.train_epochs,  # type: ignore[arg-type]  # loss: one of LossName
@@ -197,17 +196,19 @@ def run_demo(config: DemoConfig, inputs: DemoInputs, out: Path, *, progress: Say
         f"{len(config.clutter_seeds)} seed(s))")
     ev = run_evaluate(config.evaluate_config(),
                       EvaluateInputs(datasets=tuple(tests), planner=tuple(str(r) for _, r in runs) +
-                                     ("analytic", "random", "oracle"), label=tuple(names)),
-                      out / "eval", progress=say)
+                                     ("analytic", "random", "oracle"), label=tuple(names),
+                                     options=PlannerOptions(seed=config.seed)),
+                      out / "eval")
     timings["evaluate_s"] = time.perf_counter() - t0
     files = dict(ev.files)
     try:
         from simgrasp.evaluate.demo import render_executed
 
-        files["executed_grasps"] = str(render_executed(tests[0], ev.docs, ev.planners,
+        files["executed_grasps"] = str(render_executed(tests[0], [r.document for r in ev.results], list(ev.planners),
                                                        out / "eval" / "executed_grasps.png"))
     except Exception as exc:  # noqa: BLE001 -- a picture is not worth failing the demo for; say why
         say(f"render of executed grasps skipped: {exc}")
     timings["total_s"] = time.perf_counter() - t_start
     say(f"done in {timings['total_s']:.0f} s")
-    return DemoReport(out=str(out), table=ev.table, table_json=ev.table_json, files=files, timings=timings)
+    return DemoReport(out=str(out), table=ev.markdown, table_json=ev.table.to_json(), files=files,
+                      timings=timings)

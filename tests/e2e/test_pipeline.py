@@ -20,9 +20,9 @@ from dataset_helpers import generate_tiny_dataset, tiny_scene_toml
 
 from simgrasp.core.vocabulary import FAIL, SUCCESS
 from simgrasp.corrupt import corrupt_dataset
-from simgrasp.evaluate import EvalConfig
+from simgrasp.evaluate import EvaluateConfig
 from simgrasp.evaluate.report import write_outputs
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
 from simgrasp.io.labels import labeled_scene_ids, load_scene_labels, read_labels_meta
 from simgrasp.io.overlays import list_overlays, unit_masks
 from simgrasp.model import CPU, BinSpec
@@ -72,8 +72,8 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
 
     # evaluate one view of one scene: a results document with the network's AP in [0, 100]
     planner = NetworkPlanner(tmp_path / "run", name="tiny-robust")
-    ecfg = EvalConfig(modes=("analytic",), max_scenes=1, views=(0,), plots=False)
-    files = write_outputs(tmp_path / "eval", [evaluate_dataset(root, planner, ecfg)], plots=False)
+    ecfg = EvaluateConfig(mode="analytic", scenes=1, views=(0,), plots=False)
+    files = write_outputs(tmp_path / "eval", [evaluate_planner(root, planner, ecfg).document], plots=False)
     doc = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert files["results"].endswith("results.json") and doc["planner"]["name"] == "tiny-robust"
     assert len(doc["scenes"]) == 1 and [v["view"] for v in doc["scenes"][0]["views"]] == [0]

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from simgrasp.core.planner import IDENTITY_FIELDS, SENSOR_FIELDS, Observation
-from simgrasp.evaluate.config import EvalConfig
 from simgrasp.evaluate.oracle import SceneTruth
 from simgrasp.evaluate.planners import OraclePlanner, RandomPlanner
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
+from simgrasp.evaluate.settings import EvaluateConfig
 
 
 @pytest.fixture(scope="module")
@@ -62,9 +62,9 @@ def test_planners_receive_no_ground_truth(generated):
     from simgrasp.scenes.spec import SceneSpec
 
     dset = SceneDataset(generated)
-    cfg = EvalConfig(views=(0, 1))
+    cfg = EvaluateConfig(views=(0, 1))
     rec = _Recorder()
-    doc = evaluate_dataset(generated, rec, cfg)
+    doc = evaluate_planner(generated, rec, cfg).document
     assert len(rec.seen) == 2 * len(dset.scene_ids) == 4
     fields = {f.name for f in dataclasses.fields(Observation)}
     assert fields == set(SENSOR_FIELDS) | set(IDENTITY_FIELDS)
@@ -82,7 +82,7 @@ def test_planners_receive_no_ground_truth(generated):
     assert all(v["filter_applied"] and v["n_planned"] >= v["ap"]["n_input"] for v in views)
 
     oracle = _RecordingOracle()
-    odoc = evaluate_dataset(generated, oracle, cfg)
+    odoc = evaluate_planner(generated, oracle, cfg).document
     # Told the scene before each of its views, one SceneTruth per scene.
     assert [t.spec.scene_id for t in oracle.truths] == [sid for sid in dset.scene_ids for _ in (0, 1)]
     assert oracle.truths[0] is oracle.truths[1] and oracle.truths[1] is not oracle.truths[2]

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from simgrasp.evaluate.config import EvalConfig
 from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
+from simgrasp.evaluate.settings import EvaluateConfig
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -33,8 +33,9 @@ def _labelled(root: Path, family: str) -> Path:
 @pytest.mark.parametrize("family", ["pile", "packed", "bin"])
 def test_oracle_is_at_least_every_planner_in_every_view(tmp_path, family):
     ds = _labelled(tmp_path / "ds", family)
-    cfg = EvalConfig(modes=("analytic",))
-    docs = {p.name: evaluate_dataset(ds, p, cfg) for p in (OraclePlanner(), AnalyticPlanner(), RandomPlanner())}
+    cfg = EvaluateConfig(mode="analytic")
+    planners = (OraclePlanner(), AnalyticPlanner(), RandomPlanner())
+    docs = {p.name: evaluate_planner(ds, p, cfg).document for p in planners}
     views = {k: [v for s in d["scenes"] for v in s["views"]] for k, d in docs.items()}
     for v_oracle, *others in zip(views["oracle"], views["analytic"], views["random"]):
         assert v_oracle["ap"]["n_collision"] == 0 and v_oracle["ap"]["n_empty"] == 0

@@ -7,10 +7,10 @@ import json
 
 import pytest
 
-from simgrasp.evaluate.config import EvalConfig, PhysicsEvalConfig
 from simgrasp.evaluate.planners import AnalyticPlanner, OraclePlanner, RandomPlanner
 from simgrasp.evaluate.report import json_safe
-from simgrasp.evaluate.runner import evaluate_dataset
+from simgrasp.evaluate.runner import evaluate_planner
+from simgrasp.evaluate.settings import EvaluateConfig
 
 
 def _dataset(root, count: int):
@@ -30,16 +30,16 @@ def pile_dataset(tmp_path_factory):
     return _dataset(tmp_path_factory.mktemp("eval_piles") / "ds", 2)
 
 
-def _run(ds, modes, top_k=3):
-    cfg = EvalConfig(modes=modes, physics=PhysicsEvalConfig(top_k=top_k, physics_ap=False))
+def _run(ds, mode, top_k=3):
+    cfg = EvaluateConfig(mode=mode, top_k=top_k, physics_ap=False)
     out = {}
     for p in (OraclePlanner(), AnalyticPlanner(), RandomPlanner()):
-        out[p.name] = evaluate_dataset(ds, p, cfg)
+        out[p.name] = evaluate_planner(ds, p, cfg).document
     return out
 
 
 def test_ordering_analytic_and_physics(pile_dataset):
-    docs = _run(pile_dataset, ("analytic", "physics"))
+    docs = _run(pile_dataset, "physics")
     ap = {k: d["aggregate"]["all"]["AP"] for k, d in docs.items()}
     assert ap["oracle"] > ap["analytic"] + 10 > ap["random"] + 10, ap
     sr = {k: d["aggregate"]["all"]["physics"]["topk_success_rate"] for k, d in docs.items()}

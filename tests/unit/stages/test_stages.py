@@ -40,13 +40,14 @@ def test_demo_trains_with_the_config_it_always_used():
 
 
 def test_demo_evaluates_with_the_config_it_always_used():
-    from simgrasp.evaluate.config import ClutterConfig, EvalConfig, PhysicsEvalConfig
+    from simgrasp.evaluate.config import ClutterConfig, PhysicsEvalConfig
+    from simgrasp.io.meta import config_to_dict
 
     cfg = DemoConfig()
-    old = EvalConfig(modes=("analytic", "physics", "clutter"), views=tuple(cfg.eval_views),
-                     physics=PhysicsEvalConfig(top_k=cfg.top_k),
-                     clutter=ClutterConfig(rounds=cfg.clutter_rounds, seeds=cfg.clutter_seeds))
-    assert cfg.evaluate_config().eval_config() == old
+    rec = cfg.evaluate_config().record()
+    assert rec["modes"] == ["analytic", "physics", "clutter"] and rec["views"] == list(cfg.eval_views)
+    assert rec["physics"] == config_to_dict(PhysicsEvalConfig(top_k=cfg.top_k))
+    assert rec["clutter"] == config_to_dict(ClutterConfig(rounds=cfg.clutter_rounds, seeds=cfg.clutter_seeds))
 
 
 def test_scenes_stage_applies_its_overrides_and_reports_what_it_wrote(small_library_dir, tmp_path):
@@ -84,16 +85,18 @@ def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, t
 
 def test_evaluate_stage_pools_datasets_and_tables_several_planners(labelled_dataset, tmp_path):
     """Two datasets pooled per split (one document per planner), two planners one table, in order."""
-    cfg = EvaluateConfig(mode="analytic", views="0", scenes=1, no_plots=True)
+    cfg = EvaluateConfig(mode="analytic", views=(0,), scenes=1, plots=False)
     rep = run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset, labelled_dataset), planner=("oracle", "random"),
-                                           label=("truth", "dice")), tmp_path / "eval", progress=lambda m: None)
+                                           label=("truth", "dice")), tmp_path / "eval")
     docs = json.loads((tmp_path / "eval" / "results.json").read_text())["runs"]
     assert [d["planner"]["label"] for d in docs] == ["truth", "dice"]
     assert all(len(d["dataset"]) == 2 and len(d["scenes"]) == 2 for d in docs)  # one scene of each dataset
-    rows = [ln for ln in rep.table.splitlines() if ln.startswith("|")]
-    assert rows and rep.table.index("truth") < rep.table.index("dice")
+    rows = [ln for ln in rep.markdown.splitlines() if ln.startswith("|")]
+    assert rows and rep.markdown.index("truth") < rep.markdown.index("dice")
+    assert [r["planner"] for r in rep.table.rows] == ["truth", "dice"] and rep.table.columns[0] == "planner"
     assert set(json.loads(json.dumps(rep.to_json()))["files"]) == {"results", "table", "table_json"}  # no plots
-    assert (tmp_path / "eval" / "table.md").read_text() == rep.table
+    assert (tmp_path / "eval" / "table.md").read_text() == rep.markdown
+    assert json.loads((tmp_path / "eval" / "table.json").read_text()) == rep.table.to_json()
     with pytest.raises(Exception, match="--label"):
         run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset,), planner=("oracle",), label=("a", "b")),
                      tmp_path / "e2")

@@ -206,20 +206,20 @@ def test_evaluate_flags_reach_the_network_planner(synth_dataset, tmp_path):
     """`simgrasp evaluate`'s decoding flags build the network planner they name (its describe() is what
     the results record); the built-in planners ignore them; bad values name the flag."""
     from simgrasp.evaluate.planners import make_planner
-    from simgrasp.stages.evaluate import EvaluateConfig
+    from simgrasp.stages.evaluate import PlannerOptions
 
     train(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
-    cfg = EvaluateConfig(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
+    cfg = PlannerOptions(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
     d = make_planner(str(tmp_path / "run"), network=cfg.network_options()).describe()
     assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
         3, 1.1, False, False, False)
-    d = make_planner(str(tmp_path / "run"), network=EvaluateConfig().network_options()).describe()
+    d = make_planner(str(tmp_path / "run"), network=PlannerOptions().network_options()).describe()
     assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
         16, 1.2, True, True, True)
     assert make_planner("analytic", network=cfg.network_options()).describe()["name"] == "analytic"
-    for bad, flag in ((EvaluateConfig(passes=0), "--passes"), (EvaluateConfig(width_scale=-1.0), "--width-scale")):
+    for bad, flag in (({"passes": 0}, "--passes"), ({"width_scale": -1.0}, "--width-scale")):
         with pytest.raises(InputError, match=flag):
-            bad.check()
+            PlannerOptions(**bad)
 
 
 def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp_path):

@@ -1,0 +1,121 @@
+"""`EvaluateConfig`: the settings of one evaluation run, the same object from Python, `simgrasp evaluate`'s
+flags and an experiment's [evaluate] table. It makes the parts the mechanisms take (`simgrasp.evaluate.config`:
+analytic AP, physics trials, clutter removal, the cloud collision filter) and the config block of the results
+document (`record`). Light to import: the command line parses into it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from simgrasp.core.errors import ConfigError
+from simgrasp.runtime.ranges import LIMITS, check_range
+
+if TYPE_CHECKING:
+    from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
+    from simgrasp.evaluate.config import APConfig, ClutterConfig, PhysicsEvalConfig
+
+MODES = ("analytic", "physics", "clutter")
+
+SPLITS = ("seen", "similar", "novel")
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """What is measured and how (the AP protocol's other numbers are graspnetAPI's: `APConfig`)."""
+
+    split: Literal["seen", "similar", "novel", "all"] = "all"
+    """seen | similar | novel | all (reported per split)"""
+    mode: Literal["analytic", "physics", "clutter", "all"] = "analytic"
+    """analytic AP; physics (AP + trials of the same grasps); clutter removal; all"""
+    scenes: int | None = None
+    """evaluate only the first N scenes of the split"""
+    views: tuple[int, ...] | Literal["all"] = (0,)
+    """view ids per scene (e.g. 0 1), or all"""
+    top_k: int = 10
+    """physics: grasps executed per view"""
+    physics_ap: bool = True
+    """physics: bisect each executed grasp's physical score over the friction list (physics AP)"""
+    trial: Literal["fast", "reference", "fastest"] = "fast"
+    """trial protocol levers"""
+    threads: int = 2
+    """trial threads"""
+    rounds: int = 2
+    """clutter: rounds per seed"""
+    clutter_seeds: tuple[int, ...] = (0, 1)
+    """clutter: seeds (e.g. 0 1); several give a mean and spread"""
+    clutter_family: Literal["pile", "packed"] = "pile"
+    """clutter: scene family"""
+    clutter_split: Literal["seen", "similar", "novel"] | None = None
+    """clutter: object split of its rounds (default: --split when it names one, else seen)"""
+    collision_filter: bool = True
+    ("judge planners' grasps after graspnet-baseline's test-time collision check on the observed cloud (1 cm "
+     "voxels, threshold 0.01) for every planner but the oracle; --no-collision-filter: as returned")
+    contact_rule: Literal["crossing", "graspnetapi"] = "crossing"
+    ("AP force closure: crossing (the labels' rule: a finger's contact may lie past the grasp centre, where "
+     "coupled fingers push the object) or graspnetapi (graspnetAPI's rule: each finger only on its own half "
+     "of the grasp line)")
+    plots: bool = True
+    """write PNG plots"""
+
+    def __post_init__(self) -> None:
+        check_range("--scenes", self.scenes, 1, LIMITS["scenes"], integer=True)
+        if self.views != "all" and (not self.views or min(self.views) < 0):
+            raise ConfigError(f"--views {' '.join(map(str, self.views))}: give one or more view ids >= 0, or all")
+        if not self.clutter_seeds or min(self.clutter_seeds) < 0:
+            raise ConfigError(f"--clutter-seeds {' '.join(map(str, self.clutter_seeds))}: give one or more "
+                              "seeds >= 0, e.g. 0 1")
+        for flag, value in (("--top-k", self.top_k), ("--threads", self.threads), ("--rounds", self.rounds)):
+            if value < 1:
+                raise ConfigError(f"{flag} {value}: use 1 or more")
+
+    @property
+    def modes(self) -> tuple[str, ...]:
+        """The modes run: physics includes the analytic AP of the same grasps; all is every mode."""
+        return MODES if self.mode == "all" else ("analytic", "physics") if self.mode == "physics" else (self.mode,)
+
+    @property
+    def view_ids(self) -> tuple[int, ...] | None:
+        """The views evaluated per scene (None: every view of each scene)."""
+        return None if self.views == "all" else self.views
+
+    @property
+    def ap(self) -> APConfig:
+        from simgrasp.evaluate.config import APConfig
+
+        return APConfig(contact_rule=self.contact_rule)
+
+    @property
+    def physics(self) -> PhysicsEvalConfig:
+        from simgrasp.evaluate.config import PhysicsEvalConfig
+
+        return PhysicsEvalConfig(top_k=self.top_k, physics_ap=self.physics_ap, trial=self.trial,
+                                 threads=self.threads)
+
+    @property
+    def clutter(self) -> ClutterConfig:
+        from simgrasp.evaluate.config import ClutterConfig
+
+        split = self.clutter_split or (self.split if self.split in SPLITS else "seen")
+        return ClutterConfig(rounds=self.rounds, seeds=self.clutter_seeds, family=self.clutter_family, split=split)
+
+    @property
+    def collision_filter_config(self) -> CollisionFilterConfig:
+        from simgrasp.evaluate.cloud_filter import CollisionFilterConfig
+
+        return CollisionFilterConfig(enabled=self.collision_filter)
+
+    def record(self, library: str | Path | None = None) -> dict[str, Any]:
+        """The results document's config block: modes, split, max_scenes, views (null: all), then the parts
+        (`library`: the object library the caller named, recorded as clutter removal's)."""
+        from simgrasp.io.meta import config_to_dict
+
+        clutter = dataclasses.replace(self.clutter, library=str(library) if library else None)
+        return {"modes": list(self.modes), "split": self.split, "max_scenes": self.scenes,
+                "views": None if self.view_ids is None else list(self.view_ids),
+                **{k: config_to_dict(v) for k, v in (("ap", self.ap), ("physics", self.physics), ("clutter", clutter),
+                                                     ("collision_filter", self.collision_filter_config))},
+                "plots": self.plots}
