@@ -66,12 +66,12 @@ def main() -> None:
                     "tolerance_share": statistics.median(r[1] / r[0] for r in runs),
                     "mb_per_scene": runs[0][2] / n / 1e6}
     try:
-        from simgrasp.view import SceneViewConfig, view_scene
+        from simgrasp.view import ViewConfig, view_scene
 
         with tempfile.TemporaryDirectory() as d:
             t0 = time.perf_counter()
             sid = LabelDataset(args.dataset).scene_ids[0]
-            view_scene(args.dataset, SceneViewConfig(scene=sid), save=Path(d) / "s.rrd")
+            view_scene(args.dataset, ViewConfig(scene=sid), save=Path(d) / "s.rrd")
             out["view_s"] = time.perf_counter() - t0
             out["view_mb"] = (Path(d) / "s.rrd").stat().st_size / 1e6
     except ImportError:

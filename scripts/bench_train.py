@@ -292,7 +292,7 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
                 o = model(b["points"], view_fn=lambda o, b=b: label_view_index(b, o, 0.0))
                 losses.append(float(graspnet_loss(o, seed_targets(b, o), cfg)[0]))
         doc = evaluate_planner(dataset, NetworkPlanner(out), EvaluateConfig(
-            mode="analytic", views=tuple(args.eval_views), scenes=len(args.eval_scenes), plots=False)).document
+            mode="analytic", views=tuple(args.eval_views), max_scenes=len(args.eval_scenes), plots=False)).document
         aps = [v["AP"] for s in doc["scenes"] for v in s["views"]]
         res = {"variant": label, "config": net, "point_subsets": k, "steps": cfg.epochs * per_epoch,
                "epochs": cfg.epochs,

@@ -95,7 +95,7 @@ def run_mode(dataset: Path, planner: NetworkPlanner, ds: GraspDataset, mode: str
     for sd in sorted(Path(dataset, "scenes").iterdir()):
         d = json.loads((sd / "scene.json").read_text())
         friction[d["scene_id"]] = [o["friction"] for o in d["objects"]]
-    cfg = EvaluateConfig(mode="analytic", split="all", scenes=scenes, views=views, plots=False)
+    cfg = EvaluateConfig(mode="analytic", split="all", max_scenes=scenes, views=views, plots=False)
     doc = evaluate_planner(dataset, TargetPlanner(planner, ds, mode), cfg).document
     top: dict[int, list[float]] = {1: [], 5: []}
     score, quality = [], []

@@ -121,7 +121,7 @@ def fingerprint_family(family: str, out: Path, env: dict[str, str], graspnet1b: 
           str(work / "run"), "--no-progress"], work, env)
     _run(["evaluate", str(data), "--planner", "analytic", "--planner", str(work / "run"), "--split", "all",
           "--mode", "analytic", "--no-plots", "--out", str(work / "eval")], work, env)
-    _run(["export", str(data), "--scene", "0", "--grasps", str(work / "g.npy"), "--ply", str(work / "c.ply")],
+    _run(["export", str(data), "--scene", "0", "--out", str(work / "g.npy"), "--ply", str(work / "c.ply")],
          work, env)
     if graspnet1b:
         _run(["export", str(data), "--format", "graspnet1b", "--out", str(work / "graspnet")], work, env)

@@ -34,7 +34,8 @@ class ViewCommand:
 def _run(c: ViewCommand) -> int:
     from simgrasp.stages.view import run_view
 
-    print(json.dumps(run_view(c.config, c.inputs, c.save).figures))
+    rep = run_view(c.config, c.inputs, c.save).to_json()
+    print(json.dumps({k: v for k, v in rep.items() if v is not None}))
     return 0
 
 

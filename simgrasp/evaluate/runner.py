@@ -163,7 +163,7 @@ def evaluate_planner(dataset: str | Path, planner: Planner, config: EvaluateConf
     scenes_out: list[dict[str, Any]] = []
     timing: dict[str, list[float]] = {"plan_s": [], "analytic_s": [], "physics_s": []}
     if scene_modes:
-        chosen = select_scenes(dset, config.split, config.scenes)
+        chosen = select_scenes(dset, config.split, config.max_scenes)
         for n, (sid, spec) in enumerate(chosen):
             rec = _evaluate_scene(dset, sid, spec, lib, planner, config, root)
             for k, val in rec["timing"].items():

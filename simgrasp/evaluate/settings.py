@@ -31,7 +31,7 @@ class EvaluateConfig:
     """seen | similar | novel | all (reported per split)"""
     mode: Literal["analytic", "physics", "clutter", "all"] = "analytic"
     """analytic AP; physics (AP + trials of the same grasps); clutter removal; all"""
-    scenes: int | None = None
+    max_scenes: int | None = None
     """evaluate only the first N scenes of the split"""
     views: tuple[int, ...] | Literal["all"] = (0,)
     """view ids per scene (e.g. 0 1), or all"""
@@ -62,7 +62,7 @@ class EvaluateConfig:
     """write PNG plots"""
 
     def __post_init__(self) -> None:
-        check_range("--scenes", self.scenes, 1, LIMITS["scenes"], integer=True)
+        check_range("--max-scenes", self.max_scenes, 1, LIMITS["scenes"], integer=True)
         if self.views != "all" and (not self.views or min(self.views) < 0):
             raise ConfigError(f"--views {' '.join(map(str, self.views))}: give one or more view ids >= 0, or all")
         if not self.clutter_seeds or min(self.clutter_seeds) < 0:
@@ -114,7 +114,7 @@ class EvaluateConfig:
         from simgrasp.io.meta import config_to_dict
 
         clutter = dataclasses.replace(self.clutter, library=str(library) if library else None)
-        return {"modes": list(self.modes), "split": self.split, "max_scenes": self.scenes,
+        return {"modes": list(self.modes), "split": self.split, "max_scenes": self.max_scenes,
                 "views": None if self.view_ids is None else list(self.view_ids),
                 **{k: config_to_dict(v) for k, v in (("ap", self.ap), ("physics", self.physics), ("clutter", clutter),
                                                      ("collision_filter", self.collision_filter_config))},

@@ -328,11 +328,9 @@ def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, A
         )
     if "split" in d:
         raise ConfigError(f"{src}: evaluate.split is set per test dataset by the experiment; remove it")
-    # the file's [evaluate.physics] / [evaluate.ap] tables and max_scenes / modes keys are EvaluateConfig's
-    # flat fields; clutter removal is not run, so its split stays the default's
+    # the file's [evaluate.physics] / [evaluate.ap] tables and modes key are EvaluateConfig's flat fields;
+    # clutter removal is not run, so its split stays the default's
     d.update({**d.pop("physics", {}), **d.pop("ap", {})})
-    if "max_scenes" in d:
-        d["scenes"] = d.pop("max_scenes")
     if "modes" in d:
         d["mode"] = "physics" if "physics" in d.pop("modes") else "analytic"
     base = EvaluateConfig(mode="physics", views=(0,), plots=False, clutter_split="seen")

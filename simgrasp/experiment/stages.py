@@ -163,7 +163,7 @@ def prepare_data(
             raise ConfigError(
                 f"[dataset.test] {split} = {root} is the training dataset; test on other scenes"
             )
-        n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.scenes))
+        n = len(select_scenes(SceneDataset(root), split, cfg.evaluate.max_scenes))
         sets.append(TestSet(split, str(root), scenes_hash(root), n, d.library))
     return Data(str(train), t_hash, len(ids), tuple(sets))
 

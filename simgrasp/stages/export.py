@@ -10,14 +10,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 from tyro.conf import Positional
 
 from simgrasp.core.errors import InputError
-from simgrasp.stages.base import StageReport, int_list
+from simgrasp.stages.base import StageReport
 
 
 @dataclass(frozen=True)
@@ -30,18 +31,6 @@ class ExportInputs:
     """graspnet1b-dump: graspnet-baseline test.py's --dump_dir"""
     source: Path | None = None
     """graspnet1b-dump: the simgrasp dataset whose exported scenes to convert"""
-
-
-@dataclass(frozen=True)
-class ExportOutputs:
-    """Where the export stage writes (which, by format)."""
-
-    out: Path | None = None
-    """graspnet1b: export directory (created, or added to); graspnet1b-dump: the grasps folder to write"""
-    grasps: Path | None = None
-    """graspgroup: output GraspGroup .npy (N, 17)"""
-    ply: Path | None = None
-    """graspgroup: output PLY of the scene's fused point cloud"""
 
 
 @dataclass(frozen=True)
@@ -67,8 +56,8 @@ class ExportConfig:
     """graspnet1b: depth PNG units per metre (1000: mm)"""
     first_id: int | None = None
     """graspnet1b: first GraspNet scene id (default: the split's next free)"""
-    scenes: str | None = None
-    """graspnet1b: comma-separated simgrasp scene ids (default: every labelled scene)"""
+    scenes: tuple[int, ...] | Literal["all"] = "all"
+    """graspnet1b: simgrasp scene ids (e.g. 0 3), or all: every labelled scene"""
     size: Literal["any", "graspnet"] = "any"
     ("graspnet1b: graspnet: check that graspnet-baseline reads the export unmodified (256 images of 1280 x 720, "
      "the 300 x 12 x 4 grid, scene ids inside its blocks, label files 000..087 without 018)")
@@ -79,50 +68,97 @@ class ExportConfig:
     score: Literal["physical", "analytic", "hybrid"] | None = None
     ("graspgroup: physical (default; verified grasps) or analytic; graspnet1b: analytic (default, GraspNet's "
      "semantics), physical or hybrid (physical where verified, else analytic)")
+    ply: Path | None = None
+    """graspgroup: also write the scene's fused point cloud as PLY to this file"""
 
-    def check(self) -> None:
-        int_list(self.scenes, "--scenes")
+    def __post_init__(self) -> None:
+        if self.scenes != "all" and (not self.scenes or min(self.scenes) < 0):
+            raise InputError(f"--scenes {' '.join(map(str, self.scenes))}: give one or more scene ids >= 0, or all")
+        if self.ply is not None and self.format != "graspgroup":
+            raise InputError(f"--ply: only --format graspgroup writes a cloud; drop it for --format {self.format}")
 
 
 @dataclass(frozen=True)
 class ExportReport(StageReport):
-    """What was written: `lines` as the command prints them, `figures` the export's own summary."""
+    """What was written: `lines` as the command prints them, and per format its figures (the others None)."""
 
     lines: tuple[str, ...]
-    figures: dict[str, Any] = field(default_factory=dict)
+    graspgroup: GraspGroupWritten | None = None
+    graspnet1b: GraspNetExported | None = None
+    dump: DumpConverted | None = None
 
 
-def run_export(config: ExportConfig, inputs: ExportInputs, out: ExportOutputs) -> ExportReport:
-    """Export `inputs.dataset` in `config.format` to `out`."""
+@dataclass(frozen=True)
+class GraspGroupWritten:
+    """--format graspgroup: the GraspGroup file (rows, positive rows, score source) and the PLY (points)."""
+
+    grasps: str
+    n: int
+    positive: int
+    score: str
+    ply: str | None = None
+    points: int | None = None
+
+
+@dataclass(frozen=True)
+class GraspNetExported:
+    """--format graspnet1b: the export folder, its label mode, GraspNet scene ids per split, object count,
+    candidate grid and the graspnet-baseline blocks the ids fall in."""
+
+    out: str
+    label_mode: str
+    splits: Mapping[str, tuple[int, ...]]
+    objects: int
+    grid: Mapping[str, int | tuple[float, ...]] | None  # views, angles, depths (m); None: nothing exported
+    graspnet_blocks: Mapping[str, Mapping[str, int]]  # per split: scenes exported, of the block's size
+
+
+@dataclass(frozen=True)
+class DumpConverted:
+    """--format graspnet1b-dump: the grasps folder written, the scenes and views converted, the grasps."""
+
+    out: str
+    scenes: int
+    views: int
+    grasps: int
+
+
+def run_export(config: ExportConfig, inputs: ExportInputs, out: Path) -> ExportReport:
+    """Export `inputs.dataset` in `config.format` to `out` (graspgroup: the .npy file; graspnet1b: the
+    export folder; graspnet1b-dump: the grasps folder)."""
     import json
 
     if config.format == "graspgroup":
-        if config.scene is None or out.grasps is None:
-            raise InputError("--format graspgroup needs --scene I and --grasps OUT.npy (or pass --format graspnet1b "
-                             "--out DIR)")
+        if config.scene is None:
+            raise InputError("--format graspgroup needs --scene I (or pass --format graspnet1b for the dataset)")
         from simgrasp.export.graspgroup import export_graspgroup
 
-        r = export_graspgroup(inputs.dataset, config.scene, out.grasps, score=config.score or "physical", ply=out.ply)
+        r = export_graspgroup(inputs.dataset, config.scene, out, score=config.score or "physical", ply=config.ply)
         lines = [f"{r['grasps']}: {r['n']} grasps ({r['positive']} positive), score = {r['score']}"]
         if "ply" in r:
             lines.append(f"{r['ply']}: {r['points']} points (all views fused, world frame)")
-        return ExportReport(lines=tuple(lines), figures=dict(r))
-    if out.out is None:
-        raise InputError(f"--format {config.format} needs --out DIR")
+        return ExportReport(lines=tuple(lines), graspgroup=GraspGroupWritten(
+            grasps=str(r["grasps"]), n=int(r["n"]), positive=int(r["positive"]), score=str(r["score"]),
+            ply=None if "ply" not in r else str(r["ply"]), points=None if "points" not in r else int(r["points"])))
     if config.format == "graspnet1b-dump":
         if inputs.dump is None:
             raise InputError("--format graspnet1b-dump needs --dump DUMP_DIR (graspnet-baseline test.py's --dump_dir)")
         from simgrasp.export.graspnet_dump import dump_to_folder
 
-        doc = dump_to_folder(inputs.dataset, inputs.dump, out.out, dataset=inputs.source, camera=config.camera)
-        return ExportReport(lines=(json.dumps(doc),), figures=dict(doc))
+        doc = dump_to_folder(inputs.dataset, inputs.dump, out, dataset=inputs.source, camera=config.camera)
+        return ExportReport(lines=(json.dumps(doc),), dump=DumpConverted(
+            out=str(out), scenes=int(doc["scenes"]), views=int(doc["views"]), grasps=int(doc["grasps"])))
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
 
     cfg = GraspNet1BConfig(split=config.split, overlay=config.overlay, score=config.score or "analytic",
                            labels=config.labels, camera=config.camera, rgb=not config.no_rgb,
                            factor_depth=config.factor_depth, first_id=config.first_id,
-                           scene_ids=int_list(config.scenes, "--scenes"), size=config.size)
-    full = export_graspnet1b(inputs.dataset, out.out, cfg, progress=not config.no_progress)
-    doc = {"out": str(out.out), "label_mode": full["layout"]["label_mode"], "splits": full["splits"],
+                           scene_ids=None if config.scenes == "all" else config.scenes, size=config.size)
+    full = export_graspnet1b(inputs.dataset, out, cfg, progress=not config.no_progress)
+    grid = full["layout"]["grid"]
+    doc = {"out": str(out), "label_mode": full["layout"]["label_mode"], "splits": full["splits"],
            "objects": len(full["objects"]), "grid": full["layout"]["grid"], "graspnet_blocks": full["graspnet_blocks"]}
-    return ExportReport(lines=(json.dumps(doc, indent=2),), figures=doc)
+    return ExportReport(lines=(json.dumps(doc, indent=2),), graspnet1b=GraspNetExported(
+        out=str(out), label_mode=str(doc["label_mode"]), splits={k: tuple(v) for k, v in full["splits"].items()},
+        objects=int(doc["objects"]), graspnet_blocks={k: dict(v) for k, v in full["graspnet_blocks"].items()},
+        grid=None if grid is None else {k: tuple(v) if isinstance(v, list) else int(v) for k, v in grid.items()}))

@@ -6,14 +6,16 @@ score or outcome, a planner's top-k and a trial's trajectory on the 'trial' time
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
 
 from tyro.conf import Positional
 
 from simgrasp.core.errors import InputError
-from simgrasp.stages.base import StageReport, int_list
+from simgrasp.stages.base import StageReport
+from simgrasp.view.scene import ViewConfig
+
+__all__ = ["ViewConfig", "ViewInputs", "ViewReport", "run_view"]
 
 
 @dataclass(frozen=True)
@@ -27,37 +29,19 @@ class ViewInputs:
 
 
 @dataclass(frozen=True)
-class ViewConfig:
-    """What is shown (`simgrasp.view.SceneViewConfig`)."""
+class ViewReport(StageReport):
+    """What the recording holds: the scene's bodies, the labelled and planned grasps drawn, the planned
+    grasps' trial outcomes and reasons (--execute), and the trial shown (frames, simulated seconds)."""
 
     scene: int
-    """scene id"""
-    views: str | None = None
-    """comma-separated camera views to show (default: all)"""
-    labels: Literal["score", "outcome", "none"] = "score"
-    """colour labelled grasps by mu (score) or by physics trial outcome; none: no labels"""
-    score: Literal["analytic", "physical"] = "analytic"
-    """mu source of --labels score"""
-    max_grasps: int = 300
-    """labelled grasps drawn"""
-    planner: str | None = None
-    """analytic | random | oracle | RUN_DIR: draw its top-k"""
-    planner_view: int = 0
-    """the camera view the planner sees"""
-    top_k: int = 10
-    """planner grasps drawn"""
-    execute: bool = False
-    """run the planner's top-k in MuJoCo, colour by outcome"""
-    trial: int | None = None
-    """index of a grasp shown (planner top-k, else labels): its trial on the 'trial' timeline"""
-
-    def check(self) -> None:
-        int_list(self.views, "--views")
-
-
-@dataclass(frozen=True)
-class ViewReport(StageReport):
-    figures: dict[str, Any] = field(default_factory=dict)
+    save: str | None
+    bodies: int
+    labels: int | None = None
+    planned: int | None = None
+    outcomes: tuple[str, ...] | None = None
+    reasons: tuple[str, ...] | None = None
+    trial_frames: int | None = None
+    trial_seconds: float | None = None
 
 
 def run_view(config: ViewConfig, inputs: ViewInputs, out: Path | None) -> ViewReport:
@@ -66,13 +50,15 @@ def run_view(config: ViewConfig, inputs: ViewInputs, out: Path | None) -> ViewRe
         import rerun  # noqa: F401
     except ImportError:
         raise InputError("simgrasp view needs rerun-sdk: pip install 'simgrasp[view]'") from None
-    from simgrasp.view import SceneViewConfig, view_scene
+    from simgrasp.view import view_scene
 
     display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     if out is None and not display:
         raise InputError("no display here: pass --save FILE.rrd and open it with `rerun FILE.rrd` elsewhere")
-    cfg = SceneViewConfig(scene=config.scene, views=int_list(config.views, "--views"), labels=config.labels,
-                          score=config.score, max_grasps=config.max_grasps, planner=config.planner,
-                          planner_view=config.planner_view, top_k=config.top_k, execute=config.execute,
-                          trial=config.trial, library=str(inputs.library) if inputs.library else None)
-    return ViewReport(figures=dict(view_scene(inputs.dataset, cfg, save=out, spawn=out is None)))
+    r = view_scene(inputs.dataset, config, save=out, spawn=out is None, library=inputs.library)
+    trial = r.get("trial") or {}
+    return ViewReport(scene=int(r["scene"]), save=r["save"], bodies=int(r["bodies"]), labels=r.get("labels"),
+                      planned=r.get("planned"),
+                      outcomes=None if "outcomes" not in r else tuple(r["outcomes"]),
+                      reasons=None if "reasons" not in r else tuple(r["reasons"]),
+                      trial_frames=trial.get("frames"), trial_seconds=trial.get("seconds"))

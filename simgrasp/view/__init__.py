@@ -5,6 +5,6 @@ a planner's top-k, a trial's trajectory on a timeline) to an `.rrd` file or a sp
 `mjlog` logs MuJoCo models. Needs the `view` extra (rerun-sdk), imported only when called.
 """
 
-from simgrasp.view.scene import SceneViewConfig, view_scene
+from simgrasp.view.scene import ViewConfig, view_scene
 
-__all__ = ["SceneViewConfig", "view_scene"]
+__all__ = ["ViewConfig", "view_scene"]

@@ -10,7 +10,8 @@ Entities (world frame = simgrasp's: table top at z = 0, z up)::
     world/planner/<name>             a planner's top-k on one view, coloured by rank (or outcome, executed)
     world/trial/<body>/g<k>          one trial's model (scene + gripper); body poses on the `trial` timeline
 
-The recording is saved to an `.rrd` file headless (`save`) or streamed to a spawned viewer (`spawn`).
+`ViewConfig` is what is shown (the view stage's settings). The recording is saved to an `.rrd` file
+headless (`save`) or streamed to a spawned viewer (`spawn`).
 Torch is imported only for a network planner; mujoco for geometry and trials.
 """
 
@@ -18,41 +19,50 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 
-COLOR_MODES = ("score", "outcome", "none")
 SUCCESS_RGB, FAIL_RGB, UNKNOWN_RGB = (40, 190, 60), (220, 50, 40), (150, 150, 150)
 
 
 @dataclass(frozen=True)
-class SceneViewConfig:
-    """What `simgrasp view` puts in the recording."""
+class ViewConfig:
+    """What is shown of the scene."""
 
     scene: int
-    views: tuple[int, ...] | None = None  # camera views to show (None: all)
-    labels: str = "score"  # colour labelled grasps by "score" (mu) or trial "outcome"; "none": no labels
-    score: str = "analytic"  # the score "score" colours by: analytic or physical
-    max_grasps: int = 300  # labelled grasps drawn (a deterministic spread over the valid cells)
-    planner: str | None = None  # analytic | random | oracle | RUN_DIR: its top-k on `planner_view`
+    """scene id"""
+    views: tuple[int, ...] | Literal["all"] = "all"
+    """camera views to show (e.g. 0 1), or all"""
+    labels: Literal["score", "outcome", "none"] = "score"
+    """colour labelled grasps by mu (score) or by physics trial outcome; none: no labels"""
+    score: Literal["analytic", "physical"] = "analytic"
+    """mu source of --labels score"""
+    max_grasps: int = 300
+    """labelled grasps drawn (a deterministic spread over the valid cells)"""
+    planner: str | None = None
+    """analytic | random | oracle | RUN_DIR: draw its top-k"""
     planner_view: int = 0
+    """the camera view the planner sees"""
     top_k: int = 10
-    execute: bool = False  # run the planner's top-k in MuJoCo and colour them by outcome
-    trial: int | None = None  # index into the planner's top-k (or into the labelled grasps): its trajectory
-    trial_fps: float = 50.0  # timeline samples per simulated second
-    library: str | None = None
+    """planner grasps drawn"""
+    execute: bool = False
+    """run the planner's top-k in MuJoCo, colour by outcome"""
+    trial: int | None = None
+    """index of a grasp shown (planner top-k, else labels): its trial on the 'trial' timeline"""
+    trial_fps: float = 50.0
+    """timeline samples per simulated second of the trial"""
 
     def __post_init__(self) -> None:
-        if self.labels not in COLOR_MODES:
-            raise InputError(f"--labels {self.labels!r}: use one of {', '.join(COLOR_MODES)}")
-        if self.score not in ("analytic", "physical"):
-            raise InputError(f"--score {self.score!r}: use analytic or physical")
+        if self.views != "all" and (not self.views or min(self.views) < 0):
+            raise InputError(f"--views {' '.join(map(str, self.views))}: give one or more view ids >= 0, or all")
         if self.top_k < 1 or self.max_grasps < 0:
             raise InputError("--top-k must be >= 1 and --max-grasps >= 0")
+        if not self.trial_fps > 0:
+            raise InputError(f"--trial-fps {self.trial_fps}: use a number > 0")
 
 
 def gripper_strips(grasps: GraspSet, finger_length: float = 0.06, stem: float = 0.03) -> list[np.ndarray]:
@@ -123,7 +133,7 @@ def _log_cameras(rec: Any, dset: Any, sid: int, spec: Any, library: Any, views: 
                 static=True)
 
 
-def _labelled(dataset: Path, sid: int, cfg: SceneViewConfig) -> tuple[GraspSet, np.ndarray, list[str]]:
+def _labelled(dataset: Path, sid: int, cfg: ViewConfig) -> tuple[GraspSet, np.ndarray, list[str]]:
     """Labelled grasps to draw, their colours and hover labels."""
     from simgrasp.core.vocabulary import REASONS
     from simgrasp.io.labels import load_scene_labels
@@ -151,7 +161,7 @@ def _labelled(dataset: Path, sid: int, cfg: SceneViewConfig) -> tuple[GraspSet, 
     return L.to_graspset(cells, np.zeros(len(cells))), rgb, labels
 
 
-def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: SceneViewConfig) -> GraspSet:
+def _planned(dset: Any, sid: int, spec: Any, library: Any, cfg: ViewConfig) -> GraspSet:
     """The planner's top-k as the evaluation ranks them (NMS, top 50, each grasp assigned its object)."""
     from simgrasp.evaluate.ap import SceneGeometry, evaluate_view_ap
     from simgrasp.evaluate.planners import Observation, SceneTruth, make_planner, plan_view
@@ -206,9 +216,10 @@ def _log_trial(rec: Any, spec: Any, library: Any, grasp: GraspSet, fps: float) -
     return {"frames": len(frames), "seconds": float(times[-1] - times[0])}
 
 
-def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | None = None,
-               spawn: bool = False) -> dict[str, Any]:
-    """Log scene `config.scene` of `dataset` to Rerun: saved to `save` (.rrd) and/or a spawned viewer."""
+def view_scene(dataset: str | Path, config: ViewConfig, save: str | Path | None = None,
+               spawn: bool = False, library: str | Path | None = None) -> dict[str, Any]:
+    """Log scene `config.scene` of `dataset` to Rerun: saved to `save` (.rrd) and/or a spawned viewer
+    (`library`: the object library, default the dataset's)."""
     import mujoco
     import rerun as rr
 
@@ -226,9 +237,9 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
     dset = SceneDataset(root)
     sid = config.scene
     spec = SceneSpec.from_json(dset.scene_json(sid))
-    library = Library.load(config.library or dset.meta.get("library_root"))
-    if library.hash != spec.library_hash:
-        raise DatasetError(f"library {library.root} is not the one scene {sid} was made with; pass it with --library")
+    lib = Library.load(library or dset.meta.get("library_root"))
+    if lib.hash != spec.library_hash:
+        raise DatasetError(f"library {lib.root} is not the one scene {sid} was made with; pass it with --library")
     rec = rr.RecordingStream("simgrasp", recording_id=f"{root.name}-scene-{sid}")
     # Recorded in memory and written in one atomic step: a full disk is one OSError, never a partial .rrd
     # under the final name.
@@ -237,20 +248,20 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
         rec.spawn(connect=save is None)
     report: dict[str, Any] = {"scene": sid, "save": str(save) if save else None}
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    model, data = compile_scene(spec, library)
+    model, data = compile_scene(spec, lib)
     mujoco.mj_forward(model, data)
     report["bodies"] = len(log_model(rec, model, data, "world/scene"))
-    _log_cameras(rec, dset, sid, spec, library, config.views)
+    _log_cameras(rec, dset, sid, spec, lib, None if config.views == "all" else config.views)
     shown: GraspSet | None = None
     if config.labels != "none":
         shown, rgb, labels = _labelled(root, sid, config)
         _log_grasps(rec, "world/labels", shown, rgb, labels)
         report["labels"] = len(shown)
     if config.planner is not None:
-        shown = _planned(dset, sid, spec, library, config)
+        shown = _planned(dset, sid, spec, lib, config)
         path = f"world/planner/{Path(config.planner).name}"
         if config.execute:
-            outcome, reasons = _trial_outcomes(spec, library, shown)
+            outcome, reasons = _trial_outcomes(spec, lib, shown)
             rgb = np.array([SUCCESS_RGB if o == 0 else FAIL_RGB if o == 1 else UNKNOWN_RGB for o in outcome],
                            dtype=np.uint8).reshape(-1, 3)
             labels = [f"rank {k + 1}: {r}" for k, r in enumerate(reasons)]
@@ -265,7 +276,7 @@ def view_scene(dataset: str | Path, config: SceneViewConfig, save: str | Path | 
         if shown is None or not 0 <= config.trial < len(shown):
             raise InputError(f"--trial {config.trial}: pick one of the {0 if shown is None else len(shown)} grasps "
                              "shown (the planner's top-k, else the labelled grasps)")
-        report["trial"] = _log_trial(rec, spec, library, shown[np.array([config.trial])], config.trial_fps)
+        report["trial"] = _log_trial(rec, spec, lib, shown[np.array([config.trial])], config.trial_fps)
     rec.flush(timeout_sec=60.0)
     if memory is not None:
         from simgrasp.io.atomic import atomic_write_bytes

@@ -72,7 +72,7 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
 
     # evaluate one view of one scene: a results document with the network's AP in [0, 100]
     planner = NetworkPlanner(tmp_path / "run", name="tiny-robust")
-    ecfg = EvaluateConfig(mode="analytic", scenes=1, views=(0,), plots=False)
+    ecfg = EvaluateConfig(mode="analytic", max_scenes=1, views=(0,), plots=False)
     files = write_outputs(tmp_path / "eval", [evaluate_planner(root, planner, ecfg).document], plots=False)
     doc = json.loads((tmp_path / "eval" / "results.json").read_text())
     assert files["results"].endswith("results.json") and doc["planner"]["name"] == "tiny-robust"

@@ -85,7 +85,7 @@ def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, t
 
 def test_evaluate_stage_pools_datasets_and_tables_several_planners(labelled_dataset, tmp_path):
     """Two datasets pooled per split (one document per planner), two planners one table, in order."""
-    cfg = EvaluateConfig(mode="analytic", views=(0,), scenes=1, plots=False)
+    cfg = EvaluateConfig(mode="analytic", views=(0,), max_scenes=1, plots=False)
     rep = run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset, labelled_dataset), planner=("oracle", "random"),
                                            label=("truth", "dice")), tmp_path / "eval")
     docs = json.loads((tmp_path / "eval" / "results.json").read_text())["runs"]

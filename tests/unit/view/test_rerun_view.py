@@ -23,10 +23,10 @@ def _column(chunk, suffix):
 def test_view_writes_scene_clouds_labels_planner_and_trial(gn_dataset, tmp_path):
     from simgrasp.io.dataset import SceneDataset
     from simgrasp.io.labels import load_scene_labels
-    from simgrasp.view import SceneViewConfig, view_scene
+    from simgrasp.view import ViewConfig, view_scene
 
     rrd = tmp_path / "scene.rrd"
-    cfg = SceneViewConfig(scene=0, planner="analytic", top_k=3, execute=True, trial=0, trial_fps=20.0)
+    cfg = ViewConfig(scene=0, planner="analytic", top_k=3, execute=True, trial=0, trial_fps=20.0)
     rep = view_scene(gn_dataset, cfg, save=rrd)
     assert rrd.is_file() and rep["planned"] == 3 and len(rep["outcomes"]) == 3 and rep["trial"]["frames"] > 10
     assert set(rep["outcomes"]) <= {"success", "fail", "invalid"}  # names, not codes
@@ -64,7 +64,7 @@ def test_view_writes_scene_clouds_labels_planner_and_trial(gn_dataset, tmp_path)
 
 def test_view_needs_somewhere_to_show(gn_dataset):
     from simgrasp.core.errors import InputError
-    from simgrasp.view import SceneViewConfig, view_scene
+    from simgrasp.view import ViewConfig, view_scene
 
     with pytest.raises(InputError, match="--save"):
-        view_scene(gn_dataset, SceneViewConfig(scene=0))
+        view_scene(gn_dataset, ViewConfig(scene=0))
