@@ -60,7 +60,7 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     assert (ev / "table.md").is_file() and "analytic" in (ev / "table.md").read_text()
 
     grasps, ply = tmp_path / "g.npy", tmp_path / "cloud.ply"
-    _run("export", str(data), "--scene", "0", "--grasps", str(grasps), "--ply", str(ply), cwd=tmp_path)
+    _run("export", str(data), "--scene", "0", "--out", str(grasps), "--ply", str(ply), cwd=tmp_path)
     arr = np.load(grasps, allow_pickle=False)
     assert arr.ndim == 2 and arr.shape[1] == 17 and len(arr) > 0 and np.isfinite(arr).all()
     assert ply.read_bytes().startswith(b"ply")

@@ -37,10 +37,11 @@ SKIP = {
 }
 SIZES = {"--count": "1", "--epochs": "2", "--train-epochs": "2", "--dense-crop-epochs": "1",
          "--physics-budget": "4", "--workers": "1", "--top-k": "2", "--rounds": "1", "--scenes": "1",
-         "--train-scenes": "2", "--test-scenes": "1", "--clutter-rounds": "1", "--clutter-seeds": "0",
-         "--max-grasps": "20", "--passes": "1"}
+         "--max-scenes": "1", "--train-scenes": "2", "--test-scenes": "1", "--clutter-rounds": "1",
+         "--clutter-seeds": "0", "--max-grasps": "20", "--passes": "1"}
 PER_COMMAND = {("scenes", "--views"): "1", ("generate", "--views"): "1", ("demo", "--views"): "1",
                ("evaluate", "--views"): "0", ("stats", "--views"): "0"}
+LISTS = ("--views", "--clutter-seeds")  # flags that take several values: shrunk to the one above
 
 
 def _env(cache: Path) -> dict[str, str]:
@@ -126,11 +127,11 @@ class Sandbox:
     def grasp_folder(self, path: str, dataset: str) -> None:
         """A planner's grasp folder (GRASPS/scene_XXXXX/VVVV.npy) for scene 0, view 0."""
         if not (self.root / path).is_dir():
-            self.run(["export", dataset, "--scene", "0", "--grasps", f"{path}/scene_00000/0000.npy"])
+            self.run(["export", dataset, "--scene", "0", "--out", f"{path}/scene_00000/0000.npy"])
 
     def grasps(self, path: str, dataset: str) -> None:
         if not (self.root / path).is_file():
-            self.run(["export", dataset, "--scene", "0", "--grasps", path])
+            self.run(["export", dataset, "--scene", "0", "--out", path])
 
 
 def _flag(argv: list[str], name: str) -> str | None:
@@ -152,6 +153,8 @@ def shrink(argv: list[str], exists: Callable[[Path], bool] = Path.is_file) -> li
         if (tok in SIZES or (cmd, tok) in PER_COMMAND) and val is not None and not val.startswith("--"):
             out += [tok, PER_COMMAND.get((cmd, tok), SIZES.get(tok, val))]
             k += 2
+            while tok in LISTS and k < len(argv) and argv[k].isdigit():
+                k += 1
             continue
         if tok == "--grid":
             k += 2
@@ -267,7 +270,7 @@ def test_every_documented_command_runs(doc, tmp_path_factory):
 @pytest.mark.parametrize("line,expected", [
     ("train /tmp/r13/train --loss baseline --config cpu --epochs 20 --dense-crop-epochs 9 --out /work/r",
      "train tmp/r13/train --loss baseline --config cpu-small --epochs 2 --dense-crop-epochs 1 --out work/r"),
-    ("evaluate R/test_$S --planner $P --split $S --out E --views 0,1 --top-k 5",
+    ("evaluate R/test_$S --planner $P --split $S --out E --views 0 1 --top-k 5",
      "evaluate R/test_seen --planner analytic --split seen --out E --views 0 --top-k 2"),
     ("generate --config R/pile_novel.toml --count 100 --seed 0 --grid graspnet --out d",
      "generate --config scenes/pile.toml --count 1 --seed 0 --out d --views 1 --physics-budget 4"),

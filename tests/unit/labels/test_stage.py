@@ -166,7 +166,7 @@ def test_export_roundtrip_and_stats(reference, tmp_path):
     L = fmt.load_scene_labels(root, 0)
     for score in ("physical", "analytic"):
         out = tmp_path / f"{score}.npy"
-        assert main(["export", str(root), "--scene", "0", "--score", score, "--grasps", str(out)]) == 0
+        assert main(["export", str(root), "--scene", "0", "--score", score, "--out", str(out)]) == 0
         arr = np.load(out)
         assert arr.ndim == 2 and arr.shape[1] == 17
         g = GraspSet.from_graspgroup_array(arr)
