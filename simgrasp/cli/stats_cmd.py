@@ -44,7 +44,7 @@ def _run(c: StatsCommand) -> int:
 
     rep = run_stats(c.config, c.inputs, _json_file(c))
     if _stdout(c):
-        json.dump(rep.figures, sys.stdout, indent=1, default=str)
+        json.dump(rep.to_json(), sys.stdout, indent=1, default=str)
         sys.stdout.write("\n")
     else:
         print("\n".join(rep.lines))

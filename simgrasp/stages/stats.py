@@ -11,7 +11,8 @@ of it) holds:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -42,12 +43,30 @@ class StatsConfig:
     """skip the target-level check (it reads every sample)"""
 
 
+Row = Mapping[str, float | int | str | None]
+
+
 @dataclass(frozen=True)
 class StatsReport(StageReport):
-    """The printed tables (`lines`) and every figure (`figures`, also written as JSON)."""
+    """The printed tables (`lines`) and every figure (`to_json()`: what `--json` writes): label counts per
+    split and object and per split, analytic-vs-physical agreement per mu, cells per score source, and
+    the overlay's invariants (`simgrasp.corrupt.corruption_stats`'s document, with the target-level check
+    under "targets")."""
 
     lines: tuple[str, ...]
-    figures: dict[str, Any] = field(default_factory=dict)
+    scenes: int
+    objects: tuple[Row, ...]
+    splits: tuple[Row, ...]
+    agreement: tuple[Row, ...]
+    score_sources: Mapping[str, Mapping[str, int]]
+    corruption: Mapping[str, Any] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out = super().to_json()
+        del out["lines"]
+        if self.corruption is None:
+            del out["corruption"]
+        return out
 
 
 _COUNTS = ["candidates", "collision_free", "valid", "force_closed", "verified", "invalid", "success", "fail",
@@ -99,7 +118,9 @@ def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None)
         from simgrasp.io.atomic import atomic_write_json
 
         atomic_write_json(out, q)
-    return StatsReport(lines=tuple(lines), figures=q)
+    return StatsReport(lines=tuple(lines), scenes=int(q["scenes"]), objects=tuple(q["objects"]),
+                       splits=tuple(q["splits"]), agreement=tuple(q["agreement"]), score_sources=sources,
+                       corruption=q.get("corruption"))
 
 
 def _check_views(inputs: StatsInputs, views: tuple[int, ...]) -> None:

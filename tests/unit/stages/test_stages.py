@@ -79,7 +79,8 @@ def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, t
     assert rep.ratios["hidden"] == meta["ratios"]["hidden"] and rep.scenes == len(meta["scenes"])
     st = run_stats(StatsConfig(no_targets=True), StatsInputs(root, corruption="m"), tmp_path / "q.json")
     written = json.loads((tmp_path / "q.json").read_text())
-    assert written["corruption"]["model"] == "missing" and written["scenes"] == st.figures["scenes"] == 2
+    assert written["corruption"]["model"] == "missing" and written["scenes"] == st.scenes == 2
+    assert json.loads(json.dumps(st.to_json())) == written
     assert any("corruption overlay 'm'" in line for line in st.lines)
 
 
