@@ -7,11 +7,11 @@ document (`record`). Light to import: the command line parses into it.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-from simgrasp.core.errors import ConfigError
+from simgrasp.core.errors import ConfigError, InputError
 from simgrasp.runtime.ranges import LIMITS, check_range
 
 if TYPE_CHECKING:
@@ -21,6 +21,40 @@ if TYPE_CHECKING:
 MODES = ("analytic", "physics", "clutter")
 
 SPLITS = ("seen", "similar", "novel")
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How the planners are made: the built-ins' seed and the network planners' decoding."""
+
+    seed: int = 0
+    """seed of the random / analytic planners"""
+    passes: int | None = None
+    """network planners: forward passes on different point subsets of a view, grasps pooled (default 16)"""
+    width_scale: float | None = None
+    """network planners: decoded widths x this (default 1.2, graspnet-baseline's)"""
+    no_tolerance: bool = False
+    """network planners: rank by the score head alone (default: score x predicted tolerance)"""
+    no_view_weight: bool = False
+    """network planners: do not multiply the score by the chosen view's predicted view score"""
+    no_cloud_check: bool = False
+    """network planners: keep grasps whose gripper meets the observed cloud (default: dropped)"""
+
+    def __post_init__(self) -> None:
+        if self.passes is not None and self.passes < 1:
+            raise InputError(f"--passes {self.passes}: use 1 or more")
+        if self.width_scale is not None and not self.width_scale > 0:
+            raise InputError(f"--width-scale {self.width_scale}: use a number > 0")
+
+    def network_options(self) -> dict[str, Any]:
+        """`NetworkPlanner` keyword arguments of these settings (docs/results.md, "Decoding")."""
+        opts: dict[str, Any] = {"use_tolerance": not self.no_tolerance, "view_weight": not self.no_view_weight,
+                                "cloud_check": not self.no_cloud_check}
+        if self.passes is not None:
+            opts["passes"] = self.passes
+        if self.width_scale is not None:
+            opts["width_scale"] = self.width_scale
+        return opts
 
 
 @dataclass(frozen=True)
@@ -60,6 +94,8 @@ class EvaluateConfig:
      "of the grasp line)")
     plots: bool = True
     """write PNG plots"""
+    planner: PlannerOptions = field(default_factory=PlannerOptions)
+    """how the planners are made (not part of the results' config block: each planner records its own)"""
 
     def __post_init__(self) -> None:
         check_range("--max-scenes", self.max_scenes, 1, LIMITS["scenes"], integer=True)

@@ -86,7 +86,7 @@ class DemoConfig:
 
     def evaluate_config(self) -> EvaluateConfig:
         return EvaluateConfig(mode="all", views=self.eval_views, top_k=self.top_k, rounds=self.clutter_rounds,
-                              clutter_seeds=self.clutter_seeds)
+                              clutter_seeds=self.clutter_seeds, planner=PlannerOptions(seed=self.seed))
 
     def train_config(self, loss: str) -> TrainStageConfig:
         return TrainStageConfig(loss=loss, seed=self.seed, score=self.score, epochs=self.train_epochs,  # type: ignore[arg-type]  # loss: one of LossName
@@ -196,8 +196,7 @@ def run_demo(config: DemoConfig, inputs: DemoInputs, out: Path, *, progress: Say
         f"{len(config.clutter_seeds)} seed(s))")
     ev = run_evaluate(config.evaluate_config(),
                       EvaluateInputs(datasets=tuple(tests), planner=tuple(str(r) for _, r in runs) +
-                                     ("analytic", "random", "oracle"), label=tuple(names),
-                                     options=PlannerOptions(seed=config.seed)),
+                                     ("analytic", "random", "oracle"), label=tuple(names)),
                       out / "eval")
     timings["evaluate_s"] = time.perf_counter() - t0
     files = dict(ev.files)

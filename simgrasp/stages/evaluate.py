@@ -15,49 +15,19 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from tyro.conf import Positional, UseAppendAction
 
 from simgrasp.core.errors import InputError
-from simgrasp.evaluate.settings import EvaluateConfig
+from simgrasp.evaluate.settings import EvaluateConfig, PlannerOptions
 from simgrasp.stages.base import StageReport, elapsed
 
+if TYPE_CHECKING:
+    from simgrasp.core.planner import Planner
+    from simgrasp.evaluate.runner import PlannerResults
+
 __all__ = ["EvaluateConfig", "EvaluateInputs", "EvaluateReport", "PlannerOptions", "ResultsTable", "run_evaluate"]
-
-
-@dataclass(frozen=True)
-class PlannerOptions:
-    """How the planners are made: the built-ins' seed and the network planners' decoding."""
-
-    seed: int = 0
-    """seed of the random / analytic planners"""
-    passes: int | None = None
-    """network planners: forward passes on different point subsets of a view, grasps pooled (default 16)"""
-    width_scale: float | None = None
-    """network planners: decoded widths x this (default 1.2, graspnet-baseline's)"""
-    no_tolerance: bool = False
-    """network planners: rank by the score head alone (default: score x predicted tolerance)"""
-    no_view_weight: bool = False
-    """network planners: do not multiply the score by the chosen view's predicted view score"""
-    no_cloud_check: bool = False
-    """network planners: keep grasps whose gripper meets the observed cloud (default: dropped)"""
-
-    def __post_init__(self) -> None:
-        if self.passes is not None and self.passes < 1:
-            raise InputError(f"--passes {self.passes}: use 1 or more")
-        if self.width_scale is not None and not self.width_scale > 0:
-            raise InputError(f"--width-scale {self.width_scale}: use a number > 0")
-
-    def network_options(self) -> dict[str, Any]:
-        """`NetworkPlanner` keyword arguments of these settings (docs/results.md, "Decoding")."""
-        opts: dict[str, Any] = {"use_tolerance": not self.no_tolerance, "view_weight": not self.no_view_weight,
-                                "cloud_check": not self.no_cloud_check}
-        if self.passes is not None:
-            opts["passes"] = self.passes
-        if self.width_scale is not None:
-            opts["width_scale"] = self.width_scale
-        return opts
 
 
 @dataclass(frozen=True)
@@ -74,7 +44,6 @@ class EvaluateInputs:
     """the planners' names in the table, one per --planner (default: their own names)"""
     library: Path | None = None
     """object library (default: the dataset's)"""
-    options: PlannerOptions = field(default_factory=PlannerOptions)
 
 
 @dataclass(frozen=True)
@@ -100,8 +69,8 @@ class EvaluateReport(StageReport):
     markdown: str
     table: ResultsTable
     time_s: float = 0.0
-    results: tuple[Any, ...] = field(default=(), repr=False, compare=False)  # PlannerResults
-    planners: tuple[tuple[str, Any], ...] = field(default=(), repr=False, compare=False)  # (label, Planner)
+    results: tuple[PlannerResults, ...] = field(default=(), repr=False, compare=False)
+    planners: tuple[tuple[str, Planner], ...] = field(default=(), repr=False, compare=False)  # (label, planner)
 
 
 def _stderr(msg: str) -> None:
@@ -127,8 +96,8 @@ def run_evaluate(config: EvaluateConfig, inputs: EvaluateInputs, out: Path) -> E
     labels = inputs.label or (None,) * len(inputs.planner)
     results, planners = [], []
     for spec, label in zip(inputs.planner, labels):
-        planner = make_planner(spec, seed=inputs.options.seed, name=label,
-                               network=inputs.options.network_options())
+        planner = make_planner(spec, seed=config.planner.seed, name=label,
+                               network=config.planner.network_options())
         if len(inputs.planner) > 1:
             _stderr(f"evaluate: {label or spec} ({', '.join(config.modes)} on {len(datasets)} dataset(s))")
         per = [evaluate_planner(ds, planner, config if k == len(datasets) - 1 else no_clutter,

@@ -13,7 +13,7 @@ from simgrasp.cli.app import UsageError, parse_command
 from simgrasp.cli.configfile import dump_config, load_config
 from simgrasp.core.errors import ConfigError
 from simgrasp.evaluate.config import APConfig, ClutterConfig, PhysicsEvalConfig
-from simgrasp.evaluate.settings import EvaluateConfig
+from simgrasp.evaluate.settings import EvaluateConfig, PlannerOptions
 from simgrasp.io.meta import config_to_dict
 
 
@@ -32,7 +32,7 @@ def test_evaluate_flags_are_typed_and_parse_into_the_one_config():
     assert not c.config.physics_ap and not c.config.collision_filter and c.config.modes == (
         "analytic", "physics", "clutter")
     assert c.inputs.datasets == (Path("d1"), Path("d2")) and c.inputs.planner == ("analytic", "run")
-    assert c.inputs.options.seed == 7 and c.inputs.options.network_options()["passes"] == 2
+    assert c.config.planner.seed == 7 and c.config.planner.network_options()["passes"] == 2
     assert _parse("evaluate", "d", "--planner", "oracle", "--views", "all", "--out", "e").config.views == "all"
     with pytest.raises(UsageError, match="--views"):
         _parse("evaluate", "d", "--planner", "oracle", "--views", "0,1", "--out", "e")
@@ -42,7 +42,7 @@ def test_evaluate_flags_are_typed_and_parse_into_the_one_config():
     EvaluateConfig(),
     EvaluateConfig(split="novel", mode="physics", max_scenes=2, views="all", top_k=3, physics_ap=False,
                    clutter_seeds=(3,), clutter_split="similar", collision_filter=False, contact_rule="graspnetapi",
-                   plots=False),
+                   plots=False, planner=PlannerOptions(seed=3, passes=2, no_tolerance=True)),
 ])
 def test_evaluate_config_round_trips_through_toml(config, tmp_path):
     path = tmp_path / "e.toml"

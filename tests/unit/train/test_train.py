@@ -206,7 +206,7 @@ def test_evaluate_flags_reach_the_network_planner(synth_dataset, tmp_path):
     """`simgrasp evaluate`'s decoding flags build the network planner they name (its describe() is what
     the results record); the built-in planners ignore them; bad values name the flag."""
     from simgrasp.evaluate.planners import make_planner
-    from simgrasp.stages.evaluate import PlannerOptions
+    from simgrasp.evaluate.settings import PlannerOptions
 
     train(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
     cfg = PlannerOptions(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
