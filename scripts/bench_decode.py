@@ -37,7 +37,7 @@ def measure(run: str, data: str, width_scale: float, passes: int, flags: str, sp
     planner = NetworkPlanner(run, width_scale=width_scale, passes=passes, threads=1, use_tolerance="t" in flags,
                              cloud_check="c" in flags, view_weight="v" in flags)
     t0 = time.perf_counter()
-    cfg = EvaluateConfig(mode="analytic", split=split, views=(0, 1), plots=False)  # type: ignore[arg-type]
+    cfg = EvaluateConfig(mode="analytic", split=split, views=(0, 1), plots=False)
     doc = evaluate_planner(data, planner, cfg).document
     views = [v for s in doc["scenes"] for v in s["views"]]
     agg = doc["aggregate"]["all"]

@@ -61,8 +61,8 @@ class PlannerOptions:
 class EvaluateConfig:
     """What is measured and how (the AP protocol's other numbers are graspnetAPI's: `APConfig`)."""
 
-    split: Literal["seen", "similar", "novel", "all"] = "all"
-    """seen | similar | novel | all (reported per split)"""
+    split: str = "all"
+    """seen | similar | novel | all (reported per split; a split the dataset lacks is named when it is read)"""
     mode: Literal["analytic", "physics", "clutter", "all"] = "analytic"
     """analytic AP; physics (AP + trials of the same grasps); clutter removal; all"""
     max_scenes: int | None = None
