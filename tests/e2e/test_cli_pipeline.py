@@ -73,8 +73,10 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     if not _has_rerun():
         pytest.skip("rerun-sdk is not installed (pip install '.[view]')")
     rrd = tmp_path / "scene.rrd"
-    _run("view", str(data), "--scene", "0", "--planner", "analytic", "--save", str(rrd), cwd=tmp_path)
+    shown = json.loads(_run("view", str(data), "--scene", "0", "--planner", "analytic", "--save", str(rrd),
+                            cwd=tmp_path).stdout)
     assert rrd.is_file() and rrd.stat().st_size > 0
+    assert shown["scene"] == 0 and shown["save"] == str(rrd) and shown["planned"] > 0 and shown["bodies"] > 0
 
 
 def _has_rerun() -> bool:
