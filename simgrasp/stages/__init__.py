@@ -6,7 +6,7 @@ stage, each `run_<stage>(config, inputs, out) -> <Stage>Report`.
 the report a frozen dataclass with the figures the command prints (`to_json()` for `--json`). The stages
 own their orchestration (`scenes`, `labels`: resume, locks, the parallel map over scenes, the meta files)
 or call the package's own mechanism (`simgrasp.corrupt.dataset.write_overlay`, `simgrasp.train.fit`,
-`simgrasp.evaluate.runner.evaluate_dataset`, ...); `simgrasp.stages.demo` and `simgrasp.stages.experiment`
+`simgrasp.evaluate.runner.evaluate_planner`, ...); `simgrasp.stages.demo` and `simgrasp.stages.experiment`
 are compositions of stages.
 
 Nothing heavy (torch, mujoco, open3d) is imported at module level of any stage: the command line imports

@@ -60,7 +60,7 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     assert (ev / "table.md").is_file() and "analytic" in (ev / "table.md").read_text()
 
     grasps, ply = tmp_path / "g.npy", tmp_path / "cloud.ply"
-    _run("export", str(data), "--scene", "0", "--grasps", str(grasps), "--ply", str(ply), cwd=tmp_path)
+    _run("export", str(data), "--scene", "0", "--out", str(grasps), "--ply", str(ply), cwd=tmp_path)
     arr = np.load(grasps, allow_pickle=False)
     assert arr.ndim == 2 and arr.shape[1] == 17 and len(arr) > 0 and np.isfinite(arr).all()
     assert ply.read_bytes().startswith(b"ply")
@@ -73,8 +73,10 @@ def test_the_documented_pipeline_through_the_cli(small_library_dir, tmp_path):
     if not _has_rerun():
         pytest.skip("rerun-sdk is not installed (pip install '.[view]')")
     rrd = tmp_path / "scene.rrd"
-    _run("view", str(data), "--scene", "0", "--planner", "analytic", "--save", str(rrd), cwd=tmp_path)
+    shown = json.loads(_run("view", str(data), "--scene", "0", "--planner", "analytic", "--save", str(rrd),
+                            cwd=tmp_path).stdout)
     assert rrd.is_file() and rrd.stat().st_size > 0
+    assert shown["scene"] == 0 and shown["save"] == str(rrd) and shown["planned"] > 0 and shown["bodies"] > 0
 
 
 def _has_rerun() -> bool:

@@ -23,7 +23,7 @@ from simgrasp.io.labels import labeled_scene_ids, load_scene_labels, read_labels
 from simgrasp.io.overlays import list_overlays, read_overlay_meta, unit_masks
 from simgrasp.losses.spec import loss_from_name
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
-from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, run_evaluate
+from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, PlannerOptions, run_evaluate
 from simgrasp.stages.train import TrainInputs, TrainStageConfig, run_train
 
 torch.set_num_threads(1)
@@ -67,7 +67,8 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
     assert (tmp_path / "run" / "checkpoint.pt").is_file()
 
     # evaluate one view of one scene: a results document with the network's AP in [0, 100]
-    ev = run_evaluate(EvaluateConfig(mode="analytic", scenes=1, views="0", no_plots=True, passes=1),
+    ev = run_evaluate(EvaluateConfig(mode="analytic", max_scenes=1, views=(0,), plots=False,
+                                     planner=PlannerOptions(passes=1)),
                       EvaluateInputs(datasets=(root,), planner=(str(tmp_path / "run"),), label=("tiny-robust",)),
                       tmp_path / "eval")
     doc = json.loads((tmp_path / "eval" / "results.json").read_text())

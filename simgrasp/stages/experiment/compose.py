@@ -73,12 +73,12 @@ def evaluate(run_dir: Path, test: Any, config: Any, planner: dict[str, Any], nam
     results document."""
     import dataclasses
 
-    from simgrasp.evaluate.runner import evaluate_dataset
+    from simgrasp.evaluate.runner import evaluate_planner
     from simgrasp.experiment.config import network_planner
 
     net = network_planner()[0](run_dir, name=name, **planner)
     ecfg = dataclasses.replace(config, split=test.split)
-    return evaluate_dataset(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m))
+    return evaluate_planner(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m)).document
 
 
 def generate_data(cfg: ExperimentConfig, out: Path, parallel: ParallelOptions,
