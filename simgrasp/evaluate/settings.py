@@ -72,7 +72,8 @@ class EvaluateConfig:
     top_k: int = 10
     """physics: grasps executed per view"""
     physics_ap: bool = True
-    """physics: bisect each executed grasp's physical score over the friction list (physics AP)"""
+    ("physics: bisect each executed grasp's physical score over the friction list (physics AP); "
+     "--no-physics-ap: success only")
     trial: Literal["fast", "reference", "fastest"] = "fast"
     """trial protocol levers"""
     threads: int = 2
@@ -93,7 +94,7 @@ class EvaluateConfig:
      "coupled fingers push the object) or graspnetapi (graspnetAPI's rule: each finger only on its own half "
      "of the grasp line)")
     plots: bool = True
-    """write PNG plots"""
+    """write PNG plots (--no-plots: none)"""
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     """how the planners are made (not part of the results' config block: each planner records its own)"""
 

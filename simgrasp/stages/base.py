@@ -1,5 +1,4 @@
-"""What every stage shares: the report base class (`to_json`), the parallel options of batch stages, and
-small parsers of list-valued fields (kept as strings on the command line, as documented)."""
+"""What every stage shares: the report base class (`to_json`) and the parallel options of batch stages."""
 
 from __future__ import annotations
 
@@ -7,8 +6,6 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
-
-from simgrasp.core.errors import InputError
 
 
 def json_ready(value: Any) -> Any:
@@ -54,19 +51,6 @@ class ParallelOptions:
         if self.workers is None and self.backend == "process":
             return 1
         return self.workers
-
-
-def int_list(text: str | None, flag: str) -> tuple[int, ...] | None:
-    """Comma-separated integers ("0,1") as a tuple; None stays None."""
-    if text is None:
-        return None
-    try:
-        out = tuple(int(x) for x in str(text).split(",") if x.strip())
-    except ValueError:
-        raise InputError(f"{flag} {text!r}: use comma-separated integers, e.g. 0,1") from None
-    if not out or min(out) < 0:
-        raise InputError(f"{flag} {text!r}: use one or more comma-separated integers >= 0, e.g. 0,1")
-    return out
 
 
 def elapsed(t0: float) -> float:
