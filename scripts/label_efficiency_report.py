@@ -251,7 +251,7 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
     for ax, (title, get) in zip(axes, panels):
         for control in (False, True):
             pts = sorted((r["kept"], *get(r)) for r in recs if (r["slug"].startswith("missing-object")) == control
-                         and get(r)[0] is not None)
+                         and r["method"] == "baseline" and get(r)[0] is not None)
             if not pts:
                 continue
             x, y, e = zip(*pts)
@@ -283,7 +283,8 @@ def markdown(doc: dict[str, Any]) -> str:
     for r in recs:
         t = r["test"]
         mc = (r.get("minus_clean") or {}).get("seen")
-        lines.append(f"| {r['slug']} | {r['seed']} | {100 * r['kept']:.1f} % | " + " | ".join(
+        row = r["slug"] if r["method"] == "baseline" else f"{r['slug']} {r['method']}"
+        lines.append(f"| {row} | {r['seed']} | {100 * r['kept']:.1f} % | " + " | ".join(
             f"{_f(t[s]['AP'])} ± {_f(t[s]['AP_se'])}" if s in t else "–" for s in SPLITS) + " | " + " | ".join(
             f"{_f(t[s]['topk'], 1)} ± {_f(t[s]['topk_se'], 1)}" if s in t else "–" for s in SPLITS)
             + f" | {_f(r['validation']['score_auc'], 3)} | {_f(r['validation']['angle_acc'], 3)} | "
