@@ -50,6 +50,7 @@ def pilot(cfg, epochs: int | None):
 
 def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
     """CPU and wall seconds per training step of `cell`'s run continued `epochs` more epochs (warm)."""
+    from simgrasp.losses.spec import loss_from_name
     from simgrasp.stages.experiment.grid import _init_worker, prepare_data
     from simgrasp.train import fit
 
@@ -59,10 +60,8 @@ def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
     data = prepare_data(cfg, out / "data")
     base = cfg.train.replace(
         seed=tc_doc["seed"],
-        corruption=tc_doc["corruption"],
-        loss=tc_doc["loss"],
-        loss_params=tuple(sorted((k, v) for k, v in tc_doc["loss_params"])),
-        noisy_delta=tc_doc["noisy_delta"],
+        loss=loss_from_name(tc_doc["loss"], dict(tc_doc["loss_params"]), tc_doc["noisy_delta"]),
+        loss_requested=tc_doc["loss_requested"],
         threads=1,
     )
     more = base.replace(epochs=base.epochs + epochs)
@@ -73,7 +72,7 @@ def steady_step(cfg, out: Path, cell: str, epochs: int) -> dict:
         shutil.copytree(src / "run", run)
         (run / "summary.json").unlink(missing_ok=True)
         t0, c0 = time.perf_counter(), time.process_time()
-        s = fit(data.train, more, run, resume=True, progress=False)
+        s = fit(data.train, more, run, resume=True, progress=False, corruption=tc_doc["corruption"])
         steps = s.steps - json.loads((src / "run" / "summary.json").read_text())["steps"]
         figures.append(
             {

@@ -34,7 +34,7 @@ def bench(dataset: Path, device: str, net: str, steps: int, warmup: int, batch: 
     if device == "cuda" and not torch.cuda.is_available():
         return {"device": device, "available": False}
     cfg = TrainConfig(net=net, device=device, epochs=1000, batch_size=batch, threads=threads, augment=True,
-                      bn_recalibrate_samples=0, lr_decay_steps=(), lr_decay_rates=())
+                      bn_recalibrate_samples=0, lr_decay_steps=(), lr_decay_rates=(), loader_workers=0)
     with tempfile.TemporaryDirectory() as tmp:
         fit(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=warmup)
         if device == "cuda":

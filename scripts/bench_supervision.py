@@ -42,6 +42,7 @@ from scipy.stats import rankdata
 
 from simgrasp.data import DataConfig, GraspDataset, collate, label_view_index, seed_targets
 from simgrasp.data.grid import SOURCE_PHYSICS
+from simgrasp.losses.spec import loss_from_name
 from simgrasp.model.bins import decode_bins
 from simgrasp.train import TrainConfig, fit
 
@@ -52,7 +53,7 @@ STUDIES: dict[str, list[dict[str, Any]]] = {
                for name in ("baseline", "robust-paper", "robust-hard", "robust-teacher")],
     # xi above gamma: the smoothed hard pseudo-label's top probability (xi) no longer sits below the
     # gamma mask (xi 0.9 < gamma 0.95 pulls confident rows out of their own mask).
-    "robust-xi": [{"loss": "robust-hard", "loss_params": (("xi", 0.99),), "corruption": "OVERLAY"}],
+    "robust-xi": [{"loss": "robust-hard", "loss_params": {"xi": 0.99}, "corruption": "OVERLAY"}],
 }
 
 
@@ -112,10 +113,12 @@ def evaluate(model: torch.nn.Module, ds: GraspDataset) -> dict[str, Any]:
 
 def run_one(train_ds: Path, val: GraspDataset, out: Path, spec: dict[str, Any], epochs: int, seed: int
             ) -> dict[str, Any]:
-    base = {"net": "cpu", "loss": "baseline", "threads": 1, "seed": seed}
-    cfg = TrainConfig(**{**base, **spec}).scaled_to(epochs, decay="late")
+    base = {"net": "cpu", "threads": 1, "seed": seed, "loader_workers": 0}
+    fields = {k: v for k, v in spec.items() if k not in ("loss", "loss_params", "corruption")}
+    loss = loss_from_name(spec.get("loss", "baseline"), spec.get("loss_params"))
+    cfg = TrainConfig(**{**base, **fields}, loss=loss).scaled_to(epochs, decay="late")
     t0 = time.perf_counter()
-    s = fit(train_ds, cfg, out, progress=False)
+    s = fit(train_ds, cfg, out, progress=False, corruption=spec.get("corruption"))
     train_s = time.perf_counter() - t0
     ev = evaluate(s.model, val)
     last = dict(s.last or {})

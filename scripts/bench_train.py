@@ -175,7 +175,7 @@ def lever_run(dataset: Path, lever: str, args: argparse.Namespace, tmp: Path) ->
 
     net = "cpu-small" if lever == "cpu-small" else "cpu"
     k = LEVERS.index(lever)
-    cfg = TrainConfig(net=net, loss="baseline", score=args.score, batch_size=args.batch, threads=1,
+    cfg = TrainConfig(net=net, score=args.score, batch_size=args.batch, threads=1,
                       scene_ids=tuple(args.train_scenes), views=tuple(args.views), seed=0,
                       point_subsets=1 if k >= 3 else 0, loader_workers=1 if k >= 4 else 0,
                       bn_recalibrate_samples=0).scaled_to(args.epochs)
@@ -241,7 +241,7 @@ def child_threads(dataset: str, threads: int, workers: int, steps: int, scenes: 
     """One fresh training process: steps/s of `steps` steps after a 2-step warm-up."""
     from simgrasp.train import TrainConfig, fit
 
-    cfg = TrainConfig(net="cpu", loss="baseline", score="analytic", threads=threads, loader_workers=workers,
+    cfg = TrainConfig(net="cpu", score="analytic", threads=threads, loader_workers=workers,
                       scene_ids=tuple(scenes), bn_recalibrate_samples=0, epochs=1)
     with tempfile.TemporaryDirectory() as tmp:
         fit(dataset, cfg, Path(tmp) / "warm", progress=False, max_steps=2)
@@ -271,7 +271,7 @@ def bench_learning(dataset: Path, args: argparse.Namespace, levers: list[dict[st
     for label, net, k, cps in variants:
         cps = cps or 1.0
         steps = max(1, round(args.budget_cpu / (cps * args.batch)))
-        cfg = TrainConfig(net=net, loss="baseline", score=args.score, batch_size=args.batch, seed=0,
+        cfg = TrainConfig(net=net, score=args.score, batch_size=args.batch, seed=0,
                           point_subsets=k, loader_workers=1, scene_ids=tuple(args.learn_scenes))
         per_epoch = -(-len(args.learn_scenes) * 8 // args.batch)
         cfg = cfg.scaled_to(max(1, -(-steps // per_epoch)), decay="late")
@@ -343,8 +343,9 @@ def bench_crop(dataset: Path, args: argparse.Namespace, tmp: Path) -> list[dict]
     rows = []
     with warm_started(args.init):
         for k in args.crop_nsamples:
-            cfg = TrainConfig(net=get_config("cpu").with_(crop_nsample=k), epochs=args.ft_epochs, lr=args.ft_lr,
-                              lr_decay_steps=(), lr_decay_rates=(), loader_workers=0, bn_momentum_init=0.01)
+            cfg = TrainConfig(net_override=get_config("cpu").with_(crop_nsample=k), epochs=args.ft_epochs,
+                              lr=args.ft_lr, lr_decay_steps=(), lr_decay_rates=(), loader_workers=0,
+                              bn_momentum_init=0.01)
             out = tmp / f"crop-{k}"
             c0, t0 = cpu_now(), time.perf_counter()
             s = fit(dataset, cfg, out, progress=False)

@@ -236,8 +236,9 @@ TRAIN = textwrap.dedent("""
     torch.set_num_threads(1)
     sys.path.insert(0, {tests!r})
     from test_train import FAST
+    from simgrasp.losses.spec import RobustTeacher
     from simgrasp.train import TrainConfig, fit
-    cfg = TrainConfig(loss="robust", loss_params=(("target", "teacher"),), epochs=3, **FAST)
+    cfg = TrainConfig(loss=RobustTeacher(), epochs=3, **FAST)
     fit({data!r}, cfg, {out!r}, resume=True, progress=False)
 """)
 

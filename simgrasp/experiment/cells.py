@@ -82,6 +82,7 @@ class CellTask:
     eval_config: Any  # EvaluateConfig
     planner: dict[str, Any]
     tests: tuple[Any, ...]  # TestSet per split
+    corruption: str | None = None  # the overlay the cell trains on (None: clean labels)
 
 
 def cell_key(inputs: dict[str, Any]) -> str:

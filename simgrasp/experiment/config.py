@@ -279,14 +279,17 @@ def _train_config(doc: dict[str, Any], src: str) -> tuple[Any, str]:
             f"{src}: train.{fixed[0]} is set per cell by the experiment (methods, seeds, overlays); remove it"
         )
     epochs = int(d.pop("epochs", 8))
-    net: Any = base_net
+    net: Any = None
     if net_over:
         net_over.setdefault(
             "name", f"{base_net}-custom"
         )  # tables name the network; a changed one is not `cpu`
         net = replace_fields(get_config(base_net), net_over, f"{src} [train.net]")
     # Built at the run's own epochs, so fields bounded by them (dense_crop_epochs) are checked against them.
-    cfg = replace_fields(TrainConfig(net=net, threads=1, epochs=epochs), d, f"{src} [train]")
+    # No loader workers unless the file asks: the cells run side by side, and their keys record the count.
+    names: dict[str, Any] = {"net": base_net, "lr_schedule": schedule}  # checked by TrainConfig
+    base = TrainConfig(net_override=net, threads=1, epochs=epochs, loader_workers=0, **names)
+    cfg = replace_fields(base, d, f"{src} [train]")
     return cfg.scaled_to(epochs, decay=schedule), schedule
 
 

@@ -197,12 +197,14 @@ def target_of(record: Mapping[str, Any]) -> str | None:
 
 
 def train_fields(record: Mapping[str, Any]) -> dict[str, Any]:
-    """The `TrainConfig` fields of a resolved method record (loss, loss_params, noisy_delta)."""
-    return {
-        "loss": record["loss"],
-        "loss_params": tuple(sorted(record["params"].items())),
-        "noisy_delta": record["noisy_delta"],
-    }
+    """The `TrainConfig` fields of a resolved method record: its loss choice (loss, parameters, δ)."""
+    from simgrasp.losses.spec import loss_from_name
+
+    try:
+        loss = loss_from_name(record["loss"], record["params"], record["noisy_delta"])
+    except InputError as exc:
+        raise ConfigError(f"experiment: method {record['method']!r}: {exc}") from None
+    return {"loss": loss}
 
 
 def describe_params(record: Mapping[str, Any]) -> str:

@@ -5,21 +5,49 @@ PointNet++ backbone with torch-only sampling and grouping (`pointnet2`), grasp g
 (`bins`), the assembled `GraspNet` (`net`), neighbour plans computed ahead of the forward pass (`plan`),
 GraspGroup decoding (`decode`) and the `graspnet`, `cpu` and `cpu-small` configurations (`config`).
 Never imports mujoco.
+This package imports torch only when one of its torch names is first used, so its torch-free
+configuration modules (`config`) load without torch.
 """
 
-from simgrasp.model.bins import bin_centres, decode_bins, value_to_bin
-from simgrasp.model.config import CONFIGS, CPU, CPU_SMALL, GRASPNET, BinSpec, NetConfig, get_config
-from simgrasp.model.decode import decode_grasps, decode_grasps_batch
-from simgrasp.model.geometry import cylinder_query, generate_views, viewpoint_to_matrix
-from simgrasp.model.net import OUTPUT_KEYS, GraspNet, build_model
-from simgrasp.model.plan import collate_plans, neighbour_plan
-from simgrasp.model.pointnet2 import (
-    PointNet2Backbone,
-    ball_query,
-    farthest_point_sample,
-    three_interpolate,
-    three_nn,
-)
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from simgrasp.model.bins import bin_centres, decode_bins, value_to_bin
+    from simgrasp.model.config import CONFIGS, CPU, CPU_SMALL, GRASPNET, BinSpec, NetConfig, get_config
+    from simgrasp.model.decode import decode_grasps, decode_grasps_batch
+    from simgrasp.model.geometry import cylinder_query, generate_views, viewpoint_to_matrix
+    from simgrasp.model.net import OUTPUT_KEYS, GraspNet, build_model
+    from simgrasp.model.plan import collate_plans, neighbour_plan
+    from simgrasp.model.pointnet2 import (
+        PointNet2Backbone,
+        ball_query,
+        farthest_point_sample,
+        three_interpolate,
+        three_nn,
+    )
+
+# Each public name and the module that defines it, imported on first use (PEP 562).
+_WHERE = {
+    **dict.fromkeys(("bin_centres", "decode_bins", "value_to_bin"), "bins"),
+    **dict.fromkeys(("CONFIGS", "CPU", "CPU_SMALL", "GRASPNET", "BinSpec", "NetConfig", "get_config"), "config"),
+    **dict.fromkeys(("decode_grasps", "decode_grasps_batch"), "decode"),
+    **dict.fromkeys(("cylinder_query", "generate_views", "viewpoint_to_matrix"), "geometry"),
+    **dict.fromkeys(("OUTPUT_KEYS", "GraspNet", "build_model"), "net"),
+    **dict.fromkeys(("collate_plans", "neighbour_plan"), "plan"),
+    **dict.fromkeys(("PointNet2Backbone", "ball_query", "farthest_point_sample", "three_interpolate", "three_nn"),
+                    "pointnet2"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'simgrasp.model' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"simgrasp.model.{module}"), name)
+
 
 __all__ = [
     "CONFIGS", "CPU", "CPU_SMALL", "GRASPNET", "OUTPUT_KEYS", "BinSpec", "GraspNet", "NetConfig", "PointNet2Backbone",

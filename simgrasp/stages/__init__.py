@@ -21,5 +21,6 @@ ones: trial, render, stats, view, experiment, assets.
 
 from simgrasp.stages.demo import run_demo
 from simgrasp.stages.experiment import run_experiment
+from simgrasp.stages.train import run_train
 
-__all__ = ["run_demo", "run_experiment"]
+__all__ = ["run_demo", "run_experiment", "run_train"]

@@ -32,6 +32,7 @@ from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, PlannerOpti
 from simgrasp.stages.labels import LabelsConfig, LabelsInputs, run_labels
 from simgrasp.stages.scenes import ScenesConfig, ScenesInputs, run_scenes
 from simgrasp.stages.train import LossName, TrainInputs, TrainStageConfig, run_train
+from simgrasp.train.config import TrainConfig
 
 Say = Callable[[str], None]
 
@@ -105,9 +106,10 @@ class DemoConfig:
                               clutter_seeds=self.clutter_seeds, planner=PlannerOptions(seed=self.seed))
 
     def train_config(self, loss: str, resume: bool = False) -> TrainStageConfig:
-        return TrainStageConfig(loss=loss_from_name(loss), seed=self.seed, score=self.score, epochs=self.train_epochs,
-                                lr_schedule=self.lr_schedule, bn_recalibrate_samples=8,
-                                dense_crop_epochs=self.dense_crop_epochs, resume=resume, no_progress=True)
+        train = TrainConfig(loss=loss_from_name(loss), seed=self.seed, score=self.score, epochs=self.train_epochs,
+                            lr_schedule=self.lr_schedule, bn_recalibrate_samples=8,
+                            dense_crop_epochs=self.dense_crop_epochs)
+        return TrainStageConfig(train, resume=resume, no_progress=True)
 
 
 @dataclass(frozen=True)

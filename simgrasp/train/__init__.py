@@ -4,13 +4,38 @@
 loop: checkpoints, exact resume, per-epoch metrics CSV / TensorBoard; `simgrasp.stages.train` runs it),
 `graspnet_loss` (GraspNet's loss weighting with any `simgrasp.losses` entry) and `NetworkPlanner` (a
 checkpoint as a `Planner` returning world-frame GraspSets for evaluation).
+This package imports torch only when one of its torch names is first used, so its torch-free
+configuration modules (`config`) load without torch.
 """
 
-from simgrasp.train.checkpoint import dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
-from simgrasp.train.config import TrainConfig, loss_label, loss_record
-from simgrasp.train.loop import FitResult, data_config, fit
-from simgrasp.train.loss import EpochMetrics, graspnet_loss
-from simgrasp.train.planner import NetworkPlanner
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from simgrasp.train.checkpoint import dataset_hash, load_checkpoint, overlay_hash, save_checkpoint
+    from simgrasp.train.config import TrainConfig, loss_label, loss_record
+    from simgrasp.train.loop import FitResult, data_config, fit
+    from simgrasp.train.loss import EpochMetrics, graspnet_loss
+    from simgrasp.train.planner import NetworkPlanner
+
+# Each public name and the module that defines it, imported on first use (PEP 562).
+_WHERE = {
+    **dict.fromkeys(("dataset_hash", "load_checkpoint", "overlay_hash", "save_checkpoint"), "checkpoint"),
+    **dict.fromkeys(("TrainConfig", "loss_label", "loss_record"), "config"),
+    **dict.fromkeys(("FitResult", "data_config", "fit"), "loop"),
+    **dict.fromkeys(("EpochMetrics", "graspnet_loss"), "loss"),
+    "NetworkPlanner": "planner",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'simgrasp.train' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"simgrasp.train.{module}"), name)
+
 
 __all__ = [
     "EpochMetrics", "FitResult", "NetworkPlanner", "TrainConfig", "data_config", "dataset_hash", "fit",

@@ -64,10 +64,9 @@ def data_config(config: TrainConfig) -> DataConfig:
                       seed=config.seed, point_subsets=config.point_subsets)
 
 
-def resolved(config: TrainConfig, data: DataConfig) -> dict[str, Any]:
-    doc = config_to_dict(config)
-    doc.pop("extra", None)
-    doc["net"] = config_to_dict(config.net_config)
+def resolved(config: TrainConfig, data: DataConfig, corruption: str | None = None) -> dict[str, Any]:
+    """RUN/config.json's "config": `TrainConfig.record` on overlay `corruption`, with the data settings."""
+    doc = config.record(corruption)
     doc["data"] = config_to_dict(data)
     return doc
 
@@ -151,12 +150,13 @@ class _Throughput:
                 "samples_per_s": samples / wall if wall > 0 else float("nan")}
 
 
-def _grasp_dataset(dataset: str | Path | GraspDataset, config: TrainConfig) -> tuple[GraspDataset, Path]:
+def _grasp_dataset(dataset: str | Path | GraspDataset, config: TrainConfig,
+                   corruption: str | None) -> tuple[GraspDataset, Path]:
     """The training samples of `dataset` (a GraspDataset as given, else built from the directory) and its root."""
     if isinstance(dataset, GraspDataset):
         return dataset, dataset.scenes.root
     root = Path(dataset)
-    ds = GraspDataset(root, config.net_config, data_config(config), corruption=config.corruption,
+    ds = GraspDataset(root, config.net_config, data_config(config), corruption=corruption,
                       scene_ids=list(config.scene_ids) if config.scene_ids is not None else None,
                       views=list(config.views) if config.views is not None else None)
     return ds, root
@@ -265,9 +265,10 @@ class FitResult:
 
 
 def fit(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path, resume: bool = False,
-        progress: bool = True, max_steps: int | None = None) -> FitResult:
-    """Train the network of `config` on `dataset` (a labeled dataset directory or a GraspDataset)
-    into run directory `out`; returns what it did (RUN/summary.json has it too).
+        progress: bool = True, max_steps: int | None = None, corruption: str | None = None) -> FitResult:
+    """Train the network of `config` on `dataset` (a labeled dataset directory or a GraspDataset; its
+    overlay `corruption`, None: clean labels) into run directory `out`; returns what it did
+    (RUN/summary.json has it too).
 
     resume: continue from RUN/checkpoint.pt (same config except `epochs`, same dataset and overlay
     hashes, else a DatasetError;
@@ -276,10 +277,10 @@ def fit(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path
     """
     out = Path(out)
     net = config.net_config
-    ds, root = _grasp_dataset(dataset, config)
+    ds, root = _grasp_dataset(dataset, config, corruption)
     d_hash = dataset_hash(root)
-    o_hash = overlay_hash(root, config.corruption)
-    conf = resolved(config, ds.config)
+    o_hash = overlay_hash(root, corruption)
+    conf = resolved(config, ds.config, corruption)
     ckpt_path = out / CHECKPOINT
     state = _resume_state(out, conf, d_hash, o_hash, resume)
     out.mkdir(parents=True, exist_ok=True)
@@ -303,7 +304,7 @@ def fit(dataset: str | Path | GraspDataset, config: TrainConfig, out: str | Path
         bs = config.batch_size
         # Samples and their neighbour plans are built by `loader_workers` processes beside the step.
         sampler = EpochBatches(bs)
-        loader = batch_loader(PlannedBatches(ds, net), sampler, config.loader_workers)
+        loader = batch_loader(PlannedBatches(ds, net), sampler, config.loader_worker_count)
         bar = _progress(config.epochs * math.ceil(n / bs), start * math.ceil(n / bs), progress)
         clock = _Throughput(history)
         t_run = time.perf_counter()

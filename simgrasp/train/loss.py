@@ -165,9 +165,9 @@ def graspnet_loss(outputs: dict[str, torch.Tensor], targets: dict[str, torch.Ten
                   teacher_outputs: dict[str, torch.Tensor] | None = None
                   ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """(total loss, terms): terms holds {head: loss term} and "diag/…" counts for `EpochMetrics`."""
-    fn = get_loss(config.loss)
+    fn = get_loss(config.loss_name)
     base = config.params
-    robust = config.loss in ROBUST_VARIANTS
+    robust = config.loss_name in ROBUST_VARIANTS
     rows = head_rows(outputs, targets, config.supervision)
     clean = head_rows(outputs, targets, config.supervision, "clean")
     terms: dict[str, torch.Tensor] = {}
@@ -220,7 +220,7 @@ def _diagnostics(head: str, r: HeadRows, c: HeadRows, logits: torch.Tensor, raw:
         out[f"diag/inf_hidden_{head}"] = (inf & r.hidden).sum()
     if head in LU_HEADS:
         gamma = dict(config.head_gamma).get(head, dict(config.loss_params).get("gamma"))
-        target = ROBUST_VARIANTS.get(config.loss, "hard")
+        target = ROBUST_VARIANTS.get(config.loss_name, "hard")
         gates = [(f"g{g:g}", g) for g in DIAG_GAMMAS] + ([("", float(gamma))] if gamma is not None else [])
         for tag, g in gates:
             counts = gate_counts(logits, r.truth, unl, g, target, teacher)

@@ -25,6 +25,7 @@ from simgrasp.losses.spec import loss_from_name
 from simgrasp.stages.corrupt import CorruptConfig, CorruptInputs, corruption_model, run_corrupt
 from simgrasp.stages.evaluate import EvaluateConfig, EvaluateInputs, PlannerOptions, run_evaluate
 from simgrasp.stages.train import TrainInputs, TrainStageConfig, run_train
+from simgrasp.train.config import TrainConfig
 
 torch.set_num_threads(1)
 
@@ -58,9 +59,9 @@ def test_scenes_labels_corrupt_train_evaluate(small_library_dir, tmp_path):
     assert hidden.size > 1000 and abs(hidden.mean() - KAPPA) < 0.02, hidden.mean()
 
     # train one epoch on the overlay: a finite loss and a checkpoint the planner loads
-    cfg = TrainStageConfig(net="cpu-small", loss=loss_from_name("robust"), score="analytic", epochs=1,
-                           lr_schedule="late", threads=1, seed=0, bn_recalibrate_samples=2, loader_workers=0,
-                           no_progress=True)
+    cfg = TrainStageConfig(TrainConfig(net="cpu-small", loss=loss_from_name("robust"), score="analytic", epochs=1,
+                                       lr_schedule="late", threads=1, seed=0, bn_recalibrate_samples=2,
+                                       loader_workers=0), no_progress=True)
     train = run_train(cfg, TrainInputs(root, corruption="missing-0.5"), tmp_path / "run")
     assert train.steps == STEPS and train.epochs == 1
     assert train.final_loss is not None and math.isfinite(train.final_loss) and train.final_loss > 0

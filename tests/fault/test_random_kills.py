@@ -72,8 +72,9 @@ import sys, torch
 torch.set_num_threads(1)
 sys.path.insert(0, {tests!r})
 from test_train import FAST
+from simgrasp.losses.spec import RobustTeacher
 from simgrasp.train import TrainConfig, fit
-fit({data!r}, TrainConfig(loss="robust", loss_params=(("target", "teacher"),), epochs=4, **FAST), {out!r},
+fit({data!r}, TrainConfig(loss=RobustTeacher(), epochs=4, **FAST), {out!r},
       resume=True, progress=False)
 """
 

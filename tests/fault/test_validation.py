@@ -45,16 +45,19 @@ def test_grasp_check():
 
 
 def test_loss_parameters_are_checked_when_the_config_is_made():
+    from simgrasp.losses.spec import Robust, loss_from_name
     from simgrasp.train.config import TrainConfig
 
     with pytest.raises(InputError, match="has no parameter 'bogus'.*gamma"):
-        TrainConfig(loss="robust", loss_params=(("bogus", 1),))
-    with pytest.raises(InputError, match="give a number for .gamma."):
-        TrainConfig(loss="robust", loss_params=(("gamma", "high"),))
+        TrainConfig(loss=loss_from_name("robust", {"bogus": 1}))
+    with pytest.raises(InputError, match="TrainConfig: .*give a number for .gamma."):
+        TrainConfig(loss=Robust(gamma="high"))  # type: ignore[arg-type]
     with pytest.raises(InputError, match="has no parameter 'gamma'"):
-        TrainConfig(loss="gce", loss_params=(("gamma", 0.9),))
-    TrainConfig(loss="gce", loss_params=(("q", 0.5),))
-    TrainConfig(loss="robust", loss_params=(("gamma", 0.9), ("target", "hard")))
+        TrainConfig(loss=loss_from_name("gce", {"gamma": 0.9}))
+    with pytest.raises(InputError, match="give a loss choice"):
+        TrainConfig(loss="gce")  # type: ignore[arg-type]
+    TrainConfig(loss=loss_from_name("gce", {"q": 0.5}))
+    TrainConfig(loss=loss_from_name("robust", {"gamma": 0.9, "target": "hard"}))
 
 
 def test_partly_labelled_dataset_warns_with_counts(tmp_path, caplog):

@@ -38,7 +38,7 @@ def run_cell(task: CellTask) -> dict[str, Any]:
         return done
     d = start_cell(task)
     t0, c0 = time.perf_counter(), time.process_time()
-    summary = compose.train(task.train_dataset, task.train_config, d / "run")
+    summary = compose.train(task.train_dataset, task.train_config, task.corruption, d / "run")
     t1, c1 = time.perf_counter(), time.process_time()
     metrics = {t.split: _evaluate_split(task, d, t) for t in task.tests}
     t2, c2 = time.perf_counter(), time.process_time()

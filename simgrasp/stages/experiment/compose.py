@@ -8,11 +8,11 @@ stages with the settings of its file. When a stage's API changes, only its adapt
 * `train`: a cell's training run, continued from its last epoch when a cell was interrupted;
 * `evaluate`: a cell's network on one test split with the network planner.
 
-Scenes, labels and corrupt go through `simgrasp.stages` (`write_family_scenes`: the scenes stage on a
-loaded family with the [dataset.scene] / [dataset.camera] overrides; `run_labels`; `run_corrupt`). Train
-and evaluate take the experiment's full library configs (a `TrainConfig` with a custom network, an
-`EvalConfig` with per-worker trial threads), which the command-line configs of those stages cannot carry
-yet, so their adapters call the stage's mechanism.
+Scenes, labels, corrupt and train go through `simgrasp.stages` (`write_family_scenes`: the scenes stage on a
+loaded family with the [dataset.scene] / [dataset.camera] overrides; `run_labels`; `run_corrupt`;
+`run_train` with the cell's `TrainConfig`, which carries a custom network too). Evaluate takes the
+experiment's full library config (an `EvalConfig` with per-worker trial threads), which the command-line
+config of that stage cannot carry yet, so its adapter calls the stage's mechanism.
 """
 
 from __future__ import annotations
@@ -58,13 +58,15 @@ def _corrupt_config(model: str, params: dict[str, Any], seed: int, score: str) -
     return CorruptConfig(corruption_model(model, **params), seed=seed, score=cast(Any, score), force=True)
 
 
-def train(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
-    """Train a `TrainConfig` into `run_dir`, continuing an interrupted run; returns its summary.json."""
-    from simgrasp.train import fit
+def train(dataset: str | Path, config: Any, corruption: str | None, run_dir: Path) -> dict[str, Any]:
+    """Train a `TrainConfig` on `dataset` (overlay `corruption`) into `run_dir` through the train stage,
+    continuing an interrupted run; returns its summary.json."""
+    from simgrasp.stages.train import TrainInputs, TrainStageConfig, run_train
 
     summary = run_dir / "summary.json"
     if not summary.is_file():
-        fit(dataset, config, run_dir, resume=(run_dir / "checkpoint.pt").is_file(), progress=False)
+        stage = TrainStageConfig(train=config, resume=(run_dir / "checkpoint.pt").is_file(), no_progress=True)
+        run_train(stage, TrainInputs(Path(dataset), corruption), run_dir)
     return cast(dict[str, Any], json.loads(summary.read_text()))
 
 

@@ -150,13 +150,12 @@ def build_tasks(
             ov = overlays.get((row.slug, seed))
             for name in cfg.grid.methods:
                 rec = methods[name]
+                # The record names the base config's loss as requested, as every cell key so far has.
                 tc = cfg.train.replace(
-                    **train_fields(rec),
-                    seed=int(seed),
-                    threads=1,
-                    corruption=None if ov is None else ov["name"],
+                    **train_fields(rec), seed=int(seed), threads=1, loss_requested=cfg.train.requested_loss
                 )
-                train_doc = resolved(tc, _data_config(tc))
+                overlay = None if ov is None else ov["name"]
+                train_doc = resolved(tc, _data_config(tc), overlay)
                 planner = {**dict(cfg.planner), "seed": int(seed), "threads": 1}
                 inputs = {
                     "dataset": data.to_json(),
@@ -181,6 +180,7 @@ def build_tasks(
                         ev,
                         planner,
                         data.tests,
+                        overlay,
                     )
                 )
     return tasks

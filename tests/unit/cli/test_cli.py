@@ -14,6 +14,7 @@ from simgrasp.cli.configfile import ConfigError, config_from_dict, dump_config, 
 from simgrasp.losses.spec import Gce, Robust, RobustTeacher
 from simgrasp.stages.corrupt import CorruptConfig, corruption_model
 from simgrasp.stages.train import TrainStageConfig
+from simgrasp.train.config import TrainConfig
 
 
 def _parse(*argv: str):
@@ -44,12 +45,13 @@ def test_documented_flags_parse_into_the_stage_config():
     c = _parse("train", "data/gen", "--corruption", "miss50", "robust", "--net", "cpu", "--gamma", "0.9",
                "--no-augment", "--epochs", "4", "--out", "runs/robust")
     assert c.inputs.dataset == Path("data/gen") and c.inputs.corruption == "miss50" and c.out == Path("runs/robust")
-    assert c.config.net == "cpu" and c.config.loss == Robust(gamma=0.9) and not c.config.augment
-    assert c.config.epochs == 4
+    t = c.config.train
+    assert t.net == "cpu" and t.loss == Robust(gamma=0.9) and not t.augment
+    assert t.epochs == 4
     # the command's own flags may follow the loss subcommand and its flags
-    late = _parse("train", "d", "robust", "--gamma", "0.9", "--out", "r", "--epochs", "2").config
+    late = _parse("train", "d", "robust", "--gamma", "0.9", "--out", "r", "--epochs", "2").config.train
     assert late.loss == Robust(gamma=0.9) and late.epochs == 2
-    assert _parse("train", "d", "--out", "r").config.loss.kind == "baseline"
+    assert _parse("train", "d", "--out", "r").config.train.loss.kind == "baseline"
     k = _parse("corrupt", "d", "--name", "n", "noisy", "--kappa", "0.3", "--factor", "0.6", "--seed", "2")
     assert k.config.model == corruption_model("noisy", kappa=0.3, factor=0.6) and k.config.seed == 2
     g = _parse("generate", "--family", "scenes/pile.toml", "--count", "5", "--out", "d", "--workers", "2",
@@ -110,8 +112,8 @@ def test_corruption_parameters_are_checked_before_any_label_is_read(tmp_path, ca
 
 
 @pytest.mark.parametrize("config", [
-    TrainStageConfig(loss=RobustTeacher(gamma=0.9, noisy_delta=0.3), net="cpu-small",
-                     epochs=3, lr_schedule="late", lr=5e-4, score="physical", augment=False, threads=1),
+    TrainStageConfig(TrainConfig(loss=RobustTeacher(gamma=0.9, noisy_delta=0.3), net="cpu-small", epochs=3,
+                                 lr_schedule="late", lr=5e-4, score="physical", augment=False, threads=1), resume=True),
     TrainStageConfig(),
     CorruptConfig(corruption_model("noisy", kappa=0.5, factor=0.6), seed=7, score="analytic"),
     CorruptConfig(corruption_model("missing-visibility", tolerance=0.02)),
@@ -132,10 +134,10 @@ def test_config_file_gives_defaults_and_flags_override_it(tmp_path, capsys):
     assert not Path("r").exists()  # --save-config writes the settings, not the run
     assert '[loss]\nkind = "robust"\ngamma = 0.9\n' in saved.read_text()
     c = _parse("train", "ds2", "--out", "r2", "--config-file", str(saved), "--epochs", "5")
-    assert c.config.loss == Robust(gamma=0.9) and c.config.epochs == 5
+    assert c.config.train.loss == Robust(gamma=0.9) and c.config.train.epochs == 5
     c = _parse("train", "ds2", "--out", "r2", "--config-file", str(saved), "--xi", "0.5")  # the file's choice
-    assert c.config.loss == Robust(gamma=0.9, xi=0.5)
-    assert _parse("train", "d", "--out", "r", "--config-file", str(saved), "gce").config.loss == Gce()
+    assert c.config.train.loss == Robust(gamma=0.9, xi=0.5)
+    assert _parse("train", "d", "--out", "r", "--config-file", str(saved), "gce").config.train.loss == Gce()
     capsys.readouterr()
     assert main(["train", "ds", "--out", "r", "--config-file", str(saved), "--print-config"]) == 0
     assert capsys.readouterr().out == saved.read_text()
@@ -159,8 +161,8 @@ def test_config_file_values_are_typed(tmp_path):
         config_from_dict(TrainStageConfig, {"loss": {"kind": "gce", "q": "high"}})
     with pytest.raises(ConfigError, match="choose one of"):
         config_from_dict(CorruptConfig, {"model": {"kappa": 0.5}})  # no kind
-    assert config_from_dict(TrainStageConfig, {"lr": 1}).lr == 1.0
-    assert config_from_dict(TrainStageConfig, {"loss": {"kind": "gce", "q": 1}}).loss == Gce(q=1.0)
+    assert config_from_dict(TrainStageConfig, {"lr": 1}).train.lr == 1.0
+    assert config_from_dict(TrainStageConfig, {"loss": {"kind": "gce", "q": 1}}).train.loss == Gce(q=1.0)
 
 
 def test_scenes_config_file_may_hold_the_required_count(tmp_path):

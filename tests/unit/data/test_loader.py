@@ -67,7 +67,7 @@ def test_cloud_cache_returns_the_stored_views_within_its_budget(synth_dataset):
 
 
 def test_loader_workers_and_plan_cache_train_the_same_weights(synth_dataset, tmp_path):
-    base = TrainConfig(net=TINY, loss="baseline", batch_size=2, threads=1, epochs=2, views=(0,),
+    base = TrainConfig(net_override=TINY, batch_size=2, threads=1, epochs=2, views=(0,),
                        lr_decay_steps=(1,), lr_decay_rates=(0.5,), bn_recalibrate_samples=2)
     runs = {}
     for name, cfg in {"main": base, "worker": base.replace(loader_workers=1),

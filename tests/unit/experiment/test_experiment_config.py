@@ -59,7 +59,7 @@ def test_shipped_configs_load_with_the_papers_grids():
 def test_train_fields_bounded_by_epochs_are_checked_against_the_experiments_epochs():
     doc = {"grid": {"kappa": [0.5]}, "train": {"epochs": 20, "dense_crop_epochs": 19}}
     cfg = experiment_from_dict(doc, source="x.toml").train
-    assert (cfg.epochs, cfg.dense_crop_epochs, cfg.lr_decay_steps) == (20, 19, (19,))
+    assert (cfg.epochs, cfg.dense_crop_epochs, cfg.decay_steps) == (20, 19, (19,))
     assert cfg.net_at(0).crop_nsample == cfg.net_config.crop_nsample and cfg.net_at(1).crop_nsample == 64
     with pytest.raises(ConfigError, match="dense_crop_epochs=5 must lie in \\[0, epochs=4\\]"):
         experiment_from_dict({"grid": {"kappa": [0.5]}, "train": {"epochs": 4, "dense_crop_epochs": 5}},

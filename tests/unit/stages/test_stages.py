@@ -54,17 +54,20 @@ def test_each_corruption_model_is_a_choice_with_its_spec_s_fields():
 
 
 def test_demo_trains_with_the_config_it_always_used():
-    """The TrainConfig the demo builds through the train stage equals the one evaluate/demo.py built, so a
+    """The run record of the demo's training (RUN/config.json) is the one evaluate/demo.py wrote, so a
     demo output folder of before resumes / is reused as it was."""
+    from simgrasp.losses.spec import loss_from_name
     from simgrasp.train import TrainConfig
     from simgrasp.train.compute import DEFAULT_LOADER_WORKERS, choose_threads
 
     cfg = DemoConfig()
     for loss in cfg.losses:
-        old = TrainConfig(net="cpu", loss=loss, corruption="missing_0.5", seed=cfg.seed, threads=choose_threads(),
+        old = TrainConfig(net="cpu", loss=loss_from_name(loss), seed=cfg.seed, threads=choose_threads(),
                           loader_workers=DEFAULT_LOADER_WORKERS, score=cfg.score,
                           bn_recalibrate_samples=8).scaled_to(cfg.train_epochs, decay=cfg.lr_schedule)
-        assert cfg.train_config(loss).train_config("missing_0.5") == old
+        rec = cfg.train_config(loss).train.record("missing_0.5")
+        assert rec == old.record("missing_0.5")
+        assert (rec["lr_decay_steps"], rec["loader_workers"], rec["corruption"]) == ([7], 1, "missing_0.5")
 
 
 def test_demo_evaluates_with_the_config_it_always_used():

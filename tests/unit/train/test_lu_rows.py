@@ -8,6 +8,7 @@ from __future__ import annotations
 import torch
 
 from simgrasp.data.grid import IGNORE, MISSING
+from simgrasp.losses.spec import RobustPaper, loss_from_name
 from simgrasp.train.config import TrainConfig
 from simgrasp.train.loss import LU_HEADS, EpochMetrics, gate_counts, graspnet_loss, head_rows
 
@@ -57,7 +58,7 @@ def _outputs() -> dict[str, torch.Tensor]:
 
 def _grads(loss_name: str) -> dict[str, torch.Tensor]:
     out, t = _outputs(), _targets()
-    cfg = TrainConfig(loss=loss_name, loss_params=(("gamma", 0.5),) if loss_name != "baseline" else ())
+    cfg = TrainConfig(loss=loss_from_name(loss_name, {"gamma": 0.5} if loss_name != "baseline" else {}))
     total, _ = graspnet_loss(out, t, cfg)
     total.backward()
     return {k: v.grad.abs().reshape(B, S, -1).sum(-1)[0]
@@ -105,7 +106,7 @@ def test_gate_counts_hand_computed():
 
 def test_epoch_metrics_report_coverage_and_accuracy_per_head():
     out, t = _outputs(), _targets()
-    cfg = TrainConfig(loss="robust-paper", loss_params=(("gamma", 0.5),))
+    cfg = TrainConfig(loss=RobustPaper(gamma=0.5))
     total, terms = graspnet_loss(out, t, cfg)
     m = EpochMetrics()
     m.add(total.detach(), {k: v.detach() for k, v in terms.items()}, out, t)
@@ -123,7 +124,7 @@ def test_head_gamma_overrides_the_gate_per_head():
     z = torch.zeros_like(out["view_logits"])
     z[..., 2] = 1.0  # softmax max e / (e + 2) = 0.576: kept at γ 0.5, not at 0.9
     out["view_logits"] = z.requires_grad_(True)
-    cfg = TrainConfig(loss="robust-paper", loss_params=(("gamma", 0.5),), head_gamma=(("view", 0.9),))
+    cfg = TrainConfig(loss=RobustPaper(gamma=0.5), head_gamma=(("view", 0.9),))
     assert cfg.loss_record["head_gamma"] == {"view": 0.9}
     total, terms = graspnet_loss(out, t, cfg)
     m = EpochMetrics()
@@ -138,6 +139,6 @@ def test_head_gamma_overrides_the_gate_per_head():
     from simgrasp.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="head_gamma"):
-        TrainConfig(loss="baseline", head_gamma=(("view", 0.9),))
+        TrainConfig(head_gamma=(("view", 0.9),))
     with pytest.raises(ConfigError, match="head_gamma"):
-        TrainConfig(loss="robust-paper", head_gamma=(("tol", 0.9),))
+        TrainConfig(loss=RobustPaper(), head_gamma=(("tol", 0.9),))

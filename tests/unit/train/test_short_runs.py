@@ -23,10 +23,10 @@ TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa
 
 def test_scaled_schedule_keeps_short_runs_training():
     two = TrainConfig().scaled_to(2)
-    assert two.lr_decay_steps == (1,) and two.lr_at(1) == 1e-3 * 0.1  # one decay, not three at epoch 1
-    assert TrainConfig().scaled_to(1).lr_decay_steps == ()
-    assert TrainConfig().scaled_to(18).lr_decay_steps == (8, 12, 16)  # graspnet-baseline's own schedule
-    steps = TrainConfig().scaled_to(4).lr_decay_steps
+    assert two.decay_steps == (1,) and two.lr_at(1) == 1e-3 * 0.1  # one decay, not three at epoch 1
+    assert TrainConfig().scaled_to(1).decay_steps == ()
+    assert TrainConfig().scaled_to(18).decay_steps == (8, 12, 16)  # graspnet-baseline's own schedule
+    steps = TrainConfig().scaled_to(4).decay_steps
     assert list(steps) == sorted(set(steps)) and max(steps) < 4
 
 
@@ -37,10 +37,10 @@ def test_late_schedule_trains_at_full_lr_until_the_last_epoch():
     from simgrasp.core.errors import ConfigError
 
     six = TrainConfig().scaled_to(6, decay="late")
-    assert six.epochs == 6 and six.lr_decay_steps == (5,) and six.lr_decay_rates == (0.1,)
+    assert six.epochs == 6 and six.decay_steps == (5,) and six.decay_rates == (0.1,)
     assert [six.lr_at(e) for e in range(5)] == [1e-3] * 5 and six.lr_at(5) == pytest.approx(1e-4)
-    assert TrainConfig().scaled_to(1, decay="late").lr_decay_steps == ()
-    assert TrainConfig().scaled_to(18).lr_decay_steps == (8, 12, 16)  # the default is untouched
+    assert TrainConfig().scaled_to(1, decay="late").decay_steps == ()
+    assert TrainConfig().scaled_to(18).decay_steps == (8, 12, 16)  # the default is untouched
     with pytest.raises(ConfigError):
         TrainConfig().scaled_to(6, decay="cosine")
 
@@ -78,7 +78,7 @@ def test_label_views_carry_good_grasps(synth_dataset):
 
 def test_briefly_trained_net_plans_grasps_near_objects(synth_dataset, tmp_path):
     """A few dozen steps of the tiny network, then planning on a raw stored view (table and all)."""
-    cfg = TrainConfig(net=TINY, loss="baseline", score="analytic", batch_size=2, threads=1, seed=0).scaled_to(16)
+    cfg = TrainConfig(net_override=TINY, score="analytic", batch_size=2, threads=1, seed=0).scaled_to(16)
     fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     # One point subset and no cloud check: the test is about where the network puts its seeds' grasps.
     planner = NetworkPlanner(tmp_path / "run", passes=1, cloud_check=False)

@@ -19,7 +19,7 @@ def _events(run):
 
 
 def test_scalars_per_step_and_epoch_and_config_text(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="baseline", epochs=2, **FAST)
+    cfg = TrainConfig(epochs=2, **FAST)
     run = tmp_path / "run"
     fit(synth_dataset, cfg.replace(epochs=1), run, progress=False)
     s = fit(synth_dataset, cfg, run, resume=True, progress=False)  # a resumed run appends, no duplicates

@@ -11,6 +11,7 @@ from simgrasp.core.errors import ConfigError, DatasetError, InputError
 from simgrasp.data import MISSING, DataConfig, GraspDataset, collate, seed_targets
 from simgrasp.gripper.geometry import GripperGeometry
 from simgrasp.losses import DEFAULT_ROBUST
+from simgrasp.losses.spec import Robust, RobustTeacher, loss_from_name
 from simgrasp.model import CPU, BinSpec, build_model
 from simgrasp.train import (
     NetworkPlanner,
@@ -27,7 +28,8 @@ TINY = CPU.with_(name="tiny", num_points=1024, sa_npoints=(256, 128, 64, 32), sa
                  sa_mlps=((16, 16, 32), (32, 32, 64), (32, 32, 64), (32, 32, 64)), fp_mlps=((64, 64), (64, 64)),
                  num_view=12, crop_nsample=8, crop_mlp=(16, 32), approach_hidden=64, op_hidden=32,
                  view_bins=BinSpec(0.0, 1.0, 4))
-FAST = {"net": TINY, "batch_size": 2, "threads": 1, "views": (0,), "lr_decay_steps": (1,), "lr_decay_rates": (0.5,)}
+FAST = {"net_override": TINY, "batch_size": 2, "threads": 1, "views": (0,), "lr_decay_steps": (1,),
+        "lr_decay_rates": (0.5,), "loader_workers": 0}
 
 
 def _batch(root, corruption=None):
@@ -40,7 +42,7 @@ def _batch(root, corruption=None):
 @pytest.mark.parametrize("loss", ["baseline", "sce", "gce", "ls"])
 def test_masked_rows_change_nothing_for_labeled_only_losses(synth_dataset, loss):
     out, t = _batch(synth_dataset, "missing-0.5")
-    cfg = TrainConfig(net=TINY, loss=loss)
+    cfg = TrainConfig(net_override=TINY, loss=loss_from_name(loss))
     l0, terms0 = graspnet_loss(out, t, cfg)
     hidden = t["score_obs"] == MISSING
     assert hidden.any()
@@ -53,17 +55,17 @@ def test_masked_rows_change_nothing_for_labeled_only_losses(synth_dataset, loss)
     sharp = dict(out)
     sharp["score_logits"] = torch.where(hidden[..., None], out["score_logits"] * 0 + torch.arange(11.0) * 5,
                                         out["score_logits"])
-    rob = TrainConfig(net=TINY, loss="robust")
+    rob = TrainConfig(net_override=TINY, loss=Robust())
     assert not torch.equal(graspnet_loss(out, t, rob)[1]["score"], graspnet_loss(sharp, t, rob)[1]["score"])
 
 
 def test_weighting_and_noisy_delta(synth_dataset):
     out, t = _batch(synth_dataset, "noisy-0.5")
-    total, terms = graspnet_loss(out, t, TrainConfig(net=TINY, loss="baseline"))
+    total, terms = graspnet_loss(out, t, TrainConfig(net_override=TINY))
     want = terms["objectness"] + terms["view"] + 0.2 * (terms["score"] + terms["angle"] + terms["width"] + terms["tol"])
     torch.testing.assert_close(total, want)
-    _, rn = graspnet_loss(out, t, TrainConfig(net=TINY, loss="robust", noisy_delta=0.8))
-    _, r0 = graspnet_loss(out, t, TrainConfig(net=TINY, loss="robust"))
+    _, rn = graspnet_loss(out, t, TrainConfig(net_override=TINY, loss=Robust(noisy_delta=0.8)))
+    _, r0 = graspnet_loss(out, t, TrainConfig(net_override=TINY, loss=Robust()))
     for h in ("score", "angle", "width"):
         assert not torch.equal(rn[h], r0[h]), h  # L_n on OperationNet's heads
     for h in ("objectness", "view", "tol"):
@@ -77,7 +79,7 @@ def _state_equal(a, b):
 
 
 def test_determinism_and_exact_resume(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="robust", loss_params=(("target", "teacher"),), epochs=2, **FAST)
+    cfg = TrainConfig(loss=RobustTeacher(), epochs=2, **FAST)
     full = fit(synth_dataset, cfg, tmp_path / "full", progress=False)
     again = fit(synth_dataset, cfg, tmp_path / "again", progress=False)
     _state_equal(full.model.state_dict(), again.model.state_dict())
@@ -97,11 +99,11 @@ def test_determinism_and_exact_resume(synth_dataset, tmp_path):
 
 
 def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the_planner(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="baseline", epochs=3, dense_crop_epochs=1, dense_crop_nsample=24, **FAST)
+    cfg = TrainConfig(epochs=3, dense_crop_epochs=1, dense_crop_nsample=24, **FAST)
     assert [cfg.net_at(e).crop_nsample for e in range(3)] == [8, 8, 24]
-    assert TrainConfig(net=TINY, epochs=3).net_at(2) is TINY  # no dense phase: the net itself
+    assert TrainConfig(net_override=TINY, epochs=3).net_at(2) is TINY  # no dense phase: the net itself
     with pytest.raises(ConfigError, match="dense_crop_epochs=4"):
-        TrainConfig(net=TINY, epochs=3, dense_crop_epochs=4)
+        TrainConfig(net_override=TINY, epochs=3, dense_crop_epochs=4)
     full = fit(synth_dataset, cfg, tmp_path / "full", progress=False)
     assert load_checkpoint(tmp_path / "full")["net"]["crop_nsample"] == 24
     # The sparse epochs' checkpoint records the sparse crop; resuming into the dense epoch gives the same weights.
@@ -121,8 +123,8 @@ def test_dense_crop_phase_trains_the_last_epochs_resumes_exactly_and_reaches_the
 
 
 def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="robust", corruption="missing-0.5", epochs=1, **FAST)
-    s = fit(synth_dataset, cfg, tmp_path / "run", progress=False)
+    cfg = TrainConfig(loss=Robust(), epochs=1, **FAST)
+    s = fit(synth_dataset, cfg, tmp_path / "run", progress=False, corruption="missing-0.5")
     last = s.last
     assert last["score_changed_rows"] > 0 and 0.0 <= last["score_clean_acc_changed"] <= 1.0
     doc = json.loads((tmp_path / "run" / "config.json").read_text())
@@ -149,7 +151,7 @@ def test_clean_accuracy_on_hidden_rows_is_reported(synth_dataset, tmp_path):
 
 
 def test_overfits_two_scenes(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="baseline", epochs=30, lr=1e-2, augment=False, bn_momentum_init=0.1, bn_decay_rate=1.0,
+    cfg = TrainConfig(epochs=30, lr=1e-2, augment=False, bn_momentum_init=0.1, bn_decay_rate=1.0,
                       **{**FAST, "lr_decay_steps": (), "lr_decay_rates": ()})
     ds = GraspDataset(synth_dataset, TINY, data_config(cfg).replace(fixed_sampling=True), views=[0])
     fit(ds, cfg, tmp_path / "of", progress=False)
@@ -163,7 +165,7 @@ def test_overfits_two_scenes(synth_dataset, tmp_path):
 
 
 def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
-    cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
+    cfg = TrainConfig(epochs=1, **FAST)
     fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     planner = NetworkPlanner(tmp_path / "run", topk=20, cloud_check=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
@@ -183,7 +185,7 @@ def test_planner_returns_world_frame_grasps(synth_dataset, tmp_path):
 def test_planner_pools_passes_and_scales_widths(synth_dataset, tmp_path):
     """passes=K pools the grasps of K point subsets (pass 0 is the single-pass planner's subset), sorted
     by score; width_scale multiplies the decoded widths (graspnet-baseline's 1.2), clipped to the bins."""
-    cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
+    cfg = TrainConfig(epochs=1, **FAST)
     fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points * 2))
     s = ds[0]
@@ -208,7 +210,7 @@ def test_evaluate_flags_reach_the_network_planner(synth_dataset, tmp_path):
     from simgrasp.evaluate.planners import make_planner
     from simgrasp.evaluate.settings import PlannerOptions
 
-    fit(synth_dataset, TrainConfig(loss="baseline", epochs=1, **FAST), tmp_path / "run", progress=False)
+    fit(synth_dataset, TrainConfig(epochs=1, **FAST), tmp_path / "run", progress=False)
     cfg = PlannerOptions(passes=3, width_scale=1.1, no_tolerance=True, no_view_weight=True, no_cloud_check=True)
     d = make_planner(str(tmp_path / "run"), network=cfg.network_options()).describe()
     assert (d["passes"], d["width_scale"], d["use_tolerance"], d["view_weight"], d["cloud_check"]) == (
@@ -227,7 +229,7 @@ def test_planner_cloud_check_drops_exactly_the_blocked_grasps(synth_dataset, tmp
     (voxelised, as the analytic planner checks its approaches) and nothing else changes."""
     from simgrasp.gripper.cloud_check import cloud_collides, voxel_mean
 
-    cfg = TrainConfig(loss="baseline", epochs=1, **FAST)
+    cfg = TrainConfig(epochs=1, **FAST)
     fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     ds = GraspDataset(synth_dataset, TINY, DataConfig(num_points=TINY.num_points))
     s = ds[0]
@@ -256,8 +258,9 @@ def test_cli_trains_one_epoch(synth_dataset, tmp_path):
 
 @pytest.mark.slow
 def test_cpu_config_overfits_two_scenes(synth_dataset, tmp_path):
-    cfg = TrainConfig(net="cpu", loss="baseline", epochs=40, lr=3e-3, augment=False, bn_momentum_init=0.1,
-                      bn_decay_rate=1.0, batch_size=2, views=(0,), lr_decay_steps=(), lr_decay_rates=())
+    cfg = TrainConfig(net="cpu", epochs=40, lr=3e-3, augment=False, bn_momentum_init=0.1,
+                      bn_decay_rate=1.0, batch_size=2, views=(0,), lr_decay_steps=(), lr_decay_rates=(),
+                      loader_workers=0)
     ds = GraspDataset(synth_dataset, CPU, data_config(cfg).replace(fixed_sampling=True), views=[0])
     fit(ds, cfg, tmp_path / "of", progress=False)
     rows = list(csv.DictReader((tmp_path / "of" / "metrics.csv").read_text().splitlines()))
@@ -317,7 +320,7 @@ def test_roc_auc_by_hand():
 def test_validation_on_held_out_scenes(synth_dataset, tmp_path):
     from simgrasp.train.validate import validate_run
 
-    cfg = TrainConfig(loss="baseline", epochs=1, scene_ids=(0,), far_seeds="nearest", **FAST)
+    cfg = TrainConfig(epochs=1, scene_ids=(0,), far_seeds="nearest", **FAST)
     fit(synth_dataset, cfg, tmp_path / "run", progress=False)
     v = validate_run(tmp_path / "run", synth_dataset, [1], views=[0], corruption="missing-0.5", gammas=(0.0, 0.5))
     assert 0.0 <= v["score_auc"] <= 1.0 and 0.0 <= v["angle_acc"] <= 1.0 and v["angle_rows"] > 0
