@@ -42,7 +42,8 @@ else:  # pragma: no cover
 TABLES = ("missing", "noisy")
 SPLITS = ("seen", "similar", "novel")
 BACKENDS = ("process", "ray")
-# TrainConfig fields the experiment sets per cell (from the method, the seed and the overlay).
+# Training settings the experiment sets per cell (the loss choice from the method, the seed, the overlay the
+# cell's run reads), so a [train] table may not hold them.
 CELL_TRAIN_FIELDS = ("loss", "loss_params", "noisy_delta", "seed", "corruption", "threads", "extra")
 
 

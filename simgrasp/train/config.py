@@ -37,7 +37,8 @@ holds the record (variant, γ, ξ, λ1, λ2, δ, α1, α2) that RUN/config.json 
 One class serves the command line (tyro) and Python: the fields a user sets from `simgrasp train` carry
 their help text; the rest are `Suppress`ed there and set from Python or an experiment file. `threads`,
 `device` and `loader_workers` are resolved when a run starts (`simgrasp.train.compute`); `record()` writes
-the resolved form RUN/config.json, checkpoints and experiment cell keys hold. torch is never imported here.
+the resolved form RUN/config.json, checkpoints and experiment cell keys hold. Making and checking a config
+imports no torch (the command line checks one before it loads torch); `record` does for device "auto".
 
 `supervision` (`simgrasp.train.loss`): which cells the score, width and tolerance heads learn from;
 "graspnet" (graspnet-baseline's graspable best-angle cells of object seeds), "best-angle" (the
