@@ -56,7 +56,7 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 from tyro.conf import Suppress, subcommand
 
@@ -85,9 +85,12 @@ GRASPNET_EPOCHS = 18
 GRASPNET_LR_DECAY = (8, 12, 16)
 LR_SCHEDULES = ("graspnet", "late")  # TrainConfig.scaled_to(epochs, decay=...)
 SUPERVISIONS = ("graspnet", "best-angle", "all-cells")
-DEFAULT_SUPERVISION = "best-angle"  # chosen from measurements (docs/results.md, "A 60-minute training run")
+Supervision = Literal["graspnet", "best-angle", "all-cells"]
+# Chosen from measurements (docs/results.md, "A 60-minute training run").
+DEFAULT_SUPERVISION: Supervision = "best-angle"
 
 ScoreSource = Literal["hybrid", "physical", "analytic"]
+_DEFAULT_SCORE = cast(ScoreSource, DEFAULT_SCORE_SOURCE)
 NetName = Literal["cpu", "cpu-small", "graspnet"]
 
 # The loss as a subcommand per choice (`simgrasp train DATA --out RUN robust-paper --gamma 0.9`), named by
@@ -141,10 +144,10 @@ class TrainConfig:
     """Adam learning rate"""
     seed: int = 0
     """seed of the weights, the point subsets and the augmentation"""
-    score: ScoreSource = DEFAULT_SCORE_SOURCE  # type: ignore[assignment]  # a str constant of SCORE_SOURCES
+    score: ScoreSource = _DEFAULT_SCORE
     ("score labels: hybrid (default: physical where verified, analytic elsewhere), physical (verified cells "
      "only) or analytic")
-    supervision: Literal["graspnet", "best-angle", "all-cells"] = DEFAULT_SUPERVISION  # type: ignore[assignment]
+    supervision: Supervision = DEFAULT_SUPERVISION
     ("cells the score/width/tolerance heads learn from (default best-angle: graspnet-baseline's graspable "
      "best-angle cells of object seeds plus a 0 score where nothing is graspable; graspnet: those cells only)")
     assign_radius: float = 0.01
