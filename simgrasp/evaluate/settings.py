@@ -7,9 +7,12 @@ document (`record`). Light to import: the command line parses into it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
+
+from tyro.conf import Suppress
 
 from simgrasp.core.errors import ConfigError, InputError
 from simgrasp.runtime.ranges import LIMITS, check_range
@@ -25,7 +28,9 @@ SPLITS = ("seen", "similar", "novel")
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """How the planners are made: the built-ins' seed and the network planners' decoding."""
+    """How the planners are made: the built-ins' seed and the network planners' decoding. The fields without
+    a flag are the experiment's (its [evaluate.planner] table, each cell's seed, one thread per worker);
+    None there is the network planner's own default."""
 
     seed: int = 0
     """seed of the random / analytic planners"""
@@ -39,6 +44,14 @@ class PlannerOptions:
     """network planners: do not multiply the score by the chosen view's predicted view score"""
     no_cloud_check: bool = False
     """network planners: keep grasps whose gripper meets the observed cloud (default: dropped)"""
+    topk: Suppress[int | None] = None  # network planners: the best N grasps per view (None: all)
+    min_grasps: Suppress[int | None] = None  # network planners: decoding's fallback seed count
+    bn_stats: Suppress[Literal["cloud", "running"] | None] = None  # network planners: BatchNorm statistics
+    use_teacher: Suppress[bool] = False  # network planners: plan with the checkpoint's EMA teacher
+    voxel: Suppress[float | None] = None  # network planners: the cloud check's voxel size (m)
+    approach_back: Suppress[float | None] = None  # network planners: the cloud check's reach behind the grasp (m)
+    network_seed: Suppress[int | None] = None  # network planners' point sampling (None: 0); --seed is the built-ins'
+    threads: Suppress[int | None] = None  # network planners' torch threads (None: the package's policy)
 
     def __post_init__(self) -> None:
         if self.passes is not None and self.passes < 1:
@@ -47,14 +60,41 @@ class PlannerOptions:
             raise InputError(f"--width-scale {self.width_scale}: use a number > 0")
 
     def network_options(self) -> dict[str, Any]:
-        """`NetworkPlanner` keyword arguments of these settings (docs/results.md, "Decoding")."""
+        """`NetworkPlanner` keyword arguments of these settings (docs/results.md, "Decoding"): the flags'
+        always, the others where set."""
         opts: dict[str, Any] = {"use_tolerance": not self.no_tolerance, "view_weight": not self.no_view_weight,
                                 "cloud_check": not self.no_cloud_check}
-        if self.passes is not None:
-            opts["passes"] = self.passes
-        if self.width_scale is not None:
-            opts["width_scale"] = self.width_scale
+        if self.use_teacher:
+            opts["use_teacher"] = True
+        for name in _NETWORK_OPTIONAL:
+            if getattr(self, name) is not None:
+                opts[name] = getattr(self, name)
+        if self.network_seed is not None:
+            opts["seed"] = self.network_seed
         return opts
+
+    @classmethod
+    def from_network_options(cls, options: Mapping[str, Any], where: str = "planner") -> PlannerOptions:
+        """The settings of `NetworkPlanner` keyword arguments (an experiment's [evaluate.planner] table plus
+        `seed` and `threads`): the inverse of `network_options`."""
+        kw: dict[str, Any] = {}
+        for name, value in options.items():
+            if name in _NETWORK_NEGATED:
+                kw[_NETWORK_NEGATED[name]] = not value
+            elif name == "seed":
+                kw["network_seed"] = value
+            elif name in _NETWORK_OPTIONAL or name == "use_teacher":
+                kw[name] = value
+            else:
+                known = sorted({*_NETWORK_NEGATED, *_NETWORK_OPTIONAL, "use_teacher", "seed"})
+                raise ConfigError(f"{where}.{name}: not a network planner option; known: {', '.join(known)}")
+        return cls(**kw)
+
+
+# NetworkPlanner arguments PlannerOptions holds by another name (the flags say what turning them off does),
+# and those it holds under their own name (None: not passed, the planner's default).
+_NETWORK_NEGATED = {"use_tolerance": "no_tolerance", "view_weight": "no_view_weight", "cloud_check": "no_cloud_check"}
+_NETWORK_OPTIONAL = ("passes", "width_scale", "topk", "min_grasps", "bn_stats", "voxel", "approach_back", "threads")
 
 
 @dataclass(frozen=True)
@@ -97,6 +137,7 @@ class EvaluateConfig:
     """write PNG plots (--no-plots: none)"""
     planner: PlannerOptions = field(default_factory=PlannerOptions)
     """how the planners are made (not part of the results' config block: each planner records its own)"""
+    no_progress: Suppress[bool] = False  # progress to the log (debug) instead of stderr: an experiment's cells
 
     def __post_init__(self) -> None:
         check_range("--max-scenes", self.max_scenes, 1, LIMITS["scenes"], integer=True)

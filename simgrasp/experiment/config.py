@@ -313,7 +313,7 @@ def planner_options() -> dict[str, Any]:
 
 
 def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, Any], ...]]:
-    from simgrasp.evaluate.settings import EvaluateConfig
+    from simgrasp.evaluate.settings import EvaluateConfig, PlannerOptions
 
     d = dict(doc)
     planner = _take(d, "planner", f"{src} [evaluate]")
@@ -321,6 +321,7 @@ def _eval_config(doc: dict[str, Any], src: str) -> tuple[Any, tuple[tuple[str, A
     bad = sorted(set(planner) - set(known))
     if bad:
         raise ConfigError(f"{src}: unknown field 'evaluate.planner.{bad[0]}'; known: {', '.join(known)}")
+    PlannerOptions.from_network_options(planner, f"{src}: evaluate.planner")  # what a cell plans with
     if "clutter" in d.get("modes", ()):
         raise ConfigError(
             f"{src}: evaluate.modes: clutter removal is not part of the experiment tables; use "

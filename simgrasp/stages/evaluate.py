@@ -10,6 +10,7 @@ table with a row each, in the order given.
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
 from collections.abc import Mapping
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-from tyro.conf import Positional, UseAppendAction
+from tyro.conf import Positional, Suppress, UseAppendAction
 
 from simgrasp.core.errors import InputError
 from simgrasp.evaluate.settings import EvaluateConfig, PlannerOptions
@@ -26,6 +27,8 @@ from simgrasp.stages.base import StageReport, elapsed
 if TYPE_CHECKING:
     from simgrasp.core.planner import Planner
     from simgrasp.evaluate.runner import PlannerResults
+
+log = logging.getLogger(__name__)
 
 __all__ = ["EvaluateConfig", "EvaluateInputs", "EvaluateReport", "PlannerOptions", "ResultsTable", "run_evaluate"]
 
@@ -44,6 +47,7 @@ class EvaluateInputs:
     """the planners' names in the table, one per --planner (default: their own names)"""
     library: Path | None = None
     """object library (default: the dataset's)"""
+    names: Suppress[tuple[str, ...]] = ()  # the planners' own names, one per --planner (not a table label)
 
 
 @dataclass(frozen=True)
@@ -77,6 +81,10 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _debug(msg: str) -> None:
+    log.debug(msg)
+
+
 def run_evaluate(config: EvaluateConfig, inputs: EvaluateInputs, out: Path) -> EvaluateReport:
     """Evaluate every planner of `inputs` on its datasets and write the results into `out`."""
     t0 = time.perf_counter()
@@ -84,6 +92,8 @@ def run_evaluate(config: EvaluateConfig, inputs: EvaluateInputs, out: Path) -> E
         raise InputError("evaluate: give DATASET and --planner P")
     if inputs.label and len(inputs.label) != len(inputs.planner):
         raise InputError(f"--label: give one per --planner ({len(inputs.planner)}), got {len(inputs.label)}")
+    if inputs.names and len(inputs.names) != len(inputs.planner):
+        raise InputError(f"EvaluateInputs.names: give one per planner ({len(inputs.planner)}), got {len(inputs.names)}")
     import dataclasses
 
     from simgrasp.evaluate.planners import make_planner
@@ -94,14 +104,16 @@ def run_evaluate(config: EvaluateConfig, inputs: EvaluateInputs, out: Path) -> E
     datasets = inputs.datasets[-1:] if config.mode == "clutter" else inputs.datasets
     no_clutter = dataclasses.replace(config, mode="physics") if config.mode == "all" else config
     labels = inputs.label or (None,) * len(inputs.planner)
+    names = inputs.names or labels
+    say = _debug if config.no_progress else _stderr
     results, planners = [], []
-    for spec, label in zip(inputs.planner, labels):
-        planner = make_planner(spec, seed=config.planner.seed, name=label,
+    for spec, label, name in zip(inputs.planner, labels, names):
+        planner = make_planner(spec, seed=config.planner.seed, name=label or name,
                                network=config.planner.network_options())
         if len(inputs.planner) > 1:
-            _stderr(f"evaluate: {label or spec} ({', '.join(config.modes)} on {len(datasets)} dataset(s))")
+            say(f"evaluate: {label or spec} ({', '.join(config.modes)} on {len(datasets)} dataset(s))")
         per = [evaluate_planner(ds, planner, config if k == len(datasets) - 1 else no_clutter,
-                                library=inputs.library, progress=_stderr) for k, ds in enumerate(datasets)]
+                                library=inputs.library, progress=say) for k, ds in enumerate(datasets)]
         res = per[0] if len(per) == 1 else pool_results(per, config)
         results.append(res if label is None else res.labelled(label))
         planners.append((label or spec, planner))

@@ -8,11 +8,11 @@ stages with the settings of its file. When a stage's API changes, only its adapt
 * `train`: a cell's training run, continued from its last epoch when a cell was interrupted;
 * `evaluate`: a cell's network on one test split with the network planner.
 
-Scenes, labels and corrupt go through `simgrasp.stages` (`write_family_scenes`: the scenes stage on a
-loaded family with the [dataset.scene] / [dataset.camera] overrides; `run_labels`; `run_corrupt`). Train
-and evaluate take the experiment's full library configs (a `TrainConfig` with a custom network, an
-`EvalConfig` with per-worker trial threads), which the command-line configs of those stages cannot carry
-yet, so their adapters call the stage's mechanism.
+Scenes, labels, corrupt and evaluate go through `simgrasp.stages` (`write_family_scenes`: the scenes stage
+on a loaded family with the [dataset.scene] / [dataset.camera] overrides; `run_labels`; `run_corrupt`;
+`run_evaluate` with the cell's `EvaluateConfig`, whose `PlannerOptions` carry [evaluate.planner], the
+cell's seed and one thread per worker). Train takes the experiment's full `TrainConfig` (a custom network),
+which the command-line config of that stage cannot carry yet, so its adapter calls the stage's mechanism.
 """
 
 from __future__ import annotations
@@ -69,16 +69,24 @@ def train(dataset: str | Path, config: Any, run_dir: Path) -> dict[str, Any]:
 
 
 def evaluate(run_dir: Path, test: Any, config: Any, planner: dict[str, Any], name: str) -> dict[str, Any]:
-    """The network of `run_dir` evaluated on one test split (a `TestSet`) with an `EvalConfig`; the
-    results document."""
+    """The network of `run_dir`, named `name`, evaluated on one test split (a `TestSet`) with an
+    `EvaluateConfig` and the cell's network planner options (`planner`: [evaluate.planner], its seed and
+    threads); the results document."""
     import dataclasses
+    import tempfile
 
-    from simgrasp.evaluate.runner import evaluate_planner
-    from simgrasp.experiment.config import network_planner
+    from simgrasp.evaluate.settings import PlannerOptions
+    from simgrasp.stages.evaluate import EvaluateInputs, run_evaluate
 
-    net = network_planner()[0](run_dir, name=name, **planner)
-    ecfg = dataclasses.replace(config, split=test.split)
-    return evaluate_planner(test.path, net, ecfg, library=test.library, progress=lambda m: log.debug(m)).document
+    cfg = dataclasses.replace(config, split=test.split, planner=PlannerOptions.from_network_options(planner),
+                              no_progress=True)
+    inputs = EvaluateInputs((Path(test.path),), (str(run_dir),), names=(name,),
+                            library=None if test.library is None else Path(test.library))
+    # A cell keeps its results document (with its key) as eval_<split>.json; the stage's results.json and
+    # tables of one planner on one split are not part of it.
+    with tempfile.TemporaryDirectory(prefix="simgrasp-cell-eval-") as out:
+        report = run_evaluate(cfg, inputs, Path(out))
+    return report.results[0].document
 
 
 def generate_data(cfg: ExperimentConfig, out: Path, parallel: ParallelOptions,
