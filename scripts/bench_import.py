@@ -100,7 +100,7 @@ def bench(reps: int) -> list[dict]:
 
 
 BEFORE = {"coacd_threshold": 0.05, "coacd_resolution": 2000, "coacd_mcts_iterations": 150, "coacd_mcts_depth": 3,
-              "time_limit_s": None, "reuse_convex_pieces": False, "repair": "strict"}
+              "time_limit": 0.0, "no_reuse_pieces": True, "repair": "strict"}
 
 
 def bench_corpus(corpus: Path, workers: int, before: bool, max_minutes: float) -> dict:

@@ -52,7 +52,7 @@ from simgrasp.io.atomic import (
     replace_directory,
 )
 from simgrasp.io.hashing import sha256_file, sha256_json
-from simgrasp.io.meta import config_to_dict, package_versions
+from simgrasp.io.meta import package_versions
 from simgrasp.io.paths import inside
 from simgrasp.runtime.parallel import check_backend, parallel_map
 
@@ -107,7 +107,7 @@ class _Task:
 
 def settings_hash(cfg: ImportConfig) -> str:
     """Hash of the settings that shape an object (not the cache folder or the progress bar)."""
-    d = config_to_dict(cfg)
+    d = cfg.record()
     for k in ("cache_dir", "progress"):
         d.pop(k, None)
     return sha256_json(d)
@@ -116,10 +116,11 @@ def settings_hash(cfg: ImportConfig) -> str:
 def _check_config(cfg: ImportConfig) -> None:
     if cfg.max_hulls == 0 or cfg.max_hulls < -1:
         raise InputError(f"max_hulls {cfg.max_hulls}: use a positive hull budget (or -1 for unlimited)")
-    if cfg.scale is not None and not (np.isfinite(cfg.scale) and cfg.scale > 0):
-        raise InputError(f"scale {cfg.scale}: pass a positive number of metres per file unit (0.001 for mm)")
-    if not cfg.density_kg_m3 > 0:
-        raise InputError(f"density {cfg.density_kg_m3}: use a positive density in kg/m^3")
+    scale = cfg.metres_per_unit
+    if scale is not None and not (np.isfinite(scale) and scale > 0):
+        raise InputError(f"scale {scale}: pass a positive number of metres per file unit (0.001 for mm)")
+    if not cfg.density > 0:
+        raise InputError(f"density {cfg.density}: use a positive density in kg/m^3")
     if cfg.repair not in REPAIR_MODES:
         raise InputError(f"repair {cfg.repair!r}: choose one of {', '.join(REPAIR_MODES)}")
     if cfg.time_limit_s is not None and not cfg.time_limit_s > 0:
@@ -237,7 +238,7 @@ def _make_object(task: _Task) -> tuple[ImportItem, dict[str, bytes]]:
             extra["alternatives"] = [str(p) for p in src.alternatives]
         with tempfile.TemporaryDirectory(prefix="simgrasp-import-") as tmp:
             record = write_object(Path(tmp), task.name, family="imported", split=cfg.split, params=prep.params, seed=0,
-                                  collision=prep.collision, density_kg_m3=cfg.density_kg_m3, friction=cfg.friction,
+                                  collision=prep.collision, density_kg_m3=cfg.density, friction=cfg.friction,
                                   visual=prep.visual, decomposition=cfg.decomposition, cache_dir=cfg.cache_dir,
                                   source=task.source_key, extra=extra, stats=stats, pieces=prep.pieces,
                                   time_limit_s=cfg.time_limit_s, report_hulls=True)
@@ -326,7 +327,7 @@ def import_meshes(paths: Sequence[Path], out: Path, config: ImportConfig = Impor
     objects = {**existing, **new_records}
     items = [results[k] for k in range(len(planned))]
     meta["last_import"] = {
-        "config": config_to_dict(config),
+        "config": config.record(),
         "versions": package_versions(),
         "inputs": [str(Path(p)) for p in paths],
         "n_imported": sum(i.ok for i in items),

@@ -93,7 +93,7 @@ def convex_pieces(parts: list[trimesh.Trimesh]) -> list[trimesh.Trimesh] | None:
 def _with_pieces(raw_parts: list[trimesh.Trimesh], raw: trimesh.Trimesh, what: str,
                  cfg: ImportConfig) -> tuple[trimesh.Trimesh, list[str], list[trimesh.Trimesh] | None]:
     """Collision mesh, repairs and reused convex pieces (None when the parts are not convex pieces)."""
-    pieces = convex_pieces(raw_parts) if cfg.reuse_convex_pieces else None
+    pieces = convex_pieces(raw_parts) if not cfg.no_reuse_pieces else None
     if pieces is not None:
         try:
             union = trimesh.boolean.union(pieces, engine="manifold")
@@ -111,8 +111,9 @@ def _prepare_urdf(src: Source, cfg: ImportConfig, timings: dict[str, float]) -> 
     sets = [(k, g) for k, g in (("collision", obj.collision), ("visual", obj.visual)) if g]
     if not sets:
         raise MeshError(f"empty: URDF {src.path.name} has no <collision> or <visual> geometry")
-    scale = cfg.scale if cfg.scale is not None else 1.0  # URDF is metres by specification
-    params: dict[str, Any] = {"format": "urdf", "scale": scale, "units": "m (URDF)" if cfg.scale is None else "given"}
+    given = cfg.metres_per_unit
+    scale = given if given is not None else 1.0  # URDF is metres by specification
+    params: dict[str, Any] = {"format": "urdf", "scale": scale, "units": "m (URDF)" if given is None else "given"}
     loaded = [(k, geometry_meshes(src.path, g)) for k, g in sets]
     timings["load"] = time.perf_counter() - t0
     visual_parts = loaded[-1][1]
@@ -153,8 +154,8 @@ def prepare_source(src: Source, cfg: ImportConfig, timings: dict[str, float]) ->
     if len(raw.faces) == 0:
         raise MeshError(f"empty: {what} has no faces")
     check_finite(raw, what)
-    if cfg.scale is not None:
-        scale, units = float(cfg.scale), "given"
+    if cfg.metres_per_unit is not None:
+        scale, units = cfg.metres_per_unit, "given"
     else:
         scale, units = detect_scale(float(raw.extents.max()))
     params: dict[str, Any] = {"format": src.path.suffix.lower().lstrip("."), "scale": scale, "units": units}

@@ -5,13 +5,15 @@ STL, PLY, GLB/GLTF, OFF, URDF) into a library (`simgrasp.assets.importer.import_
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated
 
 from tyro.conf import OmitArgPrefixes, Positional
 
+from simgrasp.assets.import_config import ImportConfig
 from simgrasp.runtime.ranges import check_range
 from simgrasp.stages.base import ParallelOptions, StageReport
 
@@ -57,52 +59,27 @@ class ImportInputs:
 
 @dataclass(frozen=True)
 class ImportStageConfig:
-    """The import settings (`simgrasp.assets.import_config.ImportConfig`) a user sets."""
+    """The import settings (`simgrasp.assets.import_config.ImportConfig`) and how the run goes."""
 
-    split: str = "imported"
-    """split name given to the imported objects"""
-    scale: float | Literal["auto"] = "auto"
-    """'auto' (detect mm/cm/m) or a factor to metres, e.g. 0.001"""
-    density: float = 500.0
-    """kg/m^3 used for mass"""
-    max_hulls: int = 16
-    """CoACD hull budget per object"""
-    coacd_threshold: float | None = None
-    """CoACD concavity tolerance (default 0.08; higher: coarser, faster)"""
-    time_limit: float = 30.0
-    ("CPU seconds per CoACD attempt; past it coarser settings, then the single convex hull, said in the "
-     "manifest (0: no limit, results then independent of the machine's speed)")
-    repair: Literal["auto", "strict"] = "auto"
-    ("auto: open / non-manifold surfaces are closed by MeshFix or a watertight voxel remesh; strict: such "
-     "surfaces are rejected")
-    convex_hull_fallback: bool = False
-    """a surface no repair can close becomes its convex hull instead of being rejected"""
-    no_reuse_pieces: bool = False
-    """decompose with CoACD even when the file's collision parts are already convex pieces"""
+    settings: Annotated[ImportConfig, OmitArgPrefixes] = field(default_factory=ImportConfig)
     no_progress: bool = False
     """no progress bar"""
     parallel: Annotated[ParallelOptions, OmitArgPrefixes] = field(default_factory=ParallelOptions)
 
-    def import_config(self) -> Any:
-        from simgrasp.assets.import_config import ImportConfig
-
-        scale = None if self.scale == "auto" else float(self.scale)
-        check_range("--scale", scale, 0.0, 1000.0, lo_open=True)
-        extra: dict[str, Any] = {} if self.coacd_threshold is None else {"coacd_threshold": self.coacd_threshold}
-        return ImportConfig(split=self.split, scale=scale, density_kg_m3=self.density, max_hulls=self.max_hulls,
-                            time_limit_s=self.time_limit if self.time_limit > 0 else None, repair=self.repair,
-                            convex_hull_fallback=self.convex_hull_fallback,
-                            reuse_convex_pieces=not self.no_reuse_pieces, progress=not self.no_progress, **extra)
+    def import_config(self) -> ImportConfig:
+        """The settings the importer runs with (this run's progress bar)."""
+        return dataclasses.replace(self.settings, progress=not self.no_progress)
 
     def check(self) -> None:
         from simgrasp.io.paths import safe_name
 
-        safe_name(self.split, "--split")
-        check_range("--time-limit", self.time_limit, 0.0, 86_400.0)
-        check_range("--density", self.density, 0.0, 100_000.0, lo_open=True)
-        check_range("--max-hulls", self.max_hulls, 1, 256, integer=True)
-        check_range("--coacd-threshold", self.coacd_threshold, 0.0, 1.0, lo_open=True)
-        self.import_config()
+        s = self.settings
+        safe_name(s.split, "--split")
+        check_range("--scale", s.metres_per_unit, 0.0, 1000.0, lo_open=True)
+        check_range("--time-limit", s.time_limit, 0.0, 86_400.0)
+        check_range("--density", s.density, 0.0, 100_000.0, lo_open=True)
+        check_range("--max-hulls", s.max_hulls, 1, 256, integer=True)
+        check_range("--coacd-threshold", s.coacd_threshold, 0.0, 1.0, lo_open=True)
 
 
 @dataclass(frozen=True)

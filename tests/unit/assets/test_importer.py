@@ -212,7 +212,7 @@ def test_scales_masses_and_names(imported):
     assert lib.get("box_mm").params["units"] == "mm" and lib.get("box_m").params["units"] == "m"
     for o in lib.objects:
         assert o.split == "imported" and o.family == "imported"
-        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density_kg_m3, rel=1e-9)  # 10 significant digits
+        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density, rel=1e-9)  # 10 significant digits
         assert o.source and Path(o.source).is_file()
     assert lib.get("box_m").volume_m3 == pytest.approx(np.prod(BOX), rel=1e-9)
     # Dense mesh: collision decimated to the face budget, visual kept as given.
@@ -253,7 +253,7 @@ def test_reimport_replaces_and_hits_coacd_cache(imported, tmp_path):
     assert all(i.ok and i.unchanged and "unchanged" in i.message for i in same.items)
     # Another density: both objects are made again, under their old names, and CoACD's result is reused.
     t0 = time.perf_counter()
-    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", replace(cfg, density_kg_m3=600.0))
+    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", replace(cfg, density=600.0))
     dt = time.perf_counter() - t0
     assert sorted(i.name for i in again.items) == ["035_power_drill", "box_m"]
     assert len(list(cfg.cache_dir.glob("*.npz"))) == n_cache  # no new decomposition
@@ -372,7 +372,7 @@ def test_open_surfaces_are_repaired_or_rejected_as_asked(tmp_path):
     assert rep.n_imported == 1 and "convex hull" in rep.items[0].message
     # Default repair: the open tube stays a tube (its bore is not filled), with the repair named. (A small
     # CoACD budget: the hulls are not what this test is about.)
-    cfg = ImportConfig(progress=False, max_hulls=4, time_limit_s=5.0)
+    cfg = ImportConfig(progress=False, max_hulls=4, time_limit=5.0)
     rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib2", cfg)
     item = rep.items[0]
     assert rep.n_imported == 1, item.message
