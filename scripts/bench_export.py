@@ -41,7 +41,7 @@ def _timed_export(dataset: Path, rgb: bool) -> tuple[float, float, int]:
     tmp = Path(tempfile.mkdtemp(prefix="bench_export_"))
     try:
         t0 = time.perf_counter()
-        export_graspnet1b(dataset, tmp / "out", GraspNet1BConfig(rgb=rgb))
+        export_graspnet1b(dataset, tmp / "out", GraspNet1BConfig(no_rgb=not rgb))
         wall = time.perf_counter() - t0
         size = sum(p.stat().st_size for p in (tmp / "out").rglob("*") if p.is_file())
     finally:

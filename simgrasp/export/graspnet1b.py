@@ -40,9 +40,10 @@ import json
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
+from tyro.conf import Suppress
 
 from simgrasp.assets.library import Library
 from simgrasp.core.errors import DatasetError, InputError
@@ -61,7 +62,7 @@ from simgrasp.io.dataset import SceneDataset
 from simgrasp.io.hashing import sha256_bytes
 from simgrasp.io.labels import LabelDataset, SceneLabels
 from simgrasp.io.lock import LOCK_NAME
-from simgrasp.io.meta import artifact_meta, config_to_dict
+from simgrasp.io.meta import artifact_meta
 
 log = logging.getLogger(__name__)
 
@@ -82,22 +83,35 @@ GRASPNET_SIZE: dict[str, Any] = {"views": 256, "width": 1280, "height": 720, "gr
 
 @dataclass(frozen=True)
 class GraspNet1BConfig:
-    """What `simgrasp export --format graspnet1b` writes."""
+    """What `simgrasp export --format graspnet1b` writes (the fields with a docstring are its flags; `record` is
+    the form simgrasp_export.json holds)."""
 
-    split: str = "auto"  # a GraspNet split, or "auto": seen -> train, similar -> test_similar, novel -> test_novel
-    overlay: str | None = None  # corruption overlay NAME of the dataset (scene label mode)
-    score: str = "analytic"  # clean score source: analytic (GraspNet's semantics), physical, hybrid
-    labels: str = "auto"  # "object" (GraspNet's layout), "scene" (per-scene labels), "auto": object iff clean analytic
-    camera: str = "realsense"  # camera folder name
-    rgb: bool = True  # render RGB images (MuJoCo, headless)
-    factor_depth: float = 1000.0  # depth PNG units per metre (GraspNet: millimetres)
-    first_id: int | None = None  # first GraspNet scene id (default: the split's next free id)
-    scene_ids: tuple[int, ...] | None = None  # simgrasp scene ids to export (default: every labelled scene)
-    size: str = "any"  # "graspnet": refuse what graspnet-baseline's hard-coded sizes cannot read (GRASPNET_SIZE)
-    model_spacing: float = 0.001  # m: models/OOO/nontextured.ply holds a surface sample per model_spacing^2
-    sdf_dim: int = 100  # models/OOO/textured.sdf cells per axis (dex-net's default)
-    mu_thresh: float = 0.55  # tolerance labels: generate_tolerance_label.py's defaults
-    pos_ratio_thresh: float = 0.8
+    overlay: str | None = None
+    """graspnet1b: corruption overlay NAME of the dataset (labels per scene)"""
+    split: Literal["auto", "train", "test_seen", "test_similar", "test_novel"] = "auto"
+    """graspnet1b: GraspNet split of the scenes (auto: seen -> train, similar -> test_similar, novel -> test_novel)"""
+    labels: Literal["auto", "object", "scene"] = "auto"
+    ("graspnet1b: object: GraspNet's per-object labels (clean analytic only); scene: per-scene labels "
+     "(overlays, physical scores); auto: object when possible")
+    camera: Literal["realsense", "kinect"] = "realsense"
+    """graspnet1b: camera folder name"""
+    no_rgb: bool = False
+    """graspnet1b: skip the RGB renders (graspnet-baseline reads rgb/ too)"""
+    factor_depth: float = 1000.0
+    """graspnet1b: depth PNG units per metre (1000: mm)"""
+    first_id: int | None = None
+    """graspnet1b: first GraspNet scene id (default: the split's next free)"""
+    scenes: tuple[int, ...] | Literal["all"] = "all"
+    """graspnet1b: simgrasp scene ids (e.g. 0 3), or all: every labelled scene"""
+    size: Literal["any", "graspnet"] = "any"
+    ("graspnet1b: graspnet: check that graspnet-baseline reads the export unmodified (256 images of 1280 x 720, "
+     "the 300 x 12 x 4 grid, scene ids inside its blocks, label files 000..087 without 018)")
+    # the export command's --score, shared with its graspgroup format (there physical by default)
+    score: Suppress[str] = "analytic"  # clean score source: analytic (GraspNet's semantics), physical, hybrid
+    model_spacing: Suppress[float] = 0.001  # m: models/OOO/nontextured.ply holds a surface sample per model_spacing^2
+    sdf_dim: Suppress[int] = 100  # models/OOO/textured.sdf cells per axis (dex-net's default)
+    mu_thresh: Suppress[float] = 0.55  # tolerance labels: generate_tolerance_label.py's defaults
+    pos_ratio_thresh: Suppress[float] = 0.8
 
     def __post_init__(self) -> None:
         if self.split != "auto" and self.split not in GRASPNET_SPLITS:
@@ -115,6 +129,26 @@ class GraspNet1BConfig:
             raise InputError(f"--size {self.size!r}: use any or graspnet")
         if not self.factor_depth > 0:
             raise InputError(f"--factor-depth {self.factor_depth}: must be > 0 (GraspNet: 1000)")
+        if self.scenes != "all" and (not self.scenes or min(self.scenes) < 0):
+            raise InputError(f"--scenes {' '.join(map(str, self.scenes))}: give one or more scene ids >= 0, or all")
+
+    @property
+    def rgb(self) -> bool:
+        """Render RGB images (MuJoCo, headless)."""
+        return not self.no_rgb
+
+    @property
+    def scene_ids(self) -> tuple[int, ...] | None:
+        """The simgrasp scene ids to export (None: every labelled scene)."""
+        return None if self.scenes == "all" else self.scenes
+
+    def record(self) -> dict[str, Any]:
+        """simgrasp_export.json's record of these settings (JSON-ready)."""
+        return {"split": self.split, "overlay": self.overlay, "score": self.score, "labels": self.labels,
+                "camera": self.camera, "rgb": self.rgb, "factor_depth": self.factor_depth, "first_id": self.first_id,
+                "scene_ids": None if self.scene_ids is None else list(self.scene_ids), "size": self.size,
+                "model_spacing": self.model_spacing, "sdf_dim": self.sdf_dim, "mu_thresh": self.mu_thresh,
+                "pos_ratio_thresh": self.pos_ratio_thresh}
 
     @property
     def label_mode(self) -> str:
@@ -469,9 +503,9 @@ def _write_export_meta(out: Path, meta: dict[str, Any] | None, records: dict[str
     objects = dict((meta or {}).get("objects", {}))
     for rec in records.values():
         objects.update(rec["objects"])
-    this = {"dataset": str(root.resolve()), "source": source, "config": config_to_dict(config), "scenes": n_scenes}
+    this = {"dataset": str(root.resolve()), "source": source, "config": config.record(), "scenes": n_scenes}
     exports = [e for e in (meta or {}).get("exports", []) if e != this] + [this]  # a rerun is listed once
-    doc = artifact_meta(EXPORT_KIND, config, None, source, schema_version=EXPORT_SCHEMA_VERSION,
+    doc = artifact_meta(EXPORT_KIND, config.record(), None, source, schema_version=EXPORT_SCHEMA_VERSION,
                         layout=layout, scenes=dict(sorted(records.items())), splits=split_doc, graspnet_blocks=blocks,
                         objects=dict(sorted(objects.items(), key=lambda kv: int(kv[0]))), exports=exports)
     atomic_write_json(out / EXPORT_META, doc)

@@ -10,14 +10,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-from tyro.conf import Positional
+from tyro.conf import OmitArgPrefixes, Positional
 
 from simgrasp.core.errors import InputError
+from simgrasp.export.graspnet1b import GraspNet1BConfig
 from simgrasp.stages.base import StageReport
 
 
@@ -35,32 +37,13 @@ class ExportInputs:
 
 @dataclass(frozen=True)
 class ExportConfig:
-    """The format and what of the dataset goes into it."""
+    """The format and what of the dataset goes into it (graspnet1b: `simgrasp.export.GraspNet1BConfig`)."""
 
     format: Literal["graspgroup", "graspnet1b", "graspnet1b-dump"] = "graspgroup"
     ("graspgroup: one scene's grasps; graspnet1b: the dataset in GraspNet-1Billion's layout; "
      "graspnet1b-dump: DATASET is an export dir, --dump graspnet-baseline's test.py --dump_dir, --out the "
      "grasps folder to write")
-    overlay: str | None = None
-    """graspnet1b: corruption overlay NAME of the dataset (labels per scene)"""
-    split: Literal["auto", "train", "test_seen", "test_similar", "test_novel"] = "auto"
-    """graspnet1b: GraspNet split of the scenes (auto: seen -> train, similar -> test_similar, novel -> test_novel)"""
-    labels: Literal["auto", "object", "scene"] = "auto"
-    ("graspnet1b: object: GraspNet's per-object labels (clean analytic only); scene: per-scene labels "
-     "(overlays, physical scores); auto: object when possible")
-    camera: Literal["realsense", "kinect"] = "realsense"
-    """graspnet1b: camera folder name"""
-    no_rgb: bool = False
-    """graspnet1b: skip the RGB renders (graspnet-baseline reads rgb/ too)"""
-    factor_depth: float = 1000.0
-    """graspnet1b: depth PNG units per metre (1000: mm)"""
-    first_id: int | None = None
-    """graspnet1b: first GraspNet scene id (default: the split's next free)"""
-    scenes: tuple[int, ...] | Literal["all"] = "all"
-    """graspnet1b: simgrasp scene ids (e.g. 0 3), or all: every labelled scene"""
-    size: Literal["any", "graspnet"] = "any"
-    ("graspnet1b: graspnet: check that graspnet-baseline reads the export unmodified (256 images of 1280 x 720, "
-     "the 300 x 12 x 4 grid, scene ids inside its blocks, label files 000..087 without 018)")
+    graspnet1b: Annotated[GraspNet1BConfig, OmitArgPrefixes] = field(default_factory=GraspNet1BConfig)
     no_progress: bool = False
     """graspnet1b: no progress bar"""
     scene: int | None = None
@@ -72,8 +55,6 @@ class ExportConfig:
     """graspgroup: also write the scene's fused point cloud as PLY to this file"""
 
     def __post_init__(self) -> None:
-        if self.scenes != "all" and (not self.scenes or min(self.scenes) < 0):
-            raise InputError(f"--scenes {' '.join(map(str, self.scenes))}: give one or more scene ids >= 0, or all")
         if self.ply is not None and self.format != "graspgroup":
             raise InputError(f"--ply: only --format graspgroup writes a cloud; drop it for --format {self.format}")
 
@@ -145,15 +126,12 @@ def run_export(config: ExportConfig, inputs: ExportInputs, out: Path) -> ExportR
             raise InputError("--format graspnet1b-dump needs --dump DUMP_DIR (graspnet-baseline test.py's --dump_dir)")
         from simgrasp.export.graspnet_dump import dump_to_folder
 
-        doc = dump_to_folder(inputs.dataset, inputs.dump, out, dataset=inputs.source, camera=config.camera)
+        doc = dump_to_folder(inputs.dataset, inputs.dump, out, dataset=inputs.source, camera=config.graspnet1b.camera)
         return ExportReport(lines=(json.dumps(doc),), dump=DumpConverted(
             out=str(out), scenes=int(doc["scenes"]), views=int(doc["views"]), grasps=int(doc["grasps"])))
-    from simgrasp.export import GraspNet1BConfig, export_graspnet1b
+    from simgrasp.export import export_graspnet1b
 
-    cfg = GraspNet1BConfig(split=config.split, overlay=config.overlay, score=config.score or "analytic",
-                           labels=config.labels, camera=config.camera, rgb=not config.no_rgb,
-                           factor_depth=config.factor_depth, first_id=config.first_id,
-                           scene_ids=None if config.scenes == "all" else config.scenes, size=config.size)
+    cfg = dataclasses.replace(config.graspnet1b, score=config.score or "analytic")
     full = export_graspnet1b(inputs.dataset, out, cfg, progress=not config.no_progress)
     grid = full["layout"]["grid"]
     doc = {"out": str(out), "label_mode": full["layout"]["label_mode"], "splits": full["splits"],

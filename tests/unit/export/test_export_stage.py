@@ -22,8 +22,8 @@ def _parse(*argv: str):
 
 def test_export_flags_are_typed():
     c = _parse("export", "d", "--format", "graspnet1b", "--scenes", "0", "3", "--out", "gn")
-    assert c.config.scenes == (0, 3) and c.out == Path("gn")
-    assert _parse("export", "d", "--scene", "1", "--out", "g.npy").config.scenes == "all"
+    assert c.config.graspnet1b.scenes == (0, 3) and c.out == Path("gn")
+    assert _parse("export", "d", "--scene", "1", "--out", "g.npy").config.graspnet1b.scenes == "all"
     with pytest.raises(UsageError, match="--ply"):
         _parse("export", "d", "--format", "graspnet1b", "--ply", "c.ply", "--out", "gn")
     with pytest.raises(UsageError, match="--grasps"):  # the grasps a command reads elsewhere; export writes --out

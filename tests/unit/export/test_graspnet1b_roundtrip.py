@@ -255,7 +255,7 @@ def test_reexport_is_byte_identical_and_ids_are_stable(gn_export, gn_dataset, tm
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
 
     out = tmp_path / "again"
-    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False))
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(no_rgb=True))
     for sub in ("grasp_label", "tolerance", "collision_label"):
         for p in sorted((gn_export / sub).rglob("*.np*")):
             assert (out / p.relative_to(gn_export)).read_bytes() == p.read_bytes(), p
@@ -263,7 +263,7 @@ def test_reexport_is_byte_identical_and_ids_are_stable(gn_export, gn_dataset, tm
         if p.is_file() and "rgb" not in p.parts and p.name != "simgrasp.json":
             assert (out / p.relative_to(gn_export)).read_bytes() == p.read_bytes(), p
     # a second dataset into the same directory goes to its own block and keeps the ids
-    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False, split="test_seen", scene_ids=(1,)))
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(no_rgb=True, split="test_seen", scenes=(1,)))
     import json
 
     splits = json.loads((out / "splits.json").read_text())
@@ -277,7 +277,7 @@ def test_overlay_export_keeps_missing_labels_missing(gn_dataset, tmp_path):
     from simgrasp.io.overlays import read_overlay_meta, scored_label_table, unit_masks
 
     out = tmp_path / "overlay"
-    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(overlay="missing-0.5", rgb=False))
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(overlay="missing-0.5", no_rgb=True))
     source = read_overlay_meta(gn_dataset, "missing-0.5")["config"]["score_source"]
     hidden_seen = 0
     for scene, sid in _scenes(out):
@@ -315,7 +315,7 @@ def test_physical_scores_export_unverified_cells_as_missing(gn_dataset, tmp_path
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
 
     out = tmp_path / "physical"
-    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(score="physical", rgb=False))
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(score="physical", no_rgb=True))
     for scene, sid in _scenes(out):
         L = load_scene_labels(gn_dataset, sid)
         z = np.load(out / "scene_label" / scene / "labels.npz")
@@ -359,9 +359,9 @@ def test_incompatible_exports_into_one_directory_are_refused(gn_export, gn_datas
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
 
     with pytest.raises(DatasetError, match="camera"):
-        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(camera="kinect", rgb=False))
+        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(camera="kinect", no_rgb=True))
     with pytest.raises(DatasetError, match="label_mode"):
-        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(overlay="missing-0.5", rgb=False))
+        export_graspnet1b(gn_dataset, gn_export, GraspNet1BConfig(overlay="missing-0.5", no_rgb=True))
     with pytest.raises(InputError, match="--labels scene"):
         GraspNet1BConfig(overlay="missing-0.5", labels="object")
 
@@ -370,9 +370,9 @@ def test_a_rerun_resumes_and_skips_finished_scenes(gn_dataset, tmp_path):
     from simgrasp.export import GraspNet1BConfig, export_graspnet1b
 
     out = tmp_path / "resume"
-    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False, scene_ids=(0,)))  # as if killed after scene 0
+    export_graspnet1b(gn_dataset, out, GraspNet1BConfig(no_rgb=True, scenes=(0,)))  # as if killed after scene 0
     done = out / "scenes" / "scene_0000" / "simgrasp.json"
     stamp = done.stat().st_mtime_ns
-    doc = export_graspnet1b(gn_dataset, out, GraspNet1BConfig(rgb=False))
+    doc = export_graspnet1b(gn_dataset, out, GraspNet1BConfig(no_rgb=True))
     assert done.stat().st_mtime_ns == stamp and sorted(doc["scenes"]) == ["scene_0000", "scene_0001"]
     assert doc["splits"] == {"train": [0, 1]}
