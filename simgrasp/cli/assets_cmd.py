@@ -54,7 +54,7 @@ def _library_out(c: Any) -> Path:
 def _build(c: BuildCommand) -> int:
     from simgrasp.stages.assets import run_assets_build
 
-    print(json.dumps(run_assets_build(c.config, None, c.out).to_json(), indent=2))
+    print(json.dumps(run_assets_build(c.config, None, _library_out(c)).to_json(), indent=2))
     return 0
 
 

@@ -40,8 +40,8 @@ class BuildReport(StageReport):
     timings: Mapping[str, float]
 
 
-def run_assets_build(config: BuildStageConfig, inputs: None = None, out: Path | None = None) -> BuildReport:
-    """Rebuild the built-in library into `out` (None: the shipped assets/library)."""
+def run_assets_build(config: BuildStageConfig, inputs: None, out: Path) -> BuildReport:
+    """Rebuild the built-in library into `out` (the shipped one: `simgrasp.assets.library.default_library_dir()`)."""
     from simgrasp.assets.build import BuildConfig, build_library
 
     s = build_library(BuildConfig(), out=out, workers=config.workers)
