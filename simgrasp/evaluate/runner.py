@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -134,12 +134,46 @@ def _clutter(planner: Planner, lib: Library, config: EvaluateConfig, say: Callab
 
 
 @dataclass(frozen=True)
+class SplitFigures:
+    """The table's figures of one split (or "all") of a results document: AP columns in percent (nan: no
+    view), and the physics columns where trials ran (None otherwise)."""
+
+    scenes: int
+    views: int
+    ap: float
+    ap_08: float
+    ap_04: float
+    topk_success_rate: float | None = None
+    phys_ap: float | None = None
+    grasps_executed: int | None = None
+
+    @classmethod
+    def from_entry(cls, entry: Mapping[str, Any]) -> SplitFigures:
+        ph = entry.get("physics") or {}
+        return cls(scenes=int(entry["scenes"]), views=int(entry["views"]), ap=float(entry["AP"]),
+                   ap_08=float(entry["AP_0.8"]), ap_04=float(entry["AP_0.4"]),
+                   topk_success_rate=ph.get("topk_success_rate"), phys_ap=ph.get("phys_AP"),
+                   grasps_executed=ph.get("grasps_executed"))
+
+
+@dataclass(frozen=True)
 class PlannerResults:
-    """One planner's results document (JSON-ready, as results.json holds it) and the planner's name in
-    the table."""
+    """One planner's results and its name in the table. `document` is the serialised form, the results
+    document as results.json holds it (docs/results.md; an experiment's cells keep it too), so it stays a
+    JSON document; `planner` and `splits` are its typed figures."""
 
     name: str
     document: dict[str, Any] = field(repr=False)
+
+    @property
+    def planner(self) -> Mapping[str, Any]:
+        """The planner's record (its `describe()`, and the table label when one was given)."""
+        return cast(Mapping[str, Any], self.document["planner"])
+
+    @property
+    def splits(self) -> dict[str, SplitFigures]:
+        """The figures per split evaluated, and "all" (none for clutter removal alone)."""
+        return {s: SplitFigures.from_entry(e) for s, e in self.document.get("aggregate", {}).items()}
 
     def labelled(self, label: str) -> PlannerResults:
         """The same results under `label` (the document's planner block records it)."""

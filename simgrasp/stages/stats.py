@@ -47,11 +47,46 @@ Row = Mapping[str, float | int | str | None]
 
 
 @dataclass(frozen=True)
+class OverlayFigures:
+    """An overlay's invariants (`simgrasp.corrupt.corruption_stats`): its config, the counts and ratios
+    recomputed from the files against those meta.json recorded, the table of row overlays (`columns`,
+    `rows`) and the target-level check of unit overlays (`targets`, `simgrasp.data.invariants`)."""
+
+    name: str
+    model: str
+    params: Mapping[str, Any]
+    score_source: str
+    unit: str
+    seed: int
+    scenes: int
+    counts: Mapping[str, Any]
+    ratios: Mapping[str, Any]
+    recorded: Mapping[str, Any] | None
+    columns: tuple[str, ...] | None = None
+    rows: tuple[Row, ...] | None = None
+    targets: Mapping[str, Any] | None = None
+
+    @classmethod
+    def from_document(cls, doc: Mapping[str, Any]) -> OverlayFigures:
+        """The figures of `corruption_stats`' document (with "targets" where the check ran)."""
+        return cls(name=doc["name"], model=doc["model"], params=doc["params"], score_source=doc["score_source"],
+                   unit=doc["unit"], seed=doc["seed"], scenes=doc["scenes"], counts=doc["counts"], ratios=doc["ratios"],
+                   recorded=doc["recorded"], columns=None if "columns" not in doc else tuple(doc["columns"]),
+                   rows=None if "rows" not in doc else tuple(doc["rows"]), targets=doc.get("targets"))
+
+    def to_json(self) -> dict[str, Any]:
+        """The document `--json` and `--out` hold: the keys of `corruption_stats`, absent ones left out."""
+        from simgrasp.stages.base import json_ready
+
+        out = json_ready(self)
+        return {k: v for k, v in out.items() if v is not None or k == "recorded"}
+
+
+@dataclass(frozen=True)
 class StatsReport(StageReport):
     """The printed tables (`lines`) and every figure (`to_json()`: what `--json` writes): label counts per
     split and object and per split, analytic-vs-physical agreement per mu, cells per score source, and
-    the overlay's invariants (`simgrasp.corrupt.corruption_stats`'s document, with the target-level check
-    under "targets")."""
+    the overlay's invariants (`OverlayFigures`)."""
 
     lines: tuple[str, ...]
     scenes: int
@@ -59,13 +94,15 @@ class StatsReport(StageReport):
     splits: tuple[Row, ...]
     agreement: tuple[Row, ...]
     score_sources: Mapping[str, Mapping[str, int]]
-    corruption: Mapping[str, Any] | None = None
+    corruption: OverlayFigures | None = None
 
     def to_json(self) -> dict[str, Any]:
         out = super().to_json()
         del out["lines"]
         if self.corruption is None:
             del out["corruption"]
+        else:
+            out["corruption"] = self.corruption.to_json()
         return out
 
 
@@ -120,7 +157,7 @@ def run_stats(config: StatsConfig, inputs: StatsInputs, out: Path | None = None)
         atomic_write_json(out, q)
     return StatsReport(lines=tuple(lines), scenes=int(q["scenes"]), objects=tuple(q["objects"]),
                        splits=tuple(q["splits"]), agreement=tuple(q["agreement"]), score_sources=sources,
-                       corruption=q.get("corruption"))
+                       corruption=None if "corruption" not in q else OverlayFigures.from_document(q["corruption"]))
 
 
 def _check_views(inputs: StatsInputs, views: tuple[int, ...]) -> None:
