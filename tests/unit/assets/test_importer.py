@@ -316,6 +316,21 @@ def test_cli_exit_code_and_summary(imported, tmp_path):
     assert len(Library.load(tmp_path / "cli-lib")) == 1  # same file again replaced its object
 
 
+def test_the_manifest_records_the_settings_in_their_written_form():
+    """The flags' forms (auto scale, time limit 0, --no-reuse-pieces, no --coacd-threshold) are recorded as the
+    manifest and the settings hash have always held them."""
+    assert ImportConfig().record() == {
+        "split": "imported", "scale": None, "density_kg_m3": 500.0, "friction": 0.5, "max_hulls": 16,
+        "coacd_threshold": 0.08, "coacd_resolution": 1000, "coacd_mcts_iterations": 60, "coacd_mcts_depth": 2,
+        "max_hull_vertices": 64, "time_limit_s": 30.0, "reuse_convex_pieces": True, "min_extent_m": 0.005,
+        "max_extent_m": 1.0, "max_hole_area_fraction": 0.1, "flat_ratio": 1e-06, "max_collision_faces": 10000,
+        "max_simplify_volume_change": 0.01, "repair": "auto", "remesh_resolution": 64, "convex_hull_fallback": False,
+        "cache_dir": None, "progress": True}
+    rec = ImportConfig(scale=0.001, time_limit=0.0, no_reuse_pieces=True, coacd_threshold=0.2).record()
+    assert (rec["scale"], rec["time_limit_s"], rec["reuse_convex_pieces"], rec["coacd_threshold"]) == (
+        0.001, None, False, 0.2)
+
+
 def test_unit_rule_and_names():
     assert detect_scale(0.3) == (1.0, "m")
     assert detect_scale(0.9) == (1.0, "m")

@@ -75,3 +75,17 @@ def test_the_record_is_the_results_documents_nested_config_block():
     assert EvaluateConfig(views="all").record()["views"] is None  # every view: null, as always
     assert EvaluateConfig(split="all").record()["clutter"]["split"] == "seen"
     assert EvaluateConfig(split="novel", clutter_split="seen").record()["clutter"]["split"] == "seen"
+
+
+def test_planner_options_carry_every_network_planner_option_an_experiment_sets():
+    from simgrasp.experiment.config import planner_options
+
+    assert PlannerOptions().network_options() == {"use_tolerance": True, "view_weight": True, "cloud_check": True}
+    opts = {"topk": 5, "min_grasps": 30, "bn_stats": "running", "use_teacher": True, "passes": 2, "width_scale": 1.0,
+            "voxel": 0.005, "approach_back": 0.02, "use_tolerance": False, "view_weight": True, "cloud_check": False,
+            "seed": 3, "threads": 1}
+    assert PlannerOptions.from_network_options(opts).network_options() == opts
+    # every option [evaluate.planner] accepts (the network planner's signature) but the gripper object
+    assert set(planner_options()) - {"geometry"} == set(opts) - {"seed", "threads"}
+    with pytest.raises(ConfigError, match="geometry: not a network planner option"):
+        PlannerOptions.from_network_options({"geometry": {}})

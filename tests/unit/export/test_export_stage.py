@@ -30,6 +30,17 @@ def test_export_flags_are_typed():
         _parse("export", "d", "--scene", "0", "--grasps", "g.npy")
 
 
+def test_simgrasp_export_json_records_the_settings_in_their_written_form():
+    from simgrasp.export import GraspNet1BConfig
+
+    assert GraspNet1BConfig().record() == {
+        "split": "auto", "overlay": None, "score": "analytic", "labels": "auto", "camera": "realsense", "rgb": True,
+        "factor_depth": 1000.0, "first_id": None, "scene_ids": None, "size": "any", "model_spacing": 0.001,
+        "sdf_dim": 100, "mu_thresh": 0.55, "pos_ratio_thresh": 0.8}
+    rec = GraspNet1BConfig(no_rgb=True, scenes=(1, 2)).record()
+    assert rec["rgb"] is False and rec["scene_ids"] == [1, 2]
+
+
 def test_graspgroup_report_is_the_file_written(gn_dataset, tmp_path):
     rep = run_export(ExportConfig(scene=0, ply=tmp_path / "c.ply"), ExportInputs(gn_dataset), tmp_path / "g.npy")
     g = np.load(tmp_path / "g.npy")

@@ -114,6 +114,7 @@ def test_corrupt_and_stats_stages_report_what_the_overlay_holds(synth_dataset, t
     written = json.loads((tmp_path / "q.json").read_text())
     assert written["corruption"]["model"] == "missing" and written["scenes"] == st.scenes == 2
     assert json.loads(json.dumps(st.to_json())) == written
+    assert st.corruption is not None and st.corruption.model == "missing" and st.corruption.scenes == 2
     assert any("corruption overlay 'm'" in line for line in st.lines)
 
 
@@ -131,6 +132,12 @@ def test_evaluate_stage_pools_datasets_and_tables_several_planners(labelled_data
     assert set(json.loads(json.dumps(rep.to_json()))["files"]) == {"results", "table", "table_json"}  # no plots
     assert (tmp_path / "eval" / "table.md").read_text() == rep.markdown
     assert json.loads((tmp_path / "eval" / "table.json").read_text()) == rep.table.to_json()
+    truth = rep.results[0]  # the typed figures are the document's
+    assert truth.planner["label"] == "truth" and truth.splits["all"].views == docs[0]["aggregate"]["all"]["views"] == 2
+    assert truth.splits["all"].ap == docs[0]["aggregate"]["all"]["AP"] and truth.splits["all"].phys_ap is None
+    named = run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset,), planner=("random",), names=("dice",)),
+                         tmp_path / "e3")  # a planner's own name: no table label recorded
+    assert named.results[0].planner["name"] == "dice" and "label" not in named.results[0].planner
     with pytest.raises(Exception, match="--label"):
         run_evaluate(cfg, EvaluateInputs(datasets=(labelled_dataset,), planner=("oracle",), label=("a", "b")),
                      tmp_path / "e2")
