@@ -116,6 +116,8 @@ def settings_hash(cfg: ImportConfig) -> str:
 def _check_config(cfg: ImportConfig) -> None:
     if cfg.max_hulls == 0 or cfg.max_hulls < -1:
         raise InputError(f"max_hulls {cfg.max_hulls}: use a positive hull budget (or -1 for unlimited)")
+    if isinstance(cfg.scale, str) and cfg.scale != "auto":
+        raise InputError(f"scale {cfg.scale!r}: pass 'auto' or metres per file unit (0.001 for mm)")
     scale = cfg.metres_per_unit
     if scale is not None and not (np.isfinite(scale) and scale > 0):
         raise InputError(f"scale {scale}: pass a positive number of metres per file unit (0.001 for mm)")
@@ -123,8 +125,8 @@ def _check_config(cfg: ImportConfig) -> None:
         raise InputError(f"density {cfg.density}: use a positive density in kg/m^3")
     if cfg.repair not in REPAIR_MODES:
         raise InputError(f"repair {cfg.repair!r}: choose one of {', '.join(REPAIR_MODES)}")
-    if cfg.time_limit_s is not None and not cfg.time_limit_s > 0:
-        raise InputError(f"time limit {cfg.time_limit_s}: give a positive number of seconds (0 on the CLI: none)")
+    if not cfg.time_limit >= 0:
+        raise InputError(f"time limit {cfg.time_limit}: give a positive number of seconds (0: none)")
 
 
 # --- the library before the run ------------------------------------------------------------------
