@@ -212,7 +212,7 @@ def test_scales_masses_and_names(imported):
     assert lib.get("box_mm").params["units"] == "mm" and lib.get("box_m").params["units"] == "m"
     for o in lib.objects:
         assert o.split == "imported" and o.family == "imported"
-        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density_kg_m3, rel=1e-9)  # 10 significant digits
+        assert o.mass_kg == pytest.approx(o.volume_m3 * cfg.density, rel=1e-9)  # 10 significant digits
         assert o.source and Path(o.source).is_file()
     assert lib.get("box_m").volume_m3 == pytest.approx(np.prod(BOX), rel=1e-9)
     # Dense mesh: collision decimated to the face budget, visual kept as given.
@@ -253,7 +253,7 @@ def test_reimport_replaces_and_hits_coacd_cache(imported, tmp_path):
     assert all(i.ok and i.unchanged and "unchanged" in i.message for i in same.items)
     # Another density: both objects are made again, under their old names, and CoACD's result is reused.
     t0 = time.perf_counter()
-    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", replace(cfg, density_kg_m3=600.0))
+    again = import_meshes([inputs["ycb"], inputs["box_m"]], root / "lib", replace(cfg, density=600.0))
     dt = time.perf_counter() - t0
     assert sorted(i.name for i in again.items) == ["035_power_drill", "box_m"]
     assert len(list(cfg.cache_dir.glob("*.npz"))) == n_cache  # no new decomposition
@@ -316,6 +316,21 @@ def test_cli_exit_code_and_summary(imported, tmp_path):
     assert len(Library.load(tmp_path / "cli-lib")) == 1  # same file again replaced its object
 
 
+def test_the_manifest_records_the_settings_in_their_written_form():
+    """The flags' forms (auto scale, time limit 0, --no-reuse-pieces, no --coacd-threshold) are recorded as the
+    manifest and the settings hash have always held them."""
+    assert ImportConfig().record() == {
+        "split": "imported", "scale": None, "density_kg_m3": 500.0, "friction": 0.5, "max_hulls": 16,
+        "coacd_threshold": 0.08, "coacd_resolution": 1000, "coacd_mcts_iterations": 60, "coacd_mcts_depth": 2,
+        "max_hull_vertices": 64, "time_limit_s": 30.0, "reuse_convex_pieces": True, "min_extent_m": 0.005,
+        "max_extent_m": 1.0, "max_hole_area_fraction": 0.1, "flat_ratio": 1e-06, "max_collision_faces": 10000,
+        "max_simplify_volume_change": 0.01, "repair": "auto", "remesh_resolution": 64, "convex_hull_fallback": False,
+        "cache_dir": None, "progress": True}
+    rec = ImportConfig(scale=0.001, time_limit=0.0, no_reuse_pieces=True, coacd_threshold=0.2).record()
+    assert (rec["scale"], rec["time_limit_s"], rec["reuse_convex_pieces"], rec["coacd_threshold"]) == (
+        0.001, None, False, 0.2)
+
+
 def test_unit_rule_and_names():
     assert detect_scale(0.3) == (1.0, "m")
     assert detect_scale(0.9) == (1.0, "m")
@@ -372,7 +387,7 @@ def test_open_surfaces_are_repaired_or_rejected_as_asked(tmp_path):
     assert rep.n_imported == 1 and "convex hull" in rep.items[0].message
     # Default repair: the open tube stays a tube (its bore is not filled), with the repair named. (A small
     # CoACD budget: the hulls are not what this test is about.)
-    cfg = ImportConfig(progress=False, max_hulls=4, time_limit_s=5.0)
+    cfg = ImportConfig(progress=False, max_hulls=4, time_limit=5.0)
     rep = import_meshes([tmp_path / "tube.stl"], tmp_path / "lib2", cfg)
     item = rep.items[0]
     assert rep.n_imported == 1, item.message
