@@ -49,20 +49,33 @@ class Command:
 
 
 class UsageError(Exception):
-    """An invalid command line (already one line); main prints it and exits with EXIT_USER_ERROR."""
+    """An invalid command line (already one line); main prints it and exits with EXIT_USER_ERROR.
+    `bad_value`: the flags parsed and a config's own check rejected a value."""
+
+    def __init__(self, message: str, bad_value: bool = False) -> None:
+        super().__init__(message)
+        self.bad_value = bad_value
 
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 _BOX = re.compile("[\u2500-\u257f]")
 
 
+# A config's own check fails inside tyro as "Error parsing config.train: TrainConfig.lr=...": the user
+# typed flags, so the message names the flag.
+_PARSING = re.compile(r"Error parsing [\w.]+: ")
+_FIELD = re.compile(r"\b[A-Z]\w*Config\.([a-z_][a-z0-9_]*)\b")
+
+
 def one_line(tyro_error: str) -> str:
-    """tyro's boxed error message as one line (title and help footer dropped)."""
+    """tyro's boxed error message as one line (title, rules and help footer dropped; config fields named
+    as their flags)."""
     lines = [_BOX.sub(" ", _ANSI.sub("", ln)).strip() for ln in tyro_error.splitlines()]
-    lines = [ln for ln in lines if ln]
+    lines = [ln for ln in lines if ln.strip("-= ")]
     body = lines[1:] if len(lines) > 1 else lines
     cut = next((i for i, ln in enumerate(body) if ln.startswith("For full helptext")), len(body))
-    return " ".join(" ".join(body[:cut]).split()) or "invalid arguments"
+    text = _PARSING.sub("", " ".join(" ".join(body[:cut]).split()))
+    return _FIELD.sub(lambda m: "--" + m.group(1).replace("_", "-"), text) or "invalid arguments"
 
 
 def _option_value(argv: Sequence[str], flag: str) -> str | None:
@@ -134,7 +147,9 @@ def parse_command(cmd: Command, argv: Sequence[str], prog: str) -> Any:
     except SystemExit as exc:
         if exc.code in (0, None):
             raise
-        raise UsageError(f"{prog}: error: {one_line(buf.getvalue())} (see `{prog} --help`)") from None
+        raw = buf.getvalue()
+        raise UsageError(f"{prog}: error: {one_line(raw)} (see `{prog} --help`)",
+                         bad_value=_PARSING.search(_ANSI.sub("", raw)) is not None) from None
     sys.stderr.write(buf.getvalue())  # tyro's warnings, if any
     return parsed
 

@@ -136,8 +136,8 @@ class TrainConfig:
     epochs: int = GRASPNET_EPOCHS
     """epochs (default 18, graspnet-baseline's; lr decay steps scale with it, see --lr-schedule)"""
     lr_schedule: Literal["graspnet", "late"] = "graspnet"
-    ("with --epochs: graspnet (default) keeps graspnet-baseline's decays at the same fractions of the run; "
-     "late: the full lr until the last epoch, then x0.1 (demo-sized runs; TrainConfig.scaled_to)")
+    ("graspnet (default): graspnet-baseline's lr decays at the same fractions of the run (epochs 8, 12, 16 of "
+     "18); late: the full lr until the last epoch, then x0.1 (demo-sized runs; TrainConfig.scaled_to)")
     batch_size: int = 2
     """samples per optimizer step"""
     lr: float = 1e-3
@@ -225,8 +225,6 @@ class TrainConfig:
         if len(steps) != len(rates):
             raise ConfigError(f"TrainConfig.lr_decay_steps {steps} and lr_decay_rates {rates} must have the same "
                               "length")
-        if not self.lr > 0:
-            raise ConfigError(f"TrainConfig.lr={self.lr} must be positive")
         check_range("TrainConfig.lr", self.lr, 0.0, 10.0, lo_open=True)
         check_range("TrainConfig.epochs", self.epochs, 1, LIMITS["epochs"], integer=True)
         check_range("TrainConfig.batch_size", self.batch_size, 1, LIMITS["batch"], integer=True)

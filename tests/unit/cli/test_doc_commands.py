@@ -22,8 +22,7 @@ def test_the_docs_hold_command_lines_of_every_main_command():
 # name real flags and valid values, but may leave out what the command requires.
 INCOMPLETE = ("Missing from simgrasp", "Missing value for argument")
 # Prose also shows a bad value on purpose (`simgrasp train DS --out R robust --gamma inf`): its flags parse, and
-# the config's own check, which runs while the line is parsed, rejects the value.
-REJECTED = "Error parsing config"
+# the config's own check, which runs while the line is parsed, rejects the value (UsageError.bad_value).
 
 
 @pytest.mark.parametrize("where,no,argv,inline", DOCUMENTED, ids=[f"{w}:{n}" for w, n, _, _ in DOCUMENTED])
@@ -36,7 +35,7 @@ def test_documented_command_line_parses(where, no, argv, inline):
     except SystemExit as exc:  # a documented `--help`
         assert exc.code == 0 and "--help" in rest, (where, no)
     except UsageError as exc:
-        if inline and (any(m in str(exc) for m in INCOMPLETE) or REJECTED in str(exc)):
+        if inline and (any(m in str(exc) for m in INCOMPLETE) or exc.bad_value):
             return
         pytest.fail(f"{where}:{no}: `simgrasp {' '.join(argv)}` does not parse: {exc}")
 
