@@ -14,6 +14,9 @@ filter included, as `simgrasp evaluate` does); the grasps are
 * scored by simgrasp's `evaluate_view_ap` (exact geometry) in the world frame, with its own contact rule
   and with graspnetAPI's (`APConfig(contact_rule="graspnetapi")`), which isolates that one difference.
 
+--images A:B:C (a Python slice) or a comma list scores only those images of each scene (eval_scene reads all
+256; a subset runs the very per-image calls eval_scene makes, `_eval_images`, when CPU time is short).
+
 graspnetAPI is imported from --graspnetapi (its source checkout; it is not a dependency of simgrasp). Its
 own imports must resolve in this interpreter (docs/interop.md: transforms3d, autolab_core, cvxopt,
 grasp_nms, ...). Its code predates NumPy 1.24, which removed the `np.int` / `np.float` / `np.bool` aliases its
@@ -57,8 +60,67 @@ def _moved(g, T: np.ndarray):
                    g.translation @ T[:3, :3].T + T[:3, 3], g.object_id)
 
 
+def _eval_images(ge, scene_id: int, dump_folder: str, images: list[int], TOP_K: int = 50,
+                 max_width: float = 0.1) -> np.ndarray:
+    """graspnetAPI 1.2.11's `GraspNetEval.eval_scene` restricted to `images`: its per-image body line for line,
+    with graspnetAPI's own functions (its loop is a fixed `range(256)`). Returns (len(images), TOP_K, 6)."""
+    import os
+
+    from graspnetAPI import GraspGroup
+    from graspnetAPI.utils.config import get_config
+    from graspnetAPI.utils.eval_utils import (
+        create_table_points,
+        eval_grasp,
+        get_scene_name,
+        transform_points,
+        voxel_sample_points,
+    )
+
+    config = get_config()
+    table = create_table_points(1.0, 1.0, 0.05, dx=-0.5, dy=-0.5, dz=-0.05, grid_size=0.008)
+    list_coe_of_friction = [0.2, 0.4, 0.6, 0.8, 1.0, 1.2]
+    model_list, dexmodel_list, _ = ge.get_scene_models(scene_id, ann_id=0)
+    model_sampled_list = [voxel_sample_points(model, 0.008) for model in model_list]
+    scene_accuracy = []
+    for ann_id in images:
+        grasp_group = GraspGroup().from_npy(os.path.join(dump_folder, get_scene_name(scene_id), ge.camera,
+                                                         f"{ann_id:04d}.npy"))
+        _, pose_list, camera_pose, align_mat = ge.get_model_poses(scene_id, ann_id)
+        table_trans = transform_points(table, np.linalg.inv(np.matmul(align_mat, camera_pose)))
+        gg_array = grasp_group.grasp_group_array
+        gg_array[gg_array[:, 1] < 0, 1] = 0
+        gg_array[gg_array[:, 1] > max_width, 1] = max_width
+        grasp_group.grasp_group_array = gg_array
+        grasp_list, score_list, _coll = eval_grasp(grasp_group, model_sampled_list, dexmodel_list, pose_list, config,
+                                                   table=table_trans, voxel_size=0.008, TOP_K=TOP_K)
+        grasp_list = [x for x in grasp_list if len(x) != 0]
+        score_list = [x for x in score_list if len(x) != 0]
+        grasp_accuracy = np.zeros((TOP_K, len(list_coe_of_friction)))
+        if grasp_list:
+            grasps, scores = np.concatenate(grasp_list), np.concatenate(score_list)
+            scores = scores[np.argsort(-grasps[:, 0])]
+            for fric_idx, fric in enumerate(list_coe_of_friction):
+                for k in range(TOP_K):
+                    top = scores[0:k + 1]  # the whole list once k + 1 exceeds it, as eval_scene's two branches
+                    grasp_accuracy[k, fric_idx] = np.sum(((top <= fric) & (top > 0)).astype(int)) / (k + 1)
+        print(f"Mean Accuracy for scene:{scene_id:04d} ann:{ann_id:04d} = {100.0 * np.mean(grasp_accuracy):.3f}",
+              flush=True)
+        scene_accuracy.append(grasp_accuracy)
+    return np.array(scene_accuracy)
+
+
+def _image_list(spec: str) -> list[int]:
+    """--images: 'A:B:C' (a slice of 0..255) or '0,8,16'."""
+    try:
+        if ":" in spec:
+            return list(range(256))[slice(*(int(x) if x else None for x in spec.split(":")))]
+        return [int(x) for x in spec.split(",")]
+    except ValueError:
+        raise SystemExit(f"--images {spec!r}: give a slice such as 0:256:8 or a comma list such as 0,8,16") from None
+
+
 def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, camera: str,
-                  scenes: list[int] | None) -> Iterator[tuple[str, dict]]:
+                  scenes: list[int] | None, images: list[int] | None = None) -> Iterator[tuple[str, dict]]:
     """Plan every exported view (or read the dump a killed run left), write the dump, score with simgrasp;
     yields (scene name, record) one scene at a time."""
     from simgrasp.assets.library import Library
@@ -85,10 +147,11 @@ def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, cam
         sid = int(rec["scene_id"])
         spec = SceneSpec.from_json(dset.scene_json(sid))
         geom = SceneGeometry(spec, lib, cfg)
+        geom_rule = SceneGeometry(spec, lib, cfg_rule)  # force closure reads the rule from the geometry's config
         truth = SceneTruth(spec, lib, dataset)
         views = dset.views(sid)
         precision, precision_rule, n_grasps, t0 = [], [], 0, time.perf_counter()
-        for v in range(len(views["T_world_camera"])):
+        for v in range(len(views["T_world_camera"])) if images is None else images:
             T_wc = views["T_world_camera"][v]
             f = out / "dump" / name / camera / f"{v:04d}.npy"
             if f.is_file():  # a rerun resumes: the dump is the planner's output, read back to the world frame
@@ -98,9 +161,10 @@ def plan_and_dump(export: Path, dataset: Path, planner_spec: str, out: Path, cam
                 planned = plan_view(planner, Observation(pts, T_wc, scene_id=sid, view=v), truth).grasps
                 save_graspgroup(f, _moved(planned, invert_T(T_wc)))
             precision.append(evaluate_view_ap(planned, geom, cfg).precision)
-            precision_rule.append(evaluate_view_ap(planned, geom, cfg_rule).precision)
+            precision_rule.append(evaluate_view_ap(planned, geom_rule, cfg_rule).precision)
             n_grasps += len(planned)
         r = {"graspnet_id": int(rec["graspnet_id"]), "scene_id": sid, "views": len(precision), "grasps": n_grasps,
+             "images": "all" if images is None else images,
              "simgrasp": ap_summary(np.stack(precision), cfg.friction),
              "simgrasp_graspnetapi_contact_rule": ap_summary(np.stack(precision_rule), cfg.friction),
              "simgrasp_s": time.perf_counter() - t0,
@@ -129,23 +193,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--planner", default="analytic", help="analytic | random | RUN_DIR (a trained network)")
     ap.add_argument("--camera", default="realsense")
     ap.add_argument("--scenes", default=None, help="comma-separated GraspNet scene ids (default: every one)")
+    ap.add_argument("--images", default=None, help="image subset of every scene: A:B:C or a comma list (default: all)")
     ap.add_argument("--proc", type=int, default=1, help="graspnetAPI eval_seen processes")
     ap.add_argument("--out", type=Path, required=True)
     a = ap.parse_args(argv)
     GraspNetEval = _import_graspnetapi(a.graspnetapi)
     scenes = None if a.scenes is None else [int(s) for s in a.scenes.split(",")]
+    images = None if a.images is None else _image_list(a.images)
     ge = GraspNetEval(str(a.export), a.camera, split="custom")
     recs: dict[str, dict] = {}
-    for name, r in plan_and_dump(a.export, a.dataset, a.planner, a.out, a.camera, scenes):
+    for name, r in plan_and_dump(a.export, a.dataset, a.planner, a.out, a.camera, scenes, images):
         t0 = time.perf_counter()
-        acc = np.array(ge.eval_scene(r["graspnet_id"], str(a.out / "dump")))
+        if images is None:
+            acc = np.array(ge.eval_scene(r["graspnet_id"], str(a.out / "dump")))
+        else:
+            acc = _eval_images(ge, r["graspnet_id"], str(a.out / "dump"), images)
         r["graspnetapi"], r["graspnetapi_s"], r["graspnetapi_acc"] = _summary(acc), time.perf_counter() - t0, acc
         print(f"\n{name}: graspnetAPI AP {r['graspnetapi']['AP']:.2f}, simgrasp AP {r['simgrasp']['AP']:.2f}",
               flush=True)
         recs[name] = r
         _write(a, recs)  # after every scene: a long run killed midway keeps what it finished
     doc = _write(a, recs)
-    if set(range(100, 130)) <= {r["graspnet_id"] for r in recs.values()}:
+    if images is None and set(range(100, 130)) <= {r["graspnet_id"] for r in recs.values()}:
         _res, ap_seen = ge.eval_seen(str(a.out / "dump"), proc=a.proc)
         doc["graspnetapi_eval_seen_AP"] = 100 * float(ap_seen)
         (a.out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
