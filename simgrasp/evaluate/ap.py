@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from simgrasp.assets.library import Library
+from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.evaluate.config import APConfig
 from simgrasp.gripper.cloud_check import voxel_mean
@@ -256,9 +257,23 @@ def clip_widths(grasps: GraspSet, max_width: float) -> GraspSet:
                     grasps.rotation, grasps.translation, grasps.object_id)
 
 
+def _scene_config(scene: SceneGeometry, config: APConfig | None) -> APConfig:
+    """`config`, which must judge as the scene's geometry was built: its force closure, collision and empty
+    tests read `scene.config`, so a config with another contact rule, friction list or gripper would be
+    applied only in part."""
+    if config is None:
+        return scene.config
+    built = scene.config
+    for name in ("contact_rule", "friction", "geometry"):
+        if getattr(config, name) != getattr(built, name):
+            raise InputError(f"APConfig.{name} = {getattr(config, name)!r} differs from the scene geometry's "
+                             f"{getattr(built, name)!r}; build the SceneGeometry with this APConfig")
+    return config
+
+
 def evaluate_view_ap(grasps: GraspSet, scene: SceneGeometry, config: APConfig | None = None) -> ViewAP:
     """Steps 1-6 of the module docstring for one view's grasps."""
-    config = scene.config if config is None else config
+    config = _scene_config(scene, config)
     n_input = len(grasps)
     g = clip_widths(grasps, config.geometry.max_width)
     g = g[grasp_nms(g, config.nms_translation, config.nms_rotation)]
@@ -275,7 +290,7 @@ def judge_grasps(grasps: GraspSet, scene: SceneGeometry, config: APConfig | None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Step 5 for grasps whose object ids are their assigned objects: (quality, collides, empty), quality
     the smallest mu with force closure or -1 (the evaluator's verdict; the oracle ranks by it too)."""
-    config = scene.config if config is None else config
+    config = _scene_config(scene, config)
     collides = scene.collides(grasps)
     empty = _closing_counts(scene, grasps) < config.empty_min_points
     fc = scene.force_closure(grasps, grasps.object_id) if len(grasps) else np.zeros(0)

@@ -7,6 +7,7 @@ import pytest
 from eval_helpers import topdown
 
 from simgrasp.candidates.config import GRASPNET_FRICTION
+from simgrasp.core.errors import InputError
 from simgrasp.core.grasp import GraspSet
 from simgrasp.evaluate.ap import SceneGeometry, ap_summary, evaluate_view_ap
 from simgrasp.evaluate.config import APConfig
@@ -49,3 +50,15 @@ def test_assignment_ignores_planner_object_id(geom):
     va = evaluate_view_ap(g, geom)
     assert va.grasps.object_id.tolist() == [1]
     assert va.quality[0] == pytest.approx(0.2)
+
+
+def test_a_config_that_judges_otherwise_than_the_geometry_is_refused(geom):
+    # Force closure, collision and the closing region are built into the geometry with its APConfig; a
+    # config with another contact rule or friction list passed beside it would apply only in part.
+    grasp = topdown([[-0.06, 0.0, 0.05]], closing=(1, 0, 0), width=0.06, score=[0.9])
+    with pytest.raises(InputError, match="contact_rule"):
+        evaluate_view_ap(grasp, geom, APConfig(contact_rule="graspnetapi"))
+    with pytest.raises(InputError, match="friction"):
+        evaluate_view_ap(grasp, geom, APConfig(friction=(0.4, 0.8)))
+    # The same settings with another selection (top-k) are the caller's to choose.
+    assert len(evaluate_view_ap(grasp, geom, APConfig(top_k=10)).precision) == 10
