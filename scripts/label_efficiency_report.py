@@ -214,6 +214,28 @@ def paired(recs: list[dict[str, Any]]) -> None:
             r["minus_clean"][k] = r["validation"][k] - base["validation"][k]
 
 
+def versus_baseline(recs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Each non-baseline method minus the baseline of the same corruption and seed, on the same test views:
+    paired AP differences with the paired view-bootstrap SE (the methods' rows of Tables I and II)."""
+    base = {(r["slug"], r["seed"]): r for r in recs if r["method"] == "baseline"}
+    out: dict[str, Any] = {}
+    for r in recs:
+        b = base.get((r["slug"], r["seed"]))
+        if r["method"] == "baseline" or b is None:
+            continue
+        per = {}
+        for split, t in r["test"].items():
+            bt = b["test"].get(split)
+            if bt is not None and len(bt["ap_per_view"]) == len(t["ap_per_view"]):
+                per[split] = {"AP": t["AP"] - bt["AP"],
+                              "AP_se": bootstrap_se(t["ap_per_view"], paired_with=bt["ap_per_view"]),
+                              "topk": t["topk"] - bt["topk"]}
+        per["score_auc"] = r["validation"]["score_auc"] - b["validation"]["score_auc"]
+        per["angle_acc"] = r["validation"]["angle_acc"] - b["validation"]["angle_acc"]
+        out[f"{r['slug']} s{r['seed']}: {r['method']} − baseline"] = per
+    return out
+
+
 def power(recs: list[dict[str, Any]], seed_sd: float, seed_corr: float) -> dict[str, Any]:
     """Seeds a paired comparison needs (80 % power, two-sided 5 %) for AP effects of 1, 2, 5 and 10 points."""
     seeds = sorted({r["seed"] for r in recs})
@@ -251,7 +273,8 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
     for ax, (title, get) in zip(axes, panels):
         for control in (False, True):
             pts = sorted((r["kept"], *get(r)) for r in recs if (r["slug"].startswith("missing-object")) == control
-                         and r["method"] == "baseline" and get(r)[0] is not None)
+                         and r["method"] == "baseline" and get(r)[0] is not None
+                         and (r["slug"] == "clean" or r["slug"].startswith("missing")))
             if not pts:
                 continue
             x, y, e = zip(*pts)
@@ -289,6 +312,12 @@ def markdown(doc: dict[str, Any]) -> str:
             f"{_f(t[s]['topk'], 1)} ± {_f(t[s]['topk_se'], 1)}" if s in t else "–" for s in SPLITS)
             + f" | {_f(r['validation']['score_auc'], 3)} | {_f(r['validation']['angle_acc'], 3)} | "
             + (f"{mc['AP']:+.2f} ± {_f(mc['AP_se'])}" if mc else "–") + " |")
+    lines += ["", "| method − baseline (same overlay, seed and views) | " + " | ".join(f"{s} AP" for s in SPLITS)
+              + " | val score AUC | val angle acc |", "|---|" + "---:|" * 5]
+    for cid, per in sorted(doc.get("versus_baseline", {}).items()):
+        lines.append(f"| {cid} | " + " | ".join(f"{per[s]['AP']:+.2f} ± {_f(per[s]['AP_se'])}" if s in per else "–"
+                                                 for s in SPLITS)
+                     + f" | {per['score_auc']:+.3f} | {per['angle_acc']:+.3f} |")
     gammas = [f"{g:g}" for g in doc["gammas"]]
     lines += ["", ("Each γ column: coverage of the hidden rows L_u takes / pseudo-label accuracy against the hidden "
                    "truth / the same on rows whose truth holds a grasp (– : no row)."), "",
@@ -373,7 +402,8 @@ def main() -> None:
                 flush=True)
     paired(recs)
     doc = {"experiment": str(args.out), "val_scenes": _ids(args.val_scenes), "val_views": args.val_views,
-           "gammas": list(GATE_GAMMAS), "cells": recs, "power": power(recs, args.seed_sd, args.seed_corr)}
+           "gammas": list(GATE_GAMMAS), "cells": recs, "power": power(recs, args.seed_sd, args.seed_corr),
+           "versus_baseline": versus_baseline(recs)}
     if args.reference:
         if args.config is None:
             ap.error("--reference needs --config (the experiment's TOML)")
