@@ -10,8 +10,9 @@ configuration modules (`config`) load without torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from simgrasp.runtime.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from simgrasp.data.assign import label_view_index, seed_targets
@@ -29,12 +30,7 @@ _WHERE = {
     **dict.fromkeys(("DatasetLabels", "LabelRows"), "source"),
 }
 
-
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'simgrasp.data' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"simgrasp.data.{module}"), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)
 
 
 __all__ = [

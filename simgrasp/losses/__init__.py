@@ -14,8 +14,9 @@ the torch names below is first used, so the command line can check a loss withou
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from simgrasp.runtime.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from simgrasp.losses.baselines import (
@@ -60,12 +61,7 @@ _WHERE = {
     "EMATeacher": "teacher",
 }
 
-
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'simgrasp.losses' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"simgrasp.losses.{module}"), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)
 
 
 __all__ = [

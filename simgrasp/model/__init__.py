@@ -11,8 +11,9 @@ configuration modules (`config`) load without torch.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from simgrasp.runtime.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from simgrasp.model.bins import bin_centres, decode_bins, value_to_bin
@@ -41,12 +42,7 @@ _WHERE = {
                     "pointnet2"),
 }
 
-
-def __getattr__(name: str) -> Any:
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'simgrasp.model' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"simgrasp.model.{module}"), name)
+__getattr__ = lazy_attributes(__name__, _WHERE)
 
 
 __all__ = [
