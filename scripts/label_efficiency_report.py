@@ -237,19 +237,36 @@ def versus_baseline(recs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def power(recs: list[dict[str, Any]], seed_sd: float, seed_corr: float) -> dict[str, Any]:
-    """Seeds a paired comparison needs (80 % power, two-sided 5 %) for AP effects of 1, 2, 5 and 10 points."""
+    """Seeds a paired comparison needs (80 % power, two-sided 5 %) for AP effects of 1, 2, 5 and 10 points.
+
+    The sd of a paired seed difference is measured where rows have two seeds or more: directly, as the sd
+    over seeds of (κ row − clean) for the baseline; else from the rows' own seed sd and `seed_corr`; else
+    both are assumed (`seed_sd`, `seed_corr`)."""
     seeds = sorted({r["seed"] for r in recs})
-    by = {}
+    by: dict[tuple[str, str], dict[int, float]] = {}
     for r in recs:
         if "seen" in r["test"]:
-            by.setdefault(r["slug"], {})[r["seed"]] = r["test"]["seen"]["AP"]
+            by.setdefault((r["slug"], r["method"]), {})[r["seed"]] = r["test"]["seen"]["AP"]
     sds = [float(np.std(list(v.values()), ddof=1)) for v in by.values() if len(v) >= 2]
-    source = "measured over seeds" if sds else f"assumed: seed sd {seed_sd} AP points, correlation {seed_corr}"
+    clean = by.get(("clean", "baseline"), {})
+    diff_sds = {}
+    for (slug, method), v in by.items():
+        common = sorted(set(v) & set(clean))
+        if slug != "clean" and method == "baseline" and len(common) >= 2:
+            diff_sds[slug] = float(np.std([v[k] - clean[k] for k in common], ddof=1))
     sd = float(np.mean(sds)) if sds else seed_sd
-    # Var(a − b) = 2 sd² (1 − ρ) for paired cells of equal spread; the test views' own sampling is inside sd.
-    sd_diff = sd * math.sqrt(2.0 * (1.0 - seed_corr))
+    if diff_sds:
+        # Var(a − b) measured over seeds: the test views' own sampling is inside it.
+        sd_diff = float(np.mean(list(diff_sds.values())))
+        source = (f"measured over seeds: paired (κ − clean) sd {', '.join(f'{k} {v:.2f}' for k, v in diff_sds.items())}"
+                  f"; seed sd of a row {sd:.2f}")
+    else:
+        sd_diff = sd * math.sqrt(2.0 * (1.0 - seed_corr))
+        source = (f"measured seed sd {sd:.2f}, assumed correlation {seed_corr}" if sds
+                  else f"assumed: seed sd {seed_sd} AP points, correlation {seed_corr}")
     view_se = [r["test"]["seen"]["AP_se"] for r in recs if "seen" in r["test"]]
     return {"seeds_run": seeds, "sd_source": source, "seed_sd": sd, "seed_corr": seed_corr, "sd_diff": sd_diff,
+            "paired_sd_by_row": diff_sds,
             "view_bootstrap_se_seen_AP": float(np.mean(view_se)) if view_se else None,
             "seeds_needed": {f"{e:g}": seeds_for_power(e, sd_diff) for e in (1.0, 2.0, 5.0, 10.0)},
             "detectable_at": {str(n): detectable_effect(n, sd_diff) for n in (3, 5, 10, 20)}}
