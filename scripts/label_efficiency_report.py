@@ -291,7 +291,7 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
         for control in (False, True):
             pts = sorted((r["kept"], *get(r)) for r in recs if (r["slug"].startswith("missing-object")) == control
                          and r["method"] == "baseline" and get(r)[0] is not None
-                         and (r["slug"] == "clean" or r["slug"].startswith("missing")))
+                         and (r["slug"] == "clean" or r["slug"].startswith("missing")) and r["seed"] == 0)
             if not pts:
                 continue
             x, y, e = zip(*pts)
@@ -304,7 +304,8 @@ def plot(recs: list[dict[str, Any]], png: Path) -> None:
     axes[0].legend(fontsize=7)
     for ax in axes[3:]:
         ax.set_xlabel("share of labels kept (1 − κ1)")
-    fig.suptitle("Label-efficiency curve (baseline loss; error bars: bootstrap SE over test views)", fontsize=10)
+    fig.suptitle("Label-efficiency curve (baseline loss, seed 0; error bars: bootstrap SE over test views)",
+                 fontsize=10)
     fig.tight_layout()
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=110)
