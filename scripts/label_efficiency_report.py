@@ -394,11 +394,18 @@ def main() -> None:
     ap.add_argument("--json", type=Path, required=True)
     ap.add_argument("--png", type=Path, default=None)
     ap.add_argument("--md", type=Path, default=None, help="the report's tables as markdown")
-    ap.add_argument("--config", type=Path, default=None, help="the experiment's TOML (for --reference)")
+    ap.add_argument("--config", type=Path, default=None,
+                    help="the experiment's TOML (for --reference, and for data it reads from elsewhere)")
     ap.add_argument("--reference", default=None, help="a reference planner on the same test views, e.g. analytic")
     args = ap.parse_args()
     torch.set_num_threads(1)
     data = args.out / "data" / "train"
+    if args.config is not None:
+        # An experiment that reads existing data ([dataset] path) keeps no data folder of its own.
+        from simgrasp.experiment.config import load_experiment
+        from simgrasp.stages.experiment.grid import prepare_data
+
+        data = Path(prepare_data(load_experiment(args.config), args.out / "data").train)
     overlays = json.loads((args.out / "experiment.json").read_text()).get("overlays", {})
     recs = []
     for cell in sorted(args.out.glob("cells/*/*/s*")):

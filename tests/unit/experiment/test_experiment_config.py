@@ -56,6 +56,17 @@ def test_shipped_configs_load_with_the_papers_grids():
         assert cpu.grid.baseline == "baseline"
 
 
+def test_every_shipped_experiment_loads_and_the_recipe_file_trains_the_recipe():
+    for path in sorted((ROOT / "experiments").glob("*.toml")):
+        load_experiment(path)
+    cfg = load_experiment(ROOT / "experiments" / "label_efficiency_recipe.toml")
+    t = cfg.train
+    steps = t.epochs * len(t.scene_ids) * len(t.views) // t.batch_size
+    assert steps >= 4000 and t.dense_crop_epochs == 9 and t.lr_schedule == "late"
+    assert (t.label_view_fraction, t.far_seeds) == (0.0, "nearest")
+    assert len(cfg.evaluate.views) >= 4 and cfg.evaluate.max_scenes >= 16
+
+
 def test_train_fields_bounded_by_epochs_are_checked_against_the_experiments_epochs():
     doc = {"grid": {"kappa": [0.5]}, "train": {"epochs": 20, "dense_crop_epochs": 19}}
     cfg = experiment_from_dict(doc, source="x.toml").train
