@@ -71,6 +71,11 @@ def _shrink_experiment(src: Path, dst: Path) -> None:
     if isinstance(grid.get("methods"), list):
         grid["methods"] = grid["methods"][:2]
     ds = doc.setdefault("dataset", {})
+    if any(k in ds for k in ("path", "train", "test")):
+        # A file that reads an earlier experiment's data: the sandbox has none, so generate a tiny set.
+        for k in ("path", "train", "test", "splits"):
+            ds.pop(k, None)
+        ds["scenes"] = "pile"
     ds.update(train_scenes=2, test_scenes=1, views=1)
     ds.setdefault("scene", {})["n_objects"] = [3, 3]
     ds.setdefault("labels", {})["physics_budget"] = 4
